@@ -1,0 +1,193 @@
+"""
+Physical description of the spur-gear pair and the mapping to and from nondimensional units.
+
+SI units throughout (m, kg, N, s). Gears are modelled as solid steel discs of pitch diameter and
+face width (no web, no bore): the source prints no masses, so this is the project's choice.
+Mean mesh stiffness follows ISO 6336-1:2019 method B (single-tooth stiffness c', mesh stiffness
+c_gamma_alpha = c' (0.75 eps_alpha + 0.25)) for standard spur gears (x = 0, solid blanks).
+"""
+
+from dataclasses import dataclass
+import math
+
+
+@dataclass(frozen=True)
+class GearPairDesign:
+    """Geometry and material of the pair (driving gear = gear 1)."""
+
+    teeth_1: int = 43
+    teeth_2: int = 39
+    module_m: float = 3.2e-3
+    pressure_angle_deg: float = 20.0
+    face_width_m: float = 52e-3
+    density_kg_m3: float = 7850.0
+
+    @property
+    def pitch_radius_1_m(self):
+        return 0.5 * self.module_m * self.teeth_1
+
+    @property
+    def pitch_radius_2_m(self):
+        return 0.5 * self.module_m * self.teeth_2
+
+    @property
+    def base_radius_1_m(self):
+        return self.pitch_radius_1_m * math.cos(math.radians(self.pressure_angle_deg))
+
+    @property
+    def base_radius_2_m(self):
+        return self.pitch_radius_2_m * math.cos(math.radians(self.pressure_angle_deg))
+
+    @property
+    def mass_1_kg(self):
+        return self.density_kg_m3 * math.pi * self.pitch_radius_1_m ** 2 * self.face_width_m
+
+    @property
+    def mass_2_kg(self):
+        return self.density_kg_m3 * math.pi * self.pitch_radius_2_m ** 2 * self.face_width_m
+
+    @property
+    def inertia_1_kg_m2(self):
+        return 0.5 * self.mass_1_kg * self.pitch_radius_1_m ** 2
+
+    @property
+    def inertia_2_kg_m2(self):
+        return 0.5 * self.mass_2_kg * self.pitch_radius_2_m ** 2
+
+    @property
+    def equivalent_mass_kg(self):
+        """m_c = I1 I2 / (I1 rb2^2 + I2 rb1^2): the pair's mass along the line of action."""
+        i1, i2 = self.inertia_1_kg_m2, self.inertia_2_kg_m2
+        return i1 * i2 / (i1 * self.base_radius_2_m ** 2 + i2 * self.base_radius_1_m ** 2)
+
+    @property
+    def contact_ratio(self):
+        """Transverse contact ratio eps_alpha for standard addendum h_a = m."""
+        alpha = math.radians(self.pressure_angle_deg)
+        ra1 = self.pitch_radius_1_m + self.module_m
+        ra2 = self.pitch_radius_2_m + self.module_m
+        path = (math.sqrt(ra1 ** 2 - self.base_radius_1_m ** 2)
+                + math.sqrt(ra2 ** 2 - self.base_radius_2_m ** 2)
+                - (self.pitch_radius_1_m + self.pitch_radius_2_m) * math.sin(alpha))
+        return path / (math.pi * self.module_m * math.cos(alpha))
+
+    @property
+    def single_tooth_stiffness_n_mm_um(self):
+        """
+        ISO 6336-1 c' = c'_th C_M C_R C_B cos(beta), N/(mm um); x = 0, C_M = 0.8, C_R = C_B = 1.
+
+        c'_th = 1 / q', q' = C1 + C2 / z1 + C3 / z2 for unshifted teeth (C1 = 0.04723,
+        C2 = 0.15551, C3 = 0.25791).
+        """
+        q = 0.04723 + 0.15551 / self.teeth_1 + 0.25791 / self.teeth_2
+        return 0.8 / q
+
+    @property
+    def mesh_stiffness_n_m(self):
+        """Mean mesh stiffness k_hm = c_gamma_alpha * b, N/m."""
+        c_gamma = self.single_tooth_stiffness_n_mm_um * (0.75 * self.contact_ratio + 0.25)
+        return c_gamma * (self.face_width_m * 1e3) * 1e6
+
+
+def seed_design():
+    """Return the source's pair: 43/39 teeth, module 3.2 mm, 20 deg, face width 52 mm, steel."""
+    return GearPairDesign()
+
+
+@dataclass(frozen=True)
+class Scales:
+    """
+    omega_n (rad/s) and b_c (m) with the mass m_c (kg) that make the model nondimensional.
+
+    t = omega_n tau; z = y / b_c; a nondimensional stiffness k = K / (m omega_n^2), a damping
+    ratio zeta = C / (2 m omega_n), a force f = F / (m_c b_c omega_n^2).
+    """
+
+    omega_n_rad_s: float
+    b_c_m: float
+    m_c_kg: float
+
+    def time_s(self, t):
+        return t / self.omega_n_rad_s
+
+    def displacement_m(self, z):
+        return z * self.b_c_m
+
+    def velocity_m_s(self, dz):
+        return dz * self.b_c_m * self.omega_n_rad_s
+
+    def force_n(self, f):
+        return f * self.m_c_kg * self.b_c_m * self.omega_n_rad_s ** 2
+
+    def mesh_frequency_hz(self, omega):
+        return omega * self.omega_n_rad_s / (2.0 * math.pi)
+
+    def omega_from_mesh_frequency_hz(self, f_hz):
+        return 2.0 * math.pi * f_hz / self.omega_n_rad_s
+
+    def stiffness_n_m(self, k, mass_kg):
+        return k * mass_kg * self.omega_n_rad_s ** 2
+
+    def damping_n_s_m(self, zeta, mass_kg):
+        return 2.0 * zeta * mass_kg * self.omega_n_rad_s
+
+
+B_C_SEED_M = 10e-6
+"""
+b_c = 10 um: the project's choice (the source gives none); epsilon = 0.1 is then a 1 um
+transmission error and b = 1 a 10 um half backlash, both usual for a precision-ground pair."""
+
+
+def seed_scales(design=None, k33=4.0, b_c_m=B_C_SEED_M):
+    """omega_n from the geometry for a chosen k33: omega_n = sqrt(k_hm / (k33 m_c))."""
+    design = design or seed_design()
+    m_c = design.equivalent_mass_kg
+    return Scales(math.sqrt(design.mesh_stiffness_n_m / (k33 * m_c)), b_c_m, m_c)
+
+
+def physical_constants(params, design=None, scales=None):
+    """
+    Express the nondimensional ``params`` in SI units for ``design`` and ``scales``.
+
+    Bearing stiffness and damping are recovered from their ratios (k11, zeta11 relative to gear 1's
+    mass, k22, zeta22 to gear 2's), mesh stiffness and damping from k33, zeta33 with m_c.
+    """
+    design = design or seed_design()
+    scales = scales or seed_scales(design, params.k33)
+    m1, m2, mc = design.mass_1_kg, design.mass_2_kg, scales.m_c_kg
+    return {
+        'omega_n_rad_s': scales.omega_n_rad_s,
+        'b_c_m': scales.b_c_m,
+        'mesh_frequency_hz': scales.mesh_frequency_hz(params.omega),
+        'pinion_speed_rpm': 60.0 * scales.mesh_frequency_hz(params.omega) / design.teeth_1,
+        'mesh_stiffness_n_m': scales.stiffness_n_m(params.k33, mc),
+        'mesh_damping_n_s_m': scales.damping_n_s_m(params.zeta33, mc),
+        'bearing_stiffness_1_n_m': scales.stiffness_n_m(params.k11, m1),
+        'bearing_stiffness_2_n_m': scales.stiffness_n_m(params.k22, m2),
+        'bearing_damping_1_n_s_m': scales.damping_n_s_m(params.zeta11, m1),
+        'bearing_damping_2_n_s_m': scales.damping_n_s_m(params.zeta22, m2),
+        'mean_force_n': scales.force_n(params.f_m),
+        'backlash_m': scales.displacement_m(params.backlash),
+        'transmission_error_m': scales.displacement_m(params.epsilon),
+    }
+
+
+def nondimensional_constants(design, scales, mesh_stiffness_n_m, bearing_stiffness_n_m,
+                             mesh_damping_n_s_m, bearing_damping_n_s_m, mean_force_n,
+                             backlash_m):
+    """Inverse mapping: SI values to the model's k, zeta, f_m and b (bearings: (gear1, gear2))."""
+    m1, m2, mc = design.mass_1_kg, design.mass_2_kg, scales.m_c_kg
+    w2 = scales.omega_n_rad_s ** 2
+    k33 = mesh_stiffness_n_m / (mc * w2)
+    return {
+        'k33': k33,
+        'k13': mesh_stiffness_n_m / (m1 * w2),
+        'k23': mesh_stiffness_n_m / (m2 * w2),
+        'k11': bearing_stiffness_n_m[0] / (m1 * w2),
+        'k22': bearing_stiffness_n_m[1] / (m2 * w2),
+        'zeta33': mesh_damping_n_s_m / (2.0 * mc * scales.omega_n_rad_s),
+        'zeta11': bearing_damping_n_s_m[0] / (2.0 * m1 * scales.omega_n_rad_s),
+        'zeta22': bearing_damping_n_s_m[1] / (2.0 * m2 * scales.omega_n_rad_s),
+        'f_m': mean_force_n / (mc * scales.b_c_m * w2),
+        'backlash': backlash_m / scales.b_c_m,
+    }

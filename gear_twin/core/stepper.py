@@ -1,0 +1,204 @@
+"""
+The one stepping interface of gear_twin: a phase-locked RK4 stepper over one or many lanes.
+
+The sim node, the sweeps, the monitor's shadow model and the offline replay all drive this class.
+Time is nondimensional (t = omega_n tau); every lane advances by the same number of steps, an
+integer ``steps_per_period`` of them per forcing period, so that Poincare samples fall exactly on
+the forcing phase. Parameters may change between calls (no recompilation): the forcing phase
+stays continuous because it is carried by the global step index, not by t.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kernels
+from .params import N_PARAMS
+
+DIVERGENCE_LIMIT = 1e6
+"""|z_i| above this (or a non-finite value) counts as numerical divergence."""
+
+
+def static_equilibrium(params):
+    """
+    At rest, teeth in contact under the mean load: the project's default initial state.
+
+    k33 (z5 - b) = f_m; the bearings carry f_bi minus/plus the static mesh force.
+    """
+    mesh = params.f_m / params.k33 if params.k33 > 0 else 0.0
+    z5 = params.backlash + mesh
+    loads = (params.f_b1 - params.k13 * mesh, params.f_b2 + params.k23 * mesh)
+    stiff = (params.k11, params.k22)
+    clear = (params.clearance_1, params.clearance_2) if params.bearing_clearances else (0, 0)
+    pos = [0.0 if k == 0 else load / k + np.sign(load) * c for load, k, c in
+           zip(loads, stiff, clear)]
+    return np.array([pos[0], 0.0, pos[1], 0.0, z5, 0.0])
+
+
+@dataclass
+class AdvanceResult:
+    """What one ``advance`` call produced (arrays are per lane, last axis L)."""
+
+    records: np.ndarray       # (n_rec, 6, L) states after every record_every-th step
+    record_steps: np.ndarray  # (n_rec,) global step index after which each record was taken
+    log_growth: np.ndarray    # (n_renorm, m, L) log norm growth of each tangent vector
+
+
+class GearStepper:
+    """
+    RK4 stepper for L lanes of the nondimensional gear model.
+
+    ``params``: one GearParams, or a sequence of them (one per lane; all must share the stiffness
+    harmonics). ``state``: (6,) or (6, L); defaults to ``static_equilibrium``.
+    """
+
+    def __init__(self, params, steps_per_period=256, state=None):
+        if int(steps_per_period) != steps_per_period or steps_per_period < 4:
+            raise ValueError(f'steps_per_period must be an integer >= 4, got {steps_per_period!r}')
+        self.steps_per_period = int(steps_per_period)
+        self._set_lanes(params)
+        self._tab_harmonics = None
+        self._refresh()
+        self.Q = np.zeros((0, 6, self.n_lanes))
+        self.mesh_tangent = False
+        self.peak_memory = np.full((2, self.n_lanes), np.nan)
+        self.reset(state)
+
+    # -- configuration -------------------------------------------------------------------
+    def _set_lanes(self, params):
+        lanes = [params] if not isinstance(params, (list, tuple)) else list(params)
+        if not lanes:
+            raise ValueError('at least one lane is needed')
+        if len({p.stiffness_harmonics for p in lanes}) != 1:
+            raise ValueError('all lanes must share the stiffness harmonics')
+        if hasattr(self, 'lane_params') and len(lanes) != self.n_lanes:
+            raise ValueError(f'expected {self.n_lanes} parameter sets, got {len(lanes)}')
+        self.lane_params = lanes
+        self.n_lanes = len(lanes)
+
+    def _refresh(self):
+        self.P = np.ascontiguousarray(np.stack([p.packed() for p in self.lane_params], axis=1))
+        assert self.P.shape == (N_PARAMS, self.n_lanes)
+        omegas = np.array([p.omega for p in self.lane_params])
+        self.h = 2.0 * np.pi / (omegas * self.steps_per_period)
+        harmonics = self.lane_params[0].stiffness_harmonics
+        if harmonics != self._tab_harmonics:
+            self.tab = kernels.forcing_table(self.lane_params[0], self.steps_per_period)
+            self._tab_harmonics = harmonics
+
+    @property
+    def params(self):
+        """Return the parameters of lane 0 (the only lane of a single-trajectory stepper)."""
+        return self.lane_params[0]
+
+    def set_params(self, params):
+        """Change parameters; takes effect at the next ``advance``. State and phase are kept."""
+        self._set_lanes(params)
+        self._refresh()
+
+    # -- state ---------------------------------------------------------------------------
+    def reset(self, state=None, step_index=0):
+        """Re-initialise the state (default: static equilibrium), time and phase."""
+        if state is None:
+            state = np.stack([static_equilibrium(p) for p in self.lane_params], axis=1)
+        state = np.asarray(state, dtype=float)
+        if state.shape == (6,):
+            state = np.repeat(state[:, None], self.n_lanes, axis=1)
+        if state.shape != (6, self.n_lanes):
+            raise ValueError(f'state must have shape (6,) or (6, {self.n_lanes}), '
+                             f'got {state.shape}')
+        if not np.all(np.isfinite(state)):
+            raise ValueError('state must be finite')
+        self.Z = np.ascontiguousarray(state.copy())
+        self.step_index = int(step_index)
+        self.t = np.zeros(self.n_lanes)
+        self.peak_memory[:] = np.nan
+        if self.Q.shape[0]:
+            self.enable_tangent(self.Q.shape[0] - int(self.mesh_tangent), self.mesh_tangent)
+
+    @property
+    def state(self):
+        """Return the current state: (6,) for a single lane, else (6, L). A copy."""
+        return self.Z[:, 0].copy() if self.n_lanes == 1 else self.Z.copy()
+
+    @property
+    def time(self):
+        """Return the current nondimensional time: a float for a single lane, else (L,)."""
+        return float(self.t[0]) if self.n_lanes == 1 else self.t.copy()
+
+    @property
+    def phase_index(self):
+        """Step index within the current forcing period (0 = on the Poincare section)."""
+        return self.step_index % self.steps_per_period
+
+    def diverged(self):
+        """(L,) bool: a non-finite state or |z| > DIVERGENCE_LIMIT."""
+        return ~np.all(np.isfinite(self.Z) & (np.abs(self.Z) < DIVERGENCE_LIMIT), axis=0)
+
+    def enable_tangent(self, n_vectors=1, mesh=False, seed=12345):
+        """
+        Start tangent (variational) integration with ``n_vectors`` orthonormal vectors in R^6.
+
+        With ``mesh``, one more vector lives in the mesh block (z5, z6) alone.
+        """
+        rng = np.random.default_rng(seed)
+        q, _ = np.linalg.qr(rng.standard_normal((6, max(n_vectors, 1))))
+        Q = np.zeros((n_vectors + int(mesh), 6, self.n_lanes))
+        Q[:n_vectors] = q.T[:n_vectors, :, None]
+        if mesh:
+            Q[-1, 4:6] = np.array([1.0, 1.0])[:, None] / np.sqrt(2.0)
+        self.Q = Q
+        self.mesh_tangent = bool(mesh)
+
+    def disable_tangent(self):
+        self.Q = np.zeros((0, 6, self.n_lanes))
+        self.mesh_tangent = False
+
+    # -- stepping ------------------------------------------------------------------------
+    def advance(self, n_steps, record_every=0, renorm_every=None, peaks=None, z5_range=None):
+        """
+        Advance all lanes by ``n_steps`` RK4 steps.
+
+        record_every: keep the state after every step k with (k + 1) % record_every == 0
+        (0: no records; ``steps_per_period`` gives the Poincare section at phase 0).
+        renorm_every: tangent renormalisation interval in steps (default one forcing period).
+        peaks: optional (capacity, L) array and (L,) int64 counter, a pair, for z5 maxima.
+        z5_range: optional (2, L) running min/max of z5.
+        """
+        n_steps = int(n_steps)
+        if n_steps < 0:
+            raise ValueError('n_steps must be >= 0')
+        k0 = self.step_index
+        renorm_every = int(renorm_every or self.steps_per_period)
+        L = self.n_lanes
+        if record_every:
+            first = (-(k0 + 1)) % record_every
+            rec_steps = np.arange(k0 + first, k0 + n_steps, record_every, dtype=np.int64)
+        else:
+            rec_steps = np.zeros(0, dtype=np.int64)
+        rec = np.empty((rec_steps.size, 6, L))
+        m = self.Q.shape[0]
+        n_renorm = ((k0 + n_steps) // renorm_every - k0 // renorm_every) if m else 0
+        log_growth = np.empty((n_renorm, m, L))
+        if peaks is None:
+            peaks = (np.empty((0, L)), np.zeros(L, np.int64))
+        peak_values, peak_count = peaks
+        rng = z5_range if z5_range is not None else np.empty((0, L))
+        kernels.advance(self.Z, self.Q, self.P, self.h, self.tab, k0, n_steps, renorm_every,
+                        self.mesh_tangent, log_growth, max(int(record_every), 1), rec,
+                        peak_values, peak_count, self.peak_memory, rng)
+        self.step_index += n_steps
+        self.t += n_steps * self.h
+        return AdvanceResult(rec, rec_steps + 1, log_growth)
+
+    def advance_periods(self, n_periods, **kwargs):
+        """Advance by whole forcing periods (from the current phase)."""
+        return self.advance(int(n_periods) * self.steps_per_period, **kwargs)
+
+    def advance_time(self, dt, **kwargs):
+        """Advance by the whole number of steps closest to a nondimensional duration ``dt``."""
+        return self.advance(self.steps_for_time(dt), **kwargs)
+
+    def steps_for_time(self, dt):
+        """Return the whole number of lane-0 steps closest to a nondimensional duration ``dt``."""
+        return int(round(dt / self.h[0]))

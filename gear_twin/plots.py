@@ -1,0 +1,74 @@
+"""
+Figures of the source's study (matplotlib, headless): sample-point panels and sweep diagrams.
+
+Axes are nondimensional (z5 = p / b_c, t = omega_n tau, frequency in multiples of omega).
+"""
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .core.analysis import spectrum  # noqa: E402
+from .core.regime import REGIMES  # noqa: E402
+
+REGIME_COLOURS = {'periodic': '#d9f0d3', 'quasi-periodic': '#fee8c8', 'chaotic': '#fcbba1',
+                  'intermittent': '#dadaeb'}
+
+
+def regime_label(regime, period):
+    """'period-4', 'chaotic', ...: the label used in figures and tables."""
+    return f'period-{period}' if regime == 'periodic' and period else regime
+
+
+def point_figure(result, samples_per_period, path, show_periods=30):
+    """Time history, phase portrait (z5, z6), Poincare map and spectrum of one point, as PNG."""
+    hist = result.history
+    spp = samples_per_period
+    n_show = min(hist.shape[0], show_periods * spp)
+    t = 2 * np.pi / result.omega * np.arange(n_show) / spp
+    fig, ax = plt.subplots(2, 2, figsize=(11, 8))
+    ax[0, 0].plot(t, hist[-n_show:, 4], lw=0.8)
+    ax[0, 0].set(xlabel='t (nondimensional, last periods)', ylabel='z5', title='Time history')
+    ax[0, 1].plot(hist[:, 4], hist[:, 5], lw=0.4)
+    ax[0, 1].set(xlabel='z5', ylabel='z6', title='Phase portrait')
+    ax[1, 0].plot(result.section[:, 4], result.section[:, 5], '.', ms=3)
+    ax[1, 0].set(xlabel='z5', ylabel='z6', title='Poincare map (once per forcing period)')
+    freq, amp = spectrum(hist[:, 4], spp)
+    ax[1, 1].semilogy(freq, np.maximum(amp, 1e-12), lw=0.8)
+    ax[1, 1].set(xlim=(0, 4), xlabel='frequency / omega', ylabel='|Z5|', title='Spectrum of z5')
+    label = regime_label(result.regime, result.period)
+    fig.suptitle(f'omega = {result.omega:g}, b = {result.backlash:g}: {label}, '
+                 f'lambda1 = {result.lle:.4f}, lambda_mesh = {result.lle_mesh:.4f}')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _shade_regimes(ax, values, results):
+    edges = np.concatenate([[values[0]], 0.5 * (values[1:] + values[:-1]), [values[-1]]])
+    for i, r in enumerate(results):
+        ax.axvspan(edges[i], edges[i + 1], color=REGIME_COLOURS[r.regime], lw=0)
+
+
+def sweep_figure(name, values, results, path):
+    """Bifurcation diagram (z5 maxima) above the LLE spectrum, regimes shaded, as PNG."""
+    values = np.asarray(values, dtype=float)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(11, 8), sharex=True)
+    _shade_regimes(top, values, results)
+    xs = np.concatenate([np.full(r.peaks.size, v) for v, r in zip(values, results)])
+    ys = np.concatenate([r.peaks for r in results])
+    top.plot(xs, ys, ',k', alpha=0.6)
+    top.set(ylabel='local maxima of z5', title=f'Bifurcation diagram over {name}')
+    _shade_regimes(bottom, values, results)
+    bottom.plot(values, [r.lle for r in results], lw=0.8, label='lambda1 (full)')
+    bottom.plot(values, [r.lle_mesh for r in results], lw=0.6, label='lambda (mesh block)')
+    bottom.axhline(0, color='k', lw=0.5)
+    bottom.set(xlabel=name, ylabel='largest Lyapunov exponent')
+    handles = [plt.Rectangle((0, 0), 1, 1, color=REGIME_COLOURS[r]) for r in REGIMES]
+    bottom.legend(handles + bottom.get_legend_handles_labels()[0],
+                  list(REGIMES) + bottom.get_legend_handles_labels()[1], fontsize=8, ncol=3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,86 @@
+"""Period detection, spectrum, the 0-1 test and the classifier's rule on known signals."""
+
+import numpy as np
+import pytest
+
+from gear_twin.core.analysis import (detect_period, laminar_mask, run_lengths, spectral_peaks,
+                                     spectrum, zero_one_test)
+from gear_twin.core.regime import Indicators, classify
+
+
+def _logistic(r, n, x=0.3, transient=1000):
+    out = np.empty(n)
+    for i in range(transient + n):
+        x = r * x * (1 - x)
+        if i >= transient:
+            out[i - transient] = x
+    return out
+
+
+@pytest.mark.parametrize('n', [1, 2, 3, 4, 7, 16, 32])
+def test_detect_period_of_synthetic_sections(n):
+    rng = np.random.default_rng(n)
+    cycle = rng.uniform(-1, 1, (n, 2))
+    section = np.tile(cycle, (200 // n + 2, 1))[:200] + 1e-6 * rng.standard_normal((200, 2))
+    assert detect_period(section, scale=2.0) == n
+
+
+def test_detect_period_rejects_chaos_and_too_long_periods():
+    assert detect_period(_logistic(4.0, 200), scale=1.0) is None
+    cycle = np.random.default_rng(0).uniform(size=40)
+    assert detect_period(np.tile(cycle, 5), scale=1.0, max_period=32) is None
+    assert detect_period(np.tile(cycle, 5), scale=1.0, max_period=40) == 40
+
+
+def test_logistic_map_periods_from_the_known_bifurcations():
+    # r = 3.2 period 2, 3.5 period 4, 3.83 the period-3 window.
+    assert detect_period(_logistic(3.2, 200), 1.0) == 2
+    assert detect_period(_logistic(3.5, 200), 1.0) == 4
+    assert detect_period(_logistic(3.83, 200), 1.0) == 3
+
+
+def test_spectrum_shows_the_subharmonic_of_period_doubling():
+    spp, periods = 64, 128
+    t = np.arange(spp * periods) / spp * 2 * np.pi            # omega t
+    x = np.cos(t) + 0.3 * np.cos(0.5 * t + 0.2) + 0.1 * np.cos(2 * t)
+    freq, amp = spectrum(x, spp)
+    peaks = dict(spectral_peaks(freq, amp))
+    assert set(np.round(list(peaks), 6)) == {0.5, 1.0, 2.0}
+    assert peaks[1.0] == pytest.approx(1.0, rel=1e-3)
+    assert peaks[0.5] == pytest.approx(0.3, rel=1e-3)
+
+
+def test_zero_one_test_separates_chaos_from_regular_motion():
+    assert zero_one_test(_logistic(3.97, 2000)) > 0.9
+    assert abs(zero_one_test(_logistic(3.5, 2000))) < 0.1
+    quasi = np.cos(2 * np.pi * 0.5 * (np.sqrt(5) - 1) * np.arange(2000))
+    assert abs(zero_one_test(quasi)) < 0.2
+
+
+def test_laminar_runs_of_an_intermittent_signal():
+    # Pomeau-Manneville type-I intermittency just below the logistic map's period-3 window.
+    x = _logistic(3.8282, 3000)
+    mask = laminar_mask(np.stack([x, np.roll(x, 1)], axis=1)[1:], 1.0, rtol=1e-2, max_period=3)
+    runs = run_lengths(mask)
+    assert 0.2 < mask.mean() < 0.98 and runs.max() > 20
+
+
+def _ind(**kw):
+    base = dict(period=None, lle=0.0, lle2=-0.01, zero_one=float('nan'), laminar_fraction=0.0,
+                mean_laminar_run=0.0)
+    base.update(kw)
+    return Indicators(**base)
+
+
+def test_classifier_rule():
+    assert classify(_ind(period=4, lle=-0.01)).regime == 'periodic'
+    assert classify(_ind(period=4, lle=-0.01)).period == 4
+    assert classify(_ind(lle=0.1, zero_one=0.95)).regime == 'chaotic'
+    assert classify(_ind(lle=0.02, laminar_fraction=0.6, mean_laminar_run=12)).regime == \
+        'intermittent'
+    assert classify(_ind(lle=0.0005, lle2=-0.01, zero_one=0.05)).regime == 'quasi-periodic'
+    weak = classify(_ind(lle=-0.01))
+    assert weak.regime == 'periodic' and weak.period is None and weak.confidence < 0.5
+    assert classify(_ind(lle=float('nan'))).confidence == 0.0
+    assert classify(_ind(lle=0.1, zero_one=0.95)).confidence > \
+        classify(_ind(lle=0.1, zero_one=0.1)).confidence

@@ -1,0 +1,90 @@
+"""Classification of clear gear points, sweeps, and the gear-twin command line."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gear_twin.core.params import preset
+from gear_twin.core.study import StudySettings, analyse_points, sweep
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_clear_points_of_the_seed_preset():
+    """Points well inside regions of one regime of the project's seed ω sweep."""
+    p = preset()
+    res = analyse_points([p.with_changes(omega=w) for w in (2.21, 2.6, 3.0)], StudySettings())
+    chaos, p1a, p1b = res
+    assert chaos.regime == 'chaotic' and chaos.lle > 0.05 and chaos.zero_one > 0.5
+    for r in (p1a, p1b):
+        assert (r.regime, r.period) == ('periodic', 1)
+        # Bearing modes pin lambda_1 near -zeta11; the mesh block decays near -zeta33.
+        assert r.lle == pytest.approx(-p.zeta11, abs=3e-3)
+        assert r.lle_mesh < -0.03
+        assert np.unique(np.round(r.peaks, 4)).size == 1
+
+
+def test_batch_equals_single_lane():
+    p = preset()
+    settings = StudySettings(transient_periods=100, record_periods=40)
+    batch = analyse_points([p.with_changes(omega=w) for w in (2.5, 2.7, 2.9)], settings)
+    (single,) = analyse_points([p.with_changes(omega=2.7)], settings)
+    assert np.allclose(batch[1].section, single.section, rtol=0, atol=1e-12)
+
+
+def test_continuation_sweeps_carry_the_state():
+    p = preset()
+    settings = StudySettings(transient_periods=50, record_periods=20)
+    values = np.array([2.8, 2.9, 3.0])
+    up = sweep(p, 'omega', values, settings, mode='up')
+    down = sweep(p, 'omega', values, settings, mode='down')
+    assert [r.omega for r in up] == list(values) == [r.omega for r in down]
+    fresh = sweep(p, 'omega', values, settings, mode='fresh')
+    # The first point of an up-sweep starts fresh, later ones do not.
+    assert np.allclose(up[0].section, fresh[0].section, atol=1e-12)
+    assert not np.allclose(up[1].section, fresh[1].section, atol=1e-9)
+
+
+def _cli(*args):
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    return subprocess.run([sys.executable, '-m', 'gear_twin.cli', *args], capture_output=True,
+                          text=True, env=env, timeout=600)
+
+
+@pytest.mark.parametrize('args', [
+    ['point', '--backlash', '-0.5'], ['point', '--omega', '0'], ['point', '--omega', 'nan'],
+    ['point', '--omega', '-2'], ['point', '--preset', 'nope'], ['sweep', 'omega', '3.1', '2.2'],
+    ['sweep', 'backlash', '-0.1', '0.2'], ['sweep', 'omega', '2', '3', '--points', '1'],
+    ['sweep', 'speed', '1', '2'], ['point', '--periods', '-3'], ['point', '--omega', 'abc']])
+def test_bad_arguments_give_one_line_and_nonzero_exit(args):
+    proc = _cli(*args)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'error' in lines[0]
+    assert 'Traceback' not in proc.stderr
+
+
+def test_point_json_and_figure(tmp_path):
+    proc = _cli('point', '--omega', '2.6', '--transient', '300', '--periods', '60', '--json',
+                '--out', str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert set(out) == {'omega', 'backlash', 'regime', 'period', 'lle', 'lle2'}
+    assert out['regime'] == 'periodic' and out['period'] == 1
+    assert (tmp_path / 'point_omega2.6_b1.png').stat().st_size > 10_000
+
+
+def test_sweep_outputs(tmp_path):
+    proc = _cli('sweep', 'omega', '2.2', '3.1', '--points', '10', '--transient', '100',
+                '--periods', '40', '--json', '--no-progress', '--out', str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(proc.stdout)
+    assert len(rows) == 10 and set(rows[0]) == {'parameter', 'regime', 'period', 'lle'}
+    data = np.load(tmp_path / 'sweep_omega.npz')
+    assert data['parameter'].size == 10 and data['poincare_z5z6'].shape == (10, 40, 2)
+    assert (tmp_path / 'sweep_omega.csv').read_text().count('\n') == 11
+    assert (tmp_path / 'sweep_omega.png').stat().st_size > 10_000

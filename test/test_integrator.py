@@ -5,6 +5,7 @@ import pytest
 from reference_model import rhs
 from scipy.integrate import solve_ivp
 
+from gear_twin.core.analysis import DEFAULT_PERIOD_RTOL
 from gear_twin.core.params import preset
 from gear_twin.core.stepper import GearStepper, static_equilibrium
 
@@ -21,8 +22,9 @@ def test_rk4_matches_dop853_on_the_attractor(omega, clearances):
     """
     Follow DOP853 for 10 periods on a periodic attractor.
 
-    The dead zone's kinks limit fixed-step RK4, so the bar is 1e-5 (100x below the Poincare
-    period test's tolerance of 1e-3 of the attractor size).
+    The dead zones' kinks limit fixed-step RK4 (about third order there), so the bar is what the
+    analysis needs: a tenth of the Poincare period test's tolerance (DEFAULT_PERIOD_RTOL times
+    the attractor's z5 range).
     """
     p = preset().with_changes(omega=omega, bearing_clearances=clearances)
     warm = GearStepper(p, 256)
@@ -32,7 +34,9 @@ def test_rk4_matches_dop853_on_the_attractor(omega, clearances):
     res = s.advance_periods(10, record_every=256)
     times = res.record_steps * s.h[0]
     ref = _reference(p, z0, times[-1], times)
-    assert np.max(np.abs(res.records[:, :, 0] - ref)) < 1e-5
+    fine = _reference(p, z0, times[-1], np.linspace(0, times[-1], 2000))
+    bar = 0.1 * DEFAULT_PERIOD_RTOL * np.ptp(fine[:, 4])
+    assert np.max(np.abs(res.records[:, :, 0] - ref)) < bar
 
 
 def test_rk4_matches_dop853_off_the_attractor():

@@ -130,3 +130,13 @@ def test_reset_and_bad_state():
         s.reset(np.array([np.nan] * 6))
     with pytest.raises(ValueError):
         GearStepper(GearParams(), steps_per_period=10.5)
+
+
+def test_tangent_integration_leaves_the_trajectory_bit_identical():
+    """The state path of the tangent kernel is the plain one: sweeps, sim and monitor agree."""
+    p = preset().with_changes(omega=2.22)  # chaotic: any rounding difference would grow
+    plain, tangent = GearStepper(p), GearStepper(p)
+    tangent.enable_tangent()
+    plain.advance_periods(300)
+    tangent.advance_periods(300)
+    assert np.array_equal(plain.state, tangent.state)

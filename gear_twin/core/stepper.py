@@ -60,7 +60,6 @@ class GearStepper:
         self._tab_harmonics = None
         self._refresh()
         self.Q = np.zeros((0, 6, self.n_lanes))
-        self.mesh_tangent = False
         self.peak_memory = np.full((2, self.n_lanes), np.nan)
         self.reset(state)
 
@@ -114,7 +113,7 @@ class GearStepper:
         self.t = np.zeros(self.n_lanes)
         self.peak_memory[:] = np.nan
         if self.Q.shape[0]:
-            self.enable_tangent(self.Q.shape[0] - int(self.mesh_tangent), self.mesh_tangent)
+            self.enable_tangent()
 
     @property
     def state(self):
@@ -135,24 +134,23 @@ class GearStepper:
         """(L,) bool: a non-finite state or |z| > DIVERGENCE_LIMIT."""
         return ~np.all(np.isfinite(self.Z) & (np.abs(self.Z) < DIVERGENCE_LIMIT), axis=0)
 
-    def enable_tangent(self, n_vectors=1, mesh=False, seed=12345):
+    def enable_tangent(self, seed=12345):
         """
-        Start tangent (variational) integration with ``n_vectors`` orthonormal vectors in R^6.
+        Start tangent (variational) integration: kernels.N_TANGENT vectors per lane.
 
-        With ``mesh``, one more vector lives in the mesh block (z5, z6) alone.
+        Two random orthonormal vectors of the full 6-D system (lambda_1, lambda_2) and one of the
+        mesh block (z5, z6) alone (lambda_mesh).
         """
         rng = np.random.default_rng(seed)
-        q, _ = np.linalg.qr(rng.standard_normal((6, max(n_vectors, 1))))
-        Q = np.zeros((n_vectors + int(mesh), 6, self.n_lanes))
-        Q[:n_vectors] = q.T[:n_vectors, :, None]
-        if mesh:
-            Q[-1, 4:6] = np.array([1.0, 1.0])[:, None] / np.sqrt(2.0)
+        q, _ = np.linalg.qr(rng.standard_normal((6, 2)))
+        Q = np.zeros((kernels.N_TANGENT, 6, self.n_lanes))
+        Q[:2] = q.T[:, :, None]
+        Q[2, 4:6] = np.sqrt(0.5)
         self.Q = Q
-        self.mesh_tangent = bool(mesh)
 
     def disable_tangent(self):
+        """Stop integrating the tangent vectors."""
         self.Q = np.zeros((0, 6, self.n_lanes))
-        self.mesh_tangent = False
 
     # -- stepping ------------------------------------------------------------------------
     def advance(self, n_steps, record_every=0, renorm_every=None, peaks=None, z5_range=None):
@@ -185,7 +183,7 @@ class GearStepper:
         peak_values, peak_count = peaks
         rng = z5_range if z5_range is not None else np.empty((0, L))
         kernels.advance(self.Z, self.Q, self.P, self.h, self.tab, k0, n_steps, renorm_every,
-                        self.mesh_tangent, log_growth, max(int(record_every), 1), rec,
+                        log_growth, max(int(record_every), 1), rec,
                         peak_values, peak_count, self.peak_memory, rng)
         self.step_index += n_steps
         self.t += n_steps * self.h

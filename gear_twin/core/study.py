@@ -87,7 +87,7 @@ def analyse_points(params_list, settings=StudySettings(), state=None, progress=N
         done += n
         if progress:
             progress(n)
-    stepper.enable_tangent(2, mesh=True)
+    stepper.enable_tangent()
     capacity = settings.record_periods * settings.max_peaks_per_period
     peaks = (np.full((capacity, L), np.nan), np.zeros(L, np.int64))
     z5_range = np.stack([np.full(L, np.inf), np.full(L, -np.inf)])

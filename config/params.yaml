@@ -1,0 +1,23 @@
+# gear_twin nodes. Model parameters not listed here come from the preset (see README, "ROS 2").
+gear_sim:
+  ros__parameters:
+    preset: seed
+    omega: 2.3                 # forcing frequency / omega_n (2.2-2.26: chaotic, >= 2.46: period 1)
+    backlash: 1.0              # half backlash / b_c
+    time_scale: 0.004          # simulated s per wall s: forcing at ~20 Hz on the wall clock
+    publish_rate: 50.0         # Hz: one chunk (and one message per topic) per 20 ms
+    steps_per_period: 256      # RK4 steps per forcing period (read-only)
+    samples_per_period: 32     # published samples per forcing period (use 4 at time_scale 1.0)
+    ramp_parameter: ""         # "omega" or "backlash" starts a live ramp
+    ramp_start: 2.6
+    ramp_end: 2.2
+    ramp_duration: 20.0        # wall-clock s
+
+gear_monitor:
+  ros__parameters:
+    mode: twin
+    window_periods: 64         # forcing periods per analysed window
+    hop_periods: 16            # forcing periods between windows
+    hysteresis_windows: 2      # windows a regime must hold before the alert changes
+    stale_timeout: 2.0         # wall-clock s without /gear/state -> STALE
+    analysis_rate: 20.0        # Hz: how often the monitor checks for a due window

@@ -1,0 +1,388 @@
+"""
+``gear_sim``: the plant. Advances the core stepper in lockstep with the wall clock.
+
+Simulated physical time = wall time x ``time_scale``; nondimensional time t = omega_n tau with
+omega_n from the seed geometry (``geometry.seed_scales`` for the current k33). At
+``time_scale`` 1.0 the mesh frequency is ~4.9 kHz (omega 2.3); the default 0.004 shows the forcing
+at ~20 Hz of wall time. Every ``1 / publish_rate`` s the node advances by the steps owed to the
+clock (one chunk), then publishes every record of the chunk, ``samples_per_period`` per forcing
+period, one of them on the Poincare section (phase 0). Parameter changes apply at the next chunk.
+
+Topics (batches: ``common.batch_message`` layout, channel names in ``layout.dim[1].label``):
+
+- ``/gear/state``: ``t,z1,z2,z3,z4,z5,z6,cycle`` (nondimensional; cycle = forcing cycles since
+  the start, integer on the Poincare section: the twin's phase reference)
+- ``/gear/displacement``: ``time_s,y_g1_m,y_g2_m,p_m,cycle`` (s, m, m, m, -)
+- ``/gear/force``: ``time_s,mesh_force_n,bearing_force_1_n,bearing_force_2_n,load_factor``
+- ``/gear/poincare``: ``t,z1,...,z6,cycle``, the section samples only
+- ``/gear/params``: std_msgs/String JSON, transient_local (see ``GearSim._params_json``)
+- ``/diagnostics``: ``gear_sim: simulation`` status at 1 Hz and at once on divergence
+"""
+
+import json
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+from ..core.geometry import seed_design, seed_scales
+from ..core.params import PRESET_NAMES, STATE_NAMES, preset
+from ..core.stepper import GearStepper, static_equilibrium
+from ..core.observables import forces_n
+from . import common
+
+STATE_CHANNELS = ('t',) + STATE_NAMES + ('cycle',)
+DISPLACEMENT_CHANNELS = ('time_s', 'y_g1_m', 'y_g2_m', 'p_m', 'cycle')
+FORCE_CHANNELS = ('time_s', 'mesh_force_n', 'bearing_force_1_n', 'bearing_force_2_n',
+                  'load_factor')
+RAMPABLE = ('omega', 'backlash')
+DEFAULT_TIME_SCALE = 0.004
+MAX_CHUNK_TICKS = 3
+"""
+A chunk owes at most this many publish periods of simulated time; beyond that the node counts
+an overrun and lets simulated time fall behind the clock (it stays continuous)."""
+RAMP_PUBLISH_INTERVAL_S = 1.0
+
+
+class GearSim(Node):
+
+    def __init__(self):
+        super().__init__('gear_sim')
+        self._declare()
+        g = self.get_parameter
+        self._model = preset(g('preset').value)
+        overrides = {name: common.model_value(name, g(name).value)
+                     for name in common.MODEL_PARAMETERS}
+        self._model = self._model.with_changes(**overrides)
+        self._design = seed_design()
+        self._scales = seed_scales(self._design, self._model.k33)
+        self._time_scale = g('time_scale').value
+        self._spp = g('samples_per_period').value
+        try:
+            self._initial_state = self._checked_state(g('initial_state').value)
+        except ParameterUninitializedException:
+            self._initial_state = None
+        self._ramp = self._ramp_settings({}, self._model)
+        self._ramp_started_wall = None
+        self._effective = self._model
+        self._stepper = GearStepper(self._model, g('steps_per_period').value,
+                                    self._start_state(self._model))
+        self._stepper.advance(0, record_every=1)       # compile (or load) the kernel now
+        self._t = 0.0                                  # nondimensional time, continuous
+        self._time_s = 0.0                             # simulated physical time, s
+        self._epoch = 0
+        self._since_cycle = 0.0
+        self._resets = 0
+        self._dirty = self._layout_changed = self._reset_requested = False
+        self._last_params_pub = -math.inf
+
+        self._pub = {name: self.create_publisher(Float64MultiArray, f'/gear/{name}',
+                                                 common.BATCH_QOS)
+                     for name in ('state', 'displacement', 'force', 'poincare')}
+        self._params_pub = self.create_publisher(String, '/gear/params', common.LATCHED_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
+                                               common.DIAGNOSTICS_QOS)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self._stats = {'busy_s': 0.0, 'cpu_s': 0.0, 'sim_s': 0.0, 'samples': 0}
+        self._totals = {'overruns': 0, 'divergences': 0, 'chunks': 0}
+        self._interval_overruns = 0
+        self._interval_divergence = None
+        self._last_diag_wall = time.monotonic()
+        self._last_diag_cpu = time.process_time()
+        self._owed = 0.0                               # nondim time the clock asks for
+        self._last_wall = time.monotonic()
+        self._timer = self.create_timer(1.0 / g('publish_rate').value, self._tick)
+        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+        self._publish_params()
+        self.get_logger().info(
+            f'gear_sim: omega {self._model.omega:g}, time_scale {self._time_scale:g} '
+            f'(mesh {self._scales.mesh_frequency_hz(self._model.omega):.1f} Hz physical, '
+            f'{self._scales.mesh_frequency_hz(self._model.omega) * self._time_scale:.3g} Hz '
+            f'on the wall clock), {self._spp} samples per period')
+
+    # -- parameters ----------------------------------------------------------------------
+    def _declare(self):
+        base = preset('seed')
+        d = common.descriptor
+        self.declare_parameter('preset', 'seed', d(
+            f'named base parameter set ({", ".join(PRESET_NAMES)}); the model parameters '
+            'below override it; read-only after start', read_only=True))
+        base = preset(self.get_parameter('preset').value)
+        for name, (text, rng) in common.MODEL_PARAMETERS.items():
+            self.declare_parameter(name, common.ros_value(base, name), d(text, rng))
+        self.declare_parameter('time_scale', DEFAULT_TIME_SCALE, d(
+            'simulated physical seconds per wall-clock second (1.0 = real time, mesh ~4.9 kHz; '
+            f'default {DEFAULT_TIME_SCALE}: forcing at ~20 Hz on the wall clock)', (1e-6, 10.0)))
+        self.declare_parameter('publish_rate', 50.0, d(
+            'chunks (and messages per topic) per wall-clock second, Hz', (1.0, 1000.0)))
+        self.declare_parameter('steps_per_period', 256, d(
+            'RK4 steps per forcing period (read-only after start)', integer_range=(4, 8192),
+            read_only=True))
+        self.declare_parameter('samples_per_period', 32, d(
+            'published samples per forcing period; must divide steps_per_period',
+            integer_range=(1, 8192)))
+        self.declare_parameter('initial_state', Parameter.Type.DOUBLE_ARRAY, d(
+            'state z1..z6 used at start and by ~/reset; unset or empty: static equilibrium'))
+        self.declare_parameter('ramp_parameter', '', d(
+            f'live ramp of one of {", ".join(RAMPABLE)} (empty: no ramp). Setting it starts the '
+            'ramp from ramp_start to ramp_end over ramp_duration; at the end the parameter '
+            'keeps ramp_end and ramp_parameter is cleared'))
+        self.declare_parameter('ramp_start', float(base.omega),
+                               d('ramp start value', (0.0, 20.0)))
+        self.declare_parameter('ramp_end', float(base.omega), d('ramp end value', (0.0, 20.0)))
+        self.declare_parameter('ramp_duration', 10.0, d('ramp duration, wall-clock s',
+                                                        (1e-3, 1e6)))
+
+    @staticmethod
+    def _checked_state(value):
+        if value is None or len(value) == 0:
+            return None
+        state = np.asarray([float(x) for x in value])
+        if state.shape != (6,) or not np.all(np.isfinite(state)):
+            raise ValueError('initial_state must be 6 finite numbers (z1..z6)')
+        return state
+
+    def _start_state(self, params):
+        return static_equilibrium(params) if self._initial_state is None else self._initial_state
+
+    def _ramp_settings(self, changes, model):
+        """Return the ramp settings after ``changes``; ValueError if an end point is invalid."""
+        def get(name):
+            return changes[name] if name in changes else self.get_parameter(name).value
+        ramp = {'parameter': get('ramp_parameter'), 'start': float(get('ramp_start')),
+                'end': float(get('ramp_end')), 'duration_s': float(get('ramp_duration'))}
+        if ramp['parameter'] not in ('',) + RAMPABLE:
+            raise ValueError(f'ramp_parameter must be empty or one of {", ".join(RAMPABLE)}, '
+                             f'got {ramp["parameter"]!r}')
+        if ramp['parameter']:
+            for key in ('start', 'end'):
+                model.with_changes(**{ramp['parameter']: ramp[key]})
+        return ramp
+
+    def _on_set_parameters(self, parameters):
+        """Validate every change (GearParams does the model's); store it for the next chunk."""
+        changes = {p.name: p.value for p in parameters}
+        try:
+            for name, v in changes.items():
+                if isinstance(v, float) and not math.isfinite(v):
+                    raise ValueError(f'{name} must be finite, got {v!r}')
+            model_changes = {name: common.model_value(name, v) for name, v in changes.items()
+                             if name in common.MODEL_PARAMETERS}
+            model = self._model.with_changes(**model_changes) if model_changes else self._model
+            spp = changes.get('samples_per_period', self._spp)
+            if self._stepper.steps_per_period % spp:
+                raise ValueError(f'samples_per_period must divide steps_per_period '
+                                 f'({self._stepper.steps_per_period}), got {spp}')
+            state = (self._checked_state(changes['initial_state'])
+                     if 'initial_state' in changes else self._initial_state)
+            ramp = self._ramp_settings(changes, model)
+        except (ValueError, TypeError) as exc:
+            self.get_logger().warning(f'rejected parameter change {changes}: {exc}')
+            return SetParametersResult(successful=False, reason=str(exc))
+        if spp != self._spp:
+            self._layout_changed = True
+        self._model, self._spp, self._initial_state = model, spp, state
+        if ramp['parameter'] and ramp['parameter'] != self._ramp['parameter']:
+            self._ramp_started_wall = None            # (re)start at the next chunk
+        self._ramp = ramp
+        self._time_scale = changes.get('time_scale', self._time_scale)
+        if 'publish_rate' in changes:
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(1.0 / changes['publish_rate'], self._tick)
+        self._dirty = True
+        return SetParametersResult(successful=True)
+
+    def _on_reset(self, request, response):
+        self._reset_requested = True
+        response.success = True
+        response.message = 'state re-initialised at the next chunk'
+        return response
+
+    # -- the loop ------------------------------------------------------------------------
+    def _ramped(self, now):
+        """(effective parameters, whether this is a step of a running ramp)."""
+        ramp = self._ramp
+        if not ramp['parameter']:
+            return self._model, False
+        running = self._ramp_started_wall is not None
+        if not running:
+            self._ramp_started_wall = now
+        progress = min(1.0, (now - self._ramp_started_wall) / ramp['duration_s'])
+        value = ramp['start'] + (ramp['end'] - ramp['start']) * progress
+        effective = self._model.with_changes(**{ramp['parameter']: value})
+        if progress >= 1.0:
+            self._ramp_started_wall = None
+            self.set_parameters([Parameter(ramp['parameter'], value=float(ramp['end'])),
+                                 Parameter('ramp_parameter', value='')])
+            self.get_logger().info(f'ramp of {ramp["parameter"]} done at {ramp["end"]:g}')
+        return effective, running
+
+    def _apply_changes(self, now):
+        """Bring the stepper up to date with the parameters, ramp and reset requests."""
+        effective, ramp_step = self._ramped(now)
+        new_epoch = self._layout_changed or self._reset_requested
+        if effective != self._effective:
+            if effective.k33 != self._effective.k33:
+                self._scales = seed_scales(self._design, effective.k33)
+            self._stepper.set_params(effective)
+            self._effective = effective
+            new_epoch = new_epoch or not ramp_step
+        if self._reset_requested:
+            self._reset_state('~/reset called')     # starts a new epoch
+        elif new_epoch:
+            self._new_epoch()
+        elif self._dirty or (ramp_step and now - self._last_params_pub
+                             >= RAMP_PUBLISH_INTERVAL_S):
+            self._publish_params()
+        self._dirty = self._layout_changed = self._reset_requested = False
+
+    def _new_epoch(self):
+        self._epoch += 1
+        self._since_cycle = self._stepper.step_index / self._stepper.steps_per_period
+        self._publish_params()
+
+    def _reset_state(self, why):
+        self._stepper.reset(self._start_state(self._effective),
+                            step_index=self._stepper.step_index)
+        self._resets += 1
+        self._new_epoch()
+        self.get_logger().info(f'state reset ({why}) at t = {self._t:.6g}',
+                               throttle_duration_sec=1.0)
+
+    def _tick(self):
+        now = time.monotonic()
+        cpu0, wall0 = time.process_time(), time.perf_counter()
+        self._apply_changes(now)
+        st = self._stepper
+        h = float(st.h[0])
+        pace = self._time_scale * self._scales.omega_n_rad_s   # nondim time per wall second
+        self._owed += (now - self._last_wall) * pace
+        self._last_wall = now
+        n = int((self._owed - self._t) / h)
+        max_steps = max(1, int(MAX_CHUNK_TICKS * self._timer.timer_period_ns * 1e-9 * pace / h))
+        if n > max_steps:
+            self._totals['overruns'] += 1
+            self._interval_overruns += 1
+            n = max_steps
+            self._owed = self._t + n * h
+        if n <= 0:
+            return
+        k0, t0, s0 = st.step_index, self._t, self._time_s
+        res = st.advance(n, record_every=st.steps_per_period // self._spp)
+        self._t += n * h
+        self._time_s += n * h / self._scales.omega_n_rad_s
+        self._totals['chunks'] += 1
+        if st.diverged()[0]:
+            self._on_divergence()
+        elif res.records.shape[0]:
+            self._publish_chunk(res, k0, t0, s0, h)
+        self._stats['busy_s'] += time.perf_counter() - wall0
+        self._stats['cpu_s'] += time.process_time() - cpu0
+        self._stats['sim_s'] += n * h / self._scales.omega_n_rad_s
+
+    def _publish_chunk(self, res, k0, t0, s0, h):
+        """Publish the chunk's records on every topic that has a subscriber."""
+        N = self._stepper.steps_per_period
+        z = res.records[:, :, 0]
+        offset = (res.record_steps - k0) * h
+        cycle = res.record_steps / N
+        pub = {name: p for name, p in self._pub.items() if p.get_subscription_count() > 0}
+        if 'state' in pub or 'poincare' in pub:
+            state = np.column_stack([t0 + offset, z, cycle])
+            if 'state' in pub:
+                pub['state'].publish(common.batch_message(STATE_CHANNELS, state))
+            on_section = res.record_steps % N == 0
+            if 'poincare' in pub and on_section.any():
+                pub['poincare'].publish(common.batch_message(STATE_CHANNELS, state[on_section]))
+        time_s = s0 + offset / self._scales.omega_n_rad_s
+        if 'displacement' in pub:
+            b_c = self._scales.b_c_m
+            disp = np.column_stack([time_s, z[:, 0] * b_c, z[:, 2] * b_c, z[:, 4] * b_c, cycle])
+            pub['displacement'].publish(common.batch_message(DISPLACEMENT_CHANNELS, disp))
+        if 'force' in pub:
+            f = forces_n(self._effective, z, cycle, self._scales, self._design)
+            pub['force'].publish(common.batch_message(FORCE_CHANNELS,
+                                                      np.column_stack([time_s, f])))
+        self._stats['samples'] += z.shape[0]
+
+    def _on_divergence(self):
+        self._totals['divergences'] += 1
+        self._interval_divergence = f'diverged at t = {self._t:.6g} (omega ' \
+                                    f'{self._effective.omega:g}); state reset'
+        self.get_logger().error(f'numerical divergence: {self._interval_divergence}',
+                                throttle_duration_sec=1.0)
+        self._reset_state('divergence')
+        self._publish_diagnostics()
+
+    # -- outputs -------------------------------------------------------------------------
+    def _params_json(self):
+        """
+        JSON of /gear/params.
+
+        ``params``: GearParams.as_dict() of the effective parameters (ramp applied);
+        ``epoch``: increments whenever the stream stops being one trajectory of one parameter
+        set (a parameter change, a reset, a divergence, a new samples_per_period; not the steps
+        of a live ramp); ``since_cycle``: the forcing cycle from which the epoch holds.
+        """
+        ramp = dict(self._ramp, active=bool(self._ramp['parameter']))
+        return json.dumps({
+            'params': self._effective.as_dict(), 'preset': self.get_parameter('preset').value,
+            'epoch': self._epoch, 'since_cycle': self._since_cycle, 'resets': self._resets,
+            'steps_per_period': self._stepper.steps_per_period,
+            'samples_per_period': self._spp, 'time_scale': self._time_scale,
+            'omega_n_rad_s': self._scales.omega_n_rad_s, 'b_c_m': self._scales.b_c_m,
+            'mesh_frequency_hz': self._scales.mesh_frequency_hz(self._effective.omega),
+            'ramp': ramp})
+
+    def _publish_params(self):
+        self._params_pub.publish(String(data=self._params_json()))
+        self._last_params_pub = time.monotonic()
+
+    def _publish_diagnostics(self):
+        now, cpu = time.monotonic(), time.process_time()
+        wall = max(now - self._last_diag_wall, 1e-9)
+        s = self._stats
+        sim_s = s['sim_s']
+        level, message = DiagnosticStatus.OK, 'running'
+        if self._interval_overruns:
+            level, message = DiagnosticStatus.WARN, \
+                f'{self._interval_overruns} overrun(s): simulated time fell behind the clock'
+        if self._interval_divergence:
+            level, message = DiagnosticStatus.ERROR, self._interval_divergence
+        values = {
+            'time_scale': self._time_scale,
+            'real_time_factor': sim_s / wall / self._time_scale,
+            'busy_fraction': s['busy_s'] / wall,
+            'cpu_fraction': (cpu - self._last_diag_cpu) / wall,
+            'busy_s_per_sim_s': s['busy_s'] / sim_s if sim_s > 0 else float('nan'),
+            'samples_per_s': s['samples'] / wall,
+            'overruns': self._totals['overruns'], 'divergences': self._totals['divergences'],
+            'resets': self._resets, 'epoch': self._epoch, 't': self._t,
+            'sim_time_s': self._time_s, 'omega': self._effective.omega,
+            'backlash': self._effective.backlash,
+            'mesh_frequency_hz': self._scales.mesh_frequency_hz(self._effective.omega),
+        }
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [common.status('gear_sim: simulation', level, message, values)]
+        self._diag_pub.publish(arr)
+        self._stats = {'busy_s': 0.0, 'cpu_s': 0.0, 'sim_s': 0.0, 'samples': 0}
+        self._interval_overruns, self._interval_divergence = 0, None
+        self._last_diag_wall, self._last_diag_cpu = now, cpu
+
+
+def main(args=None):
+    return common.run(GearSim, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,318 @@
+"""
+End to end with real processes: gear_sim and gear_monitor as subprocesses, a test client node.
+
+The pair runs fast (time_scale 0.05: ~250 forcing periods per wall second) with short windows
+(40 periods, hop 10) so that every alert arrives within seconds. Tests run in file order on one
+pair of processes; the last ones stop them. Discovery is waited for, never slept through.
+"""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
+from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from gear_twin.nodes import common  # noqa: E402
+from gear_twin.nodes.monitor import STATUS_NAME  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DOMAIN_ID = 1 + os.getpid() % 100
+SIM_ARGS = ['-p', 'time_scale:=0.05', '-p', 'omega:=2.6', '-p', 'samples_per_period:=16',
+            '-p', 'publish_rate:=50.0']
+WINDOW, HOP, HYSTERESIS = 40, 10, 2
+MONITOR_ARGS = ['-p', f'window_periods:={WINDOW}', '-p', f'hop_periods:={HOP}',
+                '-p', f'hysteresis_windows:={HYSTERESIS}', '-p', 'stale_timeout:=1.5',
+                '-p', 'analysis_rate:=50.0']
+STARTUP_S = 120.0   # first start compiles the numba kernels when the cache is cold
+
+
+def node_env():
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONPATH=ROOT + os.pathsep + env.get('PYTHONPATH', ''),
+               NUMBA_CACHE_DIR=env.get('NUMBA_CACHE_DIR', os.path.join(ROOT, '.cache', 'numba')),
+               ROS_LOG_DIR=env.get('ROS_LOG_DIR', os.path.join(ROOT, '.cache', 'ros_log')),
+               PYTHONUNBUFFERED='1')
+    return env
+
+
+def start(module, args, log_dir):
+    log = open(os.path.join(log_dir, module.rsplit('.', 1)[-1] + '.log'), 'w')
+    proc = subprocess.Popen([sys.executable, '-m', module, '--ros-args', *args], cwd=ROOT,
+                            env=node_env(), stdout=log, stderr=subprocess.STDOUT)
+    proc.log_path = log.name
+    return proc
+
+
+def stop(proc, sig, timeout=20.0):
+    """Send ``sig``; return the exit code (kills and fails on a hang)."""
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    try:
+        return proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        pytest.fail(f'{proc.args[2]} did not exit within {timeout} s of {sig!r}')
+
+
+def wait_for(predicate, timeout, what):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.02)
+    pytest.fail(f'timed out after {timeout} s waiting for {what}')
+
+
+class Client:
+    """Test node: records every message of the twin's topics (spun in a background thread)."""
+
+    def __init__(self):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=DOMAIN_ID)
+        self.node = rclpy.create_node('gear_twin_test_client', context=self.context)
+        self.lock = threading.Lock()
+        self.batches = {name: [] for name in ('state', 'displacement', 'force', 'poincare')}
+        self.params, self.diagnostics, self.regimes = [], [], []
+        for name in self.batches:
+            self.node.create_subscription(Float64MultiArray, f'/gear/{name}',
+                                          self._recorder(self.batches[name]), common.BATCH_QOS)
+        self.node.create_subscription(String, '/gear/params', self._recorder(self.params),
+                                      common.LATCHED_QOS)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                      self._recorder(self.diagnostics), 50)
+        self.node.create_subscription(DiagnosticStatus, '/gear/regime',
+                                      self._recorder(self.regimes), common.LATCHED_QOS)
+        self.set_client = self.node.create_client(SetParameters, '/gear_sim/set_parameters')
+        self.reset_client = self.node.create_client(Trigger, '/gear_sim/reset')
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.running = True
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while self.running and self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:       # shutdown while waiting
+                break
+
+    def _recorder(self, store):
+        def record(msg):
+            with self.lock:
+                store.append((time.monotonic(), msg))
+        return record
+
+    def since(self, store, t0):
+        with self.lock:
+            return [m for t, m in store if t >= t0]
+
+    def statuses(self, name, t0=0.0):
+        """(arrival time, DiagnosticStatus) of every /diagnostics status called ``name``."""
+        with self.lock:
+            return [(t, s) for t, arr in self.diagnostics if t >= t0
+                    for s in arr.status if s.name == name]
+
+    def call(self, client, request, timeout=10.0):
+        assert client.wait_for_service(timeout_sec=timeout), f'{client.srv_name} not available'
+        future = client.call_async(request)
+        wait_for(future.done, timeout, f'a reply from {client.srv_name}')
+        return future.result()
+
+    def set_parameter(self, name, value):
+        if isinstance(value, bool):
+            pv = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
+        elif isinstance(value, int):
+            pv = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
+        elif isinstance(value, float):
+            pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+        elif isinstance(value, str):
+            pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+        elif isinstance(value, list):
+            pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                double_array_value=value)
+        else:
+            raise TypeError(value)
+        request = SetParameters.Request(parameters=[ParameterMsg(name=name, value=pv)])
+        (result,) = self.call(self.set_client, request).results
+        return result
+
+    def close(self):
+        self.running = False
+        self.thread.join(5.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def values(status):
+    return {kv.key: kv.value for kv in status.values}
+
+
+def latest_params(client):
+    with client.lock:
+        return json.loads(client.params[-1][1].data)
+
+
+@pytest.fixture(scope='module')
+def twin(tmp_path_factory):
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    log_dir = str(tmp_path_factory.mktemp('ros_nodes'))
+    client = Client()
+    sim = start('gear_twin.nodes.sim', SIM_ARGS, log_dir)
+    monitor = start('gear_twin.nodes.monitor', MONITOR_ARGS, log_dir)
+    procs = {'sim': sim, 'monitor': monitor}
+    try:
+        wait_for(lambda: len(client.batches['state']) >= 3 or sim.poll() is not None,
+                 STARTUP_S, 'the first /gear/state batches')
+        assert sim.poll() is None, open(sim.log_path).read()
+        yield client, procs
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        client.close()
+
+
+def test_batches_have_the_documented_layout_and_continuous_time(twin):
+    client, _ = twin
+    t0 = time.monotonic()
+    wait_for(lambda: len(client.since(client.batches['state'], t0)) >= 10, 10, '10 batches')
+    msgs = client.since(client.batches['state'], t0)
+    spp = latest_params(client)['samples_per_period']
+    rows = []
+    for msg in msgs:
+        assert [d.label for d in msg.layout.dim][0] == 'sample'
+        channels, r = common.read_batch(msg)
+        assert channels == ['t', 'z1', 'z2', 'z3', 'z4', 'z5', 'z6', 'cycle']
+        assert msg.layout.dim[0].stride == r.size and msg.layout.dim[1].stride == 8
+        rows.append(r)
+    rows = np.concatenate(rows)
+    dc = np.diff(rows[:, 7])
+    dt = np.diff(rows[:, 0])
+    assert np.allclose(dc, 1.0 / spp, atol=1e-9), 'a sample is missing or repeated'
+    assert np.all(dt > 0) and np.allclose(dt, dt[0], rtol=1e-6), 'time is not continuous'
+    period_t = 2 * math.pi / latest_params(client)['params']['omega']
+    assert dt[0] == pytest.approx(period_t / spp, rel=1e-9)
+    for name, first in (('displacement', 'time_s,y_g1_m,y_g2_m,p_m,cycle'),
+                        ('force', 'time_s,mesh_force_n,bearing_force_1_n,bearing_force_2_n,'
+                                  'load_factor'),
+                        ('poincare', 't,z1,z2,z3,z4,z5,z6,cycle')):
+        wait_for(lambda: client.batches[name], 10, f'/gear/{name}')
+        channels, r = common.read_batch(client.batches[name][-1][1])
+        assert ','.join(channels) == first
+        assert np.all(np.isfinite(r))
+    _, sec = common.read_batch(client.batches['poincare'][-1][1])
+    assert np.allclose(sec[:, 7], np.round(sec[:, 7]))
+
+
+def test_periodic_setting_gives_ok(twin):
+    client, _ = twin
+    t0 = time.monotonic()
+    status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t0)
+                               if s.level == DiagnosticStatus.OK], 40, 'an OK regime status')[-1]
+    assert status.message == 'periodic'
+    assert values(status)['omega'] == '2.6'
+
+
+def test_invalid_values_are_rejected_with_a_reason_and_the_stream_goes_on(twin):
+    client, procs = twin
+    for name, value, words in (('omega', float('nan'), 'omega'),
+                               ('omega', -1.0, 'omega'),
+                               ('backlash', float('inf'), 'backlash'),
+                               ('omega', 'fast', 'type'),
+                               ('stiffness_harmonics', [0.7, 0.0, 0.6, 0.0], 'amplitudes'),
+                               ('samples_per_period', 7, 'divide')):
+        result = client.set_parameter(name, value)
+        assert not result.successful, (name, value)
+        assert words in result.reason, (name, value, result.reason)
+    t0 = time.monotonic()
+    wait_for(lambda: len(client.since(client.batches['state'], t0)) >= 5, 10,
+             'batches after the rejected changes')
+    assert procs['sim'].poll() is None
+    assert latest_params(client)['params']['omega'] == 2.6
+
+
+def test_live_omega_change_switches_the_alert(twin):
+    client, _ = twin
+    epoch = latest_params(client)['epoch']
+    t0 = time.monotonic()
+    assert client.set_parameter('omega', 2.2).successful
+    wait_for(lambda: latest_params(client)['epoch'] > epoch, 10, 'the new /gear/params')
+    status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t0)
+                               if s.level == DiagnosticStatus.ERROR], 30, 'ERROR')[-1]
+    assert status.message == 'chaotic'
+    # The alert changes after HYSTERESIS chaotic windows of the new epoch (allow two windows
+    # that read intermittent, as finite windows of chaos sometimes do).
+    assert int(values(status)['windows_since_reset']) <= HYSTERESIS + 2, values(status)
+    assert values(status)['omega'] == '2.2'
+    # and back into a periodic regime (omega 3.0 leaves the chaotic transient in ~150 periods)
+    t1 = time.monotonic()
+    assert client.set_parameter('omega', 3.0).successful
+    status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t1)
+                               if s.level == DiagnosticStatus.OK], 40, 'OK again')[-1]
+    assert status.message == 'periodic'
+
+
+def test_reset_service_starts_a_new_epoch(twin):
+    client, _ = twin
+    before = latest_params(client)
+    reply = client.call(client.reset_client, Trigger.Request())
+    assert reply.success
+    wait_for(lambda: latest_params(client)['resets'] == before['resets'] + 1, 10, 'the reset')
+    assert latest_params(client)['epoch'] > before['epoch']
+
+
+def test_monitor_goes_stale_after_the_sim_stops(twin):
+    client, procs = twin
+    assert stop(procs['sim'], signal.SIGINT) == 0
+    t0 = time.monotonic()
+    status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t0)
+                               if s.level == DiagnosticStatus.STALE], 10, 'STALE')[-1]
+    assert 'no data' in status.message
+
+
+def test_monitor_exits_cleanly_on_sigterm(twin):
+    _, procs = twin
+    assert stop(procs['monitor'], signal.SIGTERM) == 0
+
+
+@pytest.mark.parametrize('module, sig', [('gear_twin.nodes.sim', signal.SIGTERM),
+                                         ('gear_twin.nodes.monitor', signal.SIGINT)])
+def test_other_signal_exits_cleanly(twin, tmp_path, module, sig):
+    client, procs = twin
+    assert all(p.poll() is not None for p in procs.values())   # the earlier tests stopped them
+    name = 'gear_sim: simulation' if module.endswith('sim') else STATUS_NAME
+    t0 = time.monotonic()
+    proc = start(module, [], str(tmp_path))
+    try:
+        wait_for(lambda: client.statuses(name, t0) or proc.poll() is not None, STARTUP_S,
+                 f'{module} running')
+        assert proc.poll() is None, open(proc.log_path).read()
+        assert stop(proc, sig) == 0, open(proc.log_path).read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

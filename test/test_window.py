@@ -1,0 +1,50 @@
+"""The monitor's window analysis against the study's batch analysis of the same trajectory."""
+
+import numpy as np
+import pytest
+
+from gear_twin.core.params import preset
+from gear_twin.core.stepper import GearStepper
+from gear_twin.core.study import StudySettings, analyse_points
+from gear_twin.core.window import analyse_window, section_indices
+
+
+def _received(p, periods, samples_per_period=8, transient=400):
+    """Make what the sim would publish: states and forcing cycles after a transient."""
+    s = GearStepper(p, 256)
+    s.advance_periods(transient)
+    start = s.state
+    res = s.advance_periods(periods, record_every=256 // samples_per_period)
+    cycles = res.record_steps / 256.0
+    states = np.concatenate([start[None], res.records[:, :, 0]])
+    return states, np.concatenate([[transient], cycles]), start
+
+
+@pytest.mark.parametrize('omega, regime', [(2.21, 'chaotic'), (2.6, 'periodic')])
+def test_window_matches_the_batch_analysis(omega, regime):
+    p = preset().with_changes(omega=omega)
+    states, cycles, start = _received(p, 64)
+    win = analyse_window(p, 256, states, cycles)
+    (batch,) = analyse_points([p], StudySettings(transient_periods=0, record_periods=64),
+                              state=start)
+    assert win.regime == regime == batch.regime
+    # Same trajectory, same tangent vectors: the exponents agree to rounding.
+    assert win.lle == pytest.approx(batch.lle, abs=1e-9)
+    assert win.lle_mesh == pytest.approx(batch.lle_mesh, abs=1e-9)
+    # The twin's one-period prediction reproduces the plant exactly when they are the same model.
+    assert np.max(win.residual) < 1e-12
+
+
+def test_residual_grows_when_the_plant_drifts():
+    p = preset().with_changes(omega=2.6)
+    states, cycles, _ = _received(p, 40)
+    drifted = analyse_window(p.with_changes(k33=p.k33 * 1.01), 256, states, cycles)
+    assert np.median(drifted.residual) > 1e-4
+
+
+def test_short_window_and_section_indices():
+    p = preset()
+    states, cycles, _ = _received(p, 10)
+    assert section_indices(cycles).size == 11
+    with pytest.raises(ValueError, match='section samples'):
+        analyse_window(p, 256, states, cycles)

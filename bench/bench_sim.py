@@ -165,7 +165,7 @@ def bench_realtime(client, seconds, spp, steps, rate):
 
 def bench_latency(client, repeats):
     sim = start('gear_twin.nodes.sim', ['-p', 'time_scale:=0.05', '-p', 'omega:=2.6'])
-    mon = start('gear_twin.nodes.monitor', ['-p', 'analysis_rate:=50.0'])
+    mon = start('gear_twin.nodes.monitor', [])
     out = []
     try:
         for _ in range(repeats):

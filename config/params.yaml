@@ -20,4 +20,3 @@ gear_monitor:
     hop_periods: 16            # forcing periods between windows
     hysteresis_windows: 2      # windows a regime must hold before the alert changes
     stale_timeout: 2.0         # wall-clock s without /gear/state -> STALE
-    analysis_rate: 20.0        # Hz: how often the monitor checks for a due window

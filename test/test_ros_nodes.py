@@ -39,8 +39,7 @@ SIM_ARGS = ['-p', 'time_scale:=0.05', '-p', 'omega:=2.6', '-p', 'samples_per_per
             '-p', 'publish_rate:=50.0']
 WINDOW, HOP, HYSTERESIS = 40, 10, 2
 MONITOR_ARGS = ['-p', f'window_periods:={WINDOW}', '-p', f'hop_periods:={HOP}',
-                '-p', f'hysteresis_windows:={HYSTERESIS}', '-p', 'stale_timeout:=1.5',
-                '-p', 'analysis_rate:=50.0']
+                '-p', f'hysteresis_windows:={HYSTERESIS}', '-p', 'stale_timeout:=1.5']
 STARTUP_S = 120.0   # first start compiles the numba kernels when the cache is cold
 
 

@@ -48,3 +48,37 @@ def test_short_window_and_section_indices():
     assert section_indices(cycles).size == 11
     with pytest.raises(ValueError, match='section samples'):
         analyse_window(p, 256, states, cycles)
+
+
+def _rows(p, periods, samples_per_period=8, transient=300):
+    states, cycles, _ = _received(p, periods, samples_per_period, transient)
+    t = cycles * 2 * np.pi / p.omega
+    return np.column_stack([t, states, cycles])
+
+
+def test_tracker_is_data_driven_and_resets_on_gaps():
+    from gear_twin.core.window import WindowTracker
+    p = preset().with_changes(omega=2.21)
+    rows = _rows(p, 100)
+
+    def run(chunks):
+        tr = WindowTracker(window_periods=30, hop_periods=10, hysteresis_windows=2)
+        tr.set_params(p, 256, 8, epoch=0, since_cycle=0.0)
+        events = [e for c in chunks for e in tr.add(c)]
+        return tr, events
+
+    tr_all, all_at_once = run([rows])
+    _, in_pieces = run(np.array_split(rows, 37))
+    assert [e.t_end for e in all_at_once] == [e.t_end for e in in_pieces]
+    assert [e.result.lle for e in all_at_once] == [e.result.lle for e in in_pieces]
+    assert len(all_at_once) == 1 + (100 - 30) // 10
+    # The alert changes only after two consecutive windows agree.
+    assert all_at_once[0].alert is None
+    changes = [i for i, e in enumerate(all_at_once) if e.alert_changed]
+    assert changes and all(all_at_once[i - 1].result.regime == all_at_once[i].result.regime
+                           == all_at_once[i].alert for i in changes)
+    assert tr_all.alert in ('chaotic', 'intermittent')
+    # A gap (a dropped batch) restarts the window instead of spanning it.
+    tr_gap, with_gap = run([rows[:400], rows[420:]])
+    assert any('not continuous' in why for why in tr_gap.resets)
+    assert all(np.allclose(np.diff(e.rows[:, 7]), 1 / 8) for e in with_gap)

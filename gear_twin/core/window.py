@@ -133,3 +133,153 @@ def analyse_window(params, steps_per_period, states, cycles, period_rtol=DEFAULT
     return WindowResult(reg.regime, reg.period, reg.confidence, reg.reason, float(lle),
                         float(lle2), exps.lle_mesh, float(ind.zero_one), int(idx.size - 1),
                         scale, exps.residual)
+
+
+STATE_COLUMNS = ('t',) + tuple(f'z{i}' for i in range(1, 7)) + ('cycle',)
+"""Row layout the tracker takes: nondimensional time, the state, the forcing cycle."""
+CYCLE_TOL = 1e-6
+
+
+@dataclass
+class WindowEvent:
+    """One analysed window: its result, its rows (n, 8) and the alert after hysteresis."""
+
+    result: WindowResult
+    rows: np.ndarray = field(repr=False)
+    section: np.ndarray = field(repr=False)   # indices of the section samples within rows
+    alert: object                             # regime name after hysteresis, None undecided
+    alert_changed: bool
+
+    @property
+    def t_start(self):
+        return float(self.rows[0, 0])
+
+    @property
+    def t_end(self):
+        return float(self.rows[-1, 0])
+
+
+class WindowTracker:
+    """
+    Sliding-window regime tracking over a received sample stream: the monitor's logic.
+
+    Feed parameter announcements (``set_params``) and sample rows (``add``, layout
+    STATE_COLUMNS) in arrival order; ``add`` returns the WindowEvents that became due, one per
+    ``hop_periods`` forcing periods once ``window_periods`` are held. The decision depends on
+    the data only (not on wall-clock timing), so a recording replayed through a tracker gives the
+    windows and alerts the live monitor gave. The window restarts on a new parameter epoch and
+    when the stream is not continuous (cycle step other than 1 / samples_per_period, or time not
+    increasing); ``resets`` lists the reasons. An alert changes only after ``hysteresis_windows``
+    consecutive windows agree.
+    """
+
+    def __init__(self, window_periods=64, hop_periods=16, hysteresis_windows=2,
+                 period_rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PERIOD):
+        if window_periods < MIN_WINDOW_PERIODS:
+            raise ValueError(f'window_periods must be >= {MIN_WINDOW_PERIODS}')
+        if hop_periods < 1 or hysteresis_windows < 1:
+            raise ValueError('hop_periods and hysteresis_windows must be >= 1')
+        self.window_periods, self.hop_periods = int(window_periods), int(hop_periods)
+        self.hysteresis_windows = int(hysteresis_windows)
+        self.period_rtol, self.max_period = period_rtol, max_period
+        self.params = None
+        self.steps_per_period = None
+        self.samples_per_period = None
+        self.since_cycle = 0.0
+        self.epoch = None
+        self.alert = None
+        self.resets = []
+        self.windows = 0
+        self.windows_since_reset = 0
+        self._shadow = None
+        self._candidate, self._count = None, 0
+        self._clear()
+
+    def _clear(self):
+        self._rows = np.empty((0, len(STATE_COLUMNS)))
+        self._last_end = None
+
+    def reset(self, why, clear_alert=False):
+        """Empty the window (and forget the alert with ``clear_alert``); record why."""
+        self.resets.append(why)
+        self.windows_since_reset = 0
+        self._clear()
+        self._candidate, self._count = None, 0
+        if clear_alert:
+            self.alert = None
+
+    def set_params(self, params, steps_per_period, samples_per_period, epoch=None,
+                   since_cycle=0.0):
+        """Announce the plant's parameters; a new ``epoch`` restarts the window."""
+        if steps_per_period % samples_per_period:
+            raise ValueError('samples_per_period must divide steps_per_period')
+        new_epoch = self.params is None or epoch != self.epoch
+        self.params, self.epoch = params, epoch
+        self.steps_per_period, self.samples_per_period = steps_per_period, samples_per_period
+        self.since_cycle = since_cycle
+        if self._shadow is None or self._shadow.steps_per_period != steps_per_period:
+            self._shadow = GearStepper(params, steps_per_period)
+        if new_epoch:
+            self.reset(f'new parameters (epoch {epoch}, omega {params.omega:g}, backlash '
+                       f'{params.backlash:g}) from cycle {since_cycle:g}')
+
+    def add(self, rows):
+        """Append rows (n, 8) and return the WindowEvents now due (possibly none)."""
+        rows = np.asarray(rows, dtype=float).reshape(-1, len(STATE_COLUMNS))
+        if self.params is None:
+            return []
+        rows = rows[rows[:, 7] >= self.since_cycle - CYCLE_TOL]
+        if rows.shape[0] == 0:
+            return []
+        step = 1.0 / self.samples_per_period
+        joined = np.concatenate([self._rows[-1:], rows])
+        dc, dt = np.diff(joined[:, 7]), np.diff(joined[:, 0])
+        bad = np.flatnonzero((np.abs(dc - step) > CYCLE_TOL) | ~(dt > 0))
+        if bad.size:
+            j = bad[-1]
+            self.reset(f'sample stream not continuous: cycle {joined[j, 7]:.6g} -> '
+                       f'{joined[j + 1, 7]:.6g}, t {joined[j, 0]:.6g} -> {joined[j + 1, 0]:.6g} '
+                       f'(expected a cycle step of {step:g})')
+            self._rows = joined[j + 1:]
+        else:
+            self._rows = np.concatenate([self._rows, rows])
+        events = []
+        while True:
+            event = self._next_window()
+            if event is None:
+                break
+            events.append(event)
+        keep = (self.window_periods + 2) * self.samples_per_period
+        if self._rows.shape[0] > 2 * keep:
+            self._rows = self._rows[-keep:]
+        return events
+
+    def _next_window(self):
+        """Analyse the earliest due window: the first one, then every hop_periods periods."""
+        sec = section_indices(self._rows[:, 7])
+        W = self.window_periods
+        if sec.size < W + 1:
+            return None
+        if self._last_end is None:
+            end = W
+        else:
+            cycles = self._rows[sec, 7]
+            due = np.flatnonzero(cycles >= self._last_end + self.hop_periods - CYCLE_TOL)
+            if due.size == 0 or due[0] < W:
+                return None
+            end = due[0]
+        window = self._rows[sec[end - W]:sec[end] + 1]
+        self._last_end = float(self._rows[sec[end], 7])
+        result = analyse_window(self.params, self.steps_per_period, window[:, 1:7], window[:, 7],
+                                self.period_rtol, self.max_period, stepper=self._shadow)
+        self.windows += 1
+        self.windows_since_reset += 1
+        if result.regime == self._candidate:
+            self._count += 1
+        else:
+            self._candidate, self._count = result.regime, 1
+        changed = self._count >= self.hysteresis_windows and result.regime != self.alert
+        if changed:
+            self.alert = result.regime
+        return WindowEvent(result, window, sec[end - W:end + 1] - sec[end - W], self.alert,
+                           changed)

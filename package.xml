@@ -21,7 +21,10 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- Not in rosdep's base keys: installed from PyPI (requirements.txt). -->
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
+  <!-- Not in rosdep's base keys: numba, mcap, mcap-ros2-support, rerun-sdk and dask come from
+       PyPI (requirements.txt). -->
   <exec_depend>python3-numba</exec_depend>
 
   <test_depend>ament_flake8</test_depend>

@@ -13,6 +13,7 @@ import sys
 
 import numpy as np
 
+from .core.calibration import HYPOTHESES
 from .core.params import PRESET_NAMES, preset
 from .core.study import SWEEP_MODES, StudySettings, analyse_points, sweep, sweep_values
 
@@ -44,6 +45,14 @@ def _add_study_options(p):
     p.add_argument('--json', action='store_true', help='print a machine-readable summary')
 
 
+def _add_distributed_options(p, default_local):
+    p.add_argument('--scheduler', default=None, metavar='ADDRESS',
+                   help='dask scheduler address (default: a LocalCluster'
+                        + ('' if default_local else ' with --workers') + ')')
+    p.add_argument('--workers', type=int, default=None,
+                   help='LocalCluster worker processes (default: one per CPU)')
+
+
 def build_parser():
     parser = _Parser(prog='gear-twin', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
@@ -64,9 +73,46 @@ def build_parser():
     sw.add_argument('--mode', choices=SWEEP_MODES, default='fresh',
                     help='fresh initial conditions, or continuation up/down')
     sw.add_argument('--no-progress', action='store_true', help='no progress bar')
+    _add_distributed_options(sw, default_local=False)
     _add_study_options(sw)
 
-    for name in ('sim', 'monitor'):
+    mp = sub.add_parser('map', help='2-D regime map over (omega, backlash) on a dask cluster')
+    mp.add_argument('--omega', type=_finite, nargs=2, default=(2.2, 3.1), metavar=('LO', 'HI'))
+    mp.add_argument('--backlash', type=_finite, nargs=2, default=(0.04, 1.2),
+                    metavar=('LO', 'HI'), help='log-spaced')
+    mp.add_argument('--points', type=int, nargs=2, default=(46, 41), metavar=('N_OMEGA', 'N_B'))
+    mp.add_argument('--no-progress', action='store_true', help='no progress bar')
+    _add_distributed_options(mp, default_local=True)
+    _add_study_options(mp)
+
+    cal = sub.add_parser('calibrate', help="search the source's omitted constants against its "
+                                           'published tables')
+    cal.add_argument('--hypothesis', nargs='+', default=list(HYPOTHESES), choices=HYPOTHESES)
+    cal.add_argument('--results', default='calibration/results.jsonl',
+                     help='JSON-lines results file (resumed if it exists)')
+    cal.add_argument('--chunk', type=int, default=2, help='candidates per task')
+    cal.add_argument('--limit', type=int, default=None, help='evaluate at most N new candidates')
+    cal.add_argument('--top', type=int, default=5, help='candidates listed per hypothesis')
+    cal.add_argument('--no-progress', action='store_true', help='no progress bar')
+    cal.add_argument('--json', action='store_true', help='print the ranking as JSON')
+    _add_distributed_options(cal, default_local=True)
+
+    rp = sub.add_parser('replay', help='re-analyse a recording (.mcap or rosbag2 directory)')
+    rp.add_argument('log', help='bare .mcap file or rosbag2 directory')
+    rp.add_argument('--window-periods', type=int, default=64)
+    rp.add_argument('--hop-periods', type=int, default=16)
+    rp.add_argument('--hysteresis-windows', type=int, default=2)
+    rp.add_argument('--remap', nargs='*', default=[], metavar='FROM:=TO',
+                    help='topic remapping, e.g. /plant/state:=/gear/state')
+    rp.add_argument('--csv', default=None, help='write the timeline as CSV')
+    rp.add_argument('--out-json', default=None, help='write the timeline as JSON')
+    rp.add_argument('--json', action='store_true', help='print the timeline as JSON')
+    rp.add_argument('--rerun', default=None, metavar='OUT.rrd', help='export to Rerun')
+    rp.add_argument('--publish', action='store_true',
+                    help='republish to the original topics with /clock (like ros2 bag play)')
+    rp.add_argument('--rate', type=_finite, default=1.0, help='playback rate for --publish')
+
+    for name in ('sim', 'monitor', 'record', 'viz'):
         ros = sub.add_parser(name, help=f'run the ROS 2 {name} node (same as ros2 run gear_twin '
                                         f'{name})', add_help=False)
         ros.add_argument('ros_args', nargs=argparse.REMAINDER)
@@ -139,6 +185,122 @@ def _write_sweep(out, name, values, results):
                         f'{r.lle_mesh:.6g}', r.confidence, maxima])
 
 
+def _progress(args, total, unit, desc):
+    if args.no_progress:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, unit=unit, desc=desc, file=sys.stderr)
+
+
+def _distributed_sweep(args, base, values, settings, bar):
+    from functools import partial
+    from .distributed import chunked, run_chunks
+    if args.mode != 'fresh':
+        raise ValueError('continuation sweeps are sequential: use --mode fresh with --scheduler')
+    params = [base.with_changes(**{args.parameter: float(v)}) for v in values]
+    chunks = chunked(params, max(len(params) // (4 * (args.workers or os.cpu_count())), 1))
+    parts = [None] * len(chunks)
+    for i, res in run_chunks(partial(analyse_points, settings=settings), chunks,
+                             args.scheduler, args.workers):
+        parts[i] = res
+        if bar:
+            bar.update(bar.total * len(res) / len(params))
+    return [r for part in parts for r in part]
+
+
+def run_map(args):
+    from .core.published import STUDIES
+    from . import regime_map
+    base = preset(args.preset).with_changes(bearing_clearances=bool(args.bearing_clearances))
+    for lo, hi, name in ((*args.omega, 'omega'), (*args.backlash, 'backlash')):
+        sweep_values(name, lo, hi, 2)
+    if min(args.points) < 2:
+        raise ValueError('--points must be >= 2 in both directions')
+    omegas = np.linspace(*args.omega, args.points[0])
+    if args.backlash[0] <= 0:
+        raise ValueError('--backlash range must be > 0 (log-spaced)')
+    backlashes = np.geomspace(*args.backlash, args.points[1])
+    bar = _progress(args, omegas.size * backlashes.size, 'point', 'regime map')
+    try:
+        codes, periods, lle = regime_map.compute(base, omegas, backlashes, _settings(args),
+                                                 args.scheduler, args.workers,
+                                                 progress=bar.update if bar else None)
+    finally:
+        if bar:
+            bar.close()
+    out = _out_dir(args) or '.'
+    np.savez_compressed(os.path.join(out, 'regime_map.npz'), omega=omegas, backlash=backlashes,
+                        regime=codes, period=periods, lle=lle)
+    regime_map.figure(omegas, backlashes, codes, periods, os.path.join(out, 'regime_map.png'),
+                      STUDIES)
+    from .io.rerun_log import log_regime_map
+    log_regime_map(omegas, backlashes, codes, periods, lle, os.path.join(out, 'regime_map.rrd'))
+    print(f'regime map {codes.shape[1]} x {codes.shape[0]} written to {out}/regime_map.'
+          '{npz,png,rrd}')
+    return 0
+
+
+def run_calibrate(args):
+    from . import calibrate
+    from .core.calibration import search_space
+    os.makedirs(os.path.dirname(os.path.abspath(args.results)), exist_ok=True)
+    total = sum(len(search_space(h)) for h in args.hypothesis)
+    bar = _progress(args, total, 'candidate', 'calibrate')
+    if bar:
+        bar.update(len({r['key'] for r in calibrate.load(args.results)}))
+    try:
+        records = calibrate.run(args.hypothesis, args.results, args.scheduler, args.workers,
+                                args.chunk, progress=bar.update if bar else None,
+                                limit=args.limit)
+    finally:
+        if bar:
+            bar.close()
+    ranking = {h: calibrate.ranking(records, h)[:args.top] for h in args.hypothesis}
+    if args.json:
+        keys = ('key', 'score', 's_samples', 's_grid', 'boundary_distance')
+        print(json.dumps({h: [{k: r[k] for k in keys} for r in rs]
+                          for h, rs in ranking.items()}))
+        return 0
+    rejected = sum(1 for r in records if r.get('rejected'))
+    print(f'{len(records)} candidates in {args.results} ({rejected} rejected as implausible)')
+    for h, rs in ranking.items():
+        print(f'hypothesis {h}: best {len(rs)}')
+        for r in rs:
+            print(f"  {r['score']:.3f}  samples {r['s_samples']:.2f}  grid {r['s_grid']:.2f}  "
+                  f"boundaries {r['boundary_distance']:.2f}  {r['key']}")
+    return 0
+
+
+def run_replay(args):
+    from .replay import format_table, replay, write_outputs
+    remap = {}
+    for item in args.remap:
+        if ':=' not in item:
+            raise ValueError(f'--remap takes FROM:=TO, got {item!r}')
+        src, dst = item.split(':=', 1)
+        remap[src] = dst
+    if args.publish:
+        from .nodes.replay import main as publish_main
+        return publish_main(args.log, args.rate, remap)
+    result = replay(args.log, args.window_periods, args.hop_periods, args.hysteresis_windows,
+                    remap=remap)
+    write_outputs(result, args.csv, args.out_json)
+    if args.rerun:
+        from .io.rerun_log import log_recording
+        log_recording(args.log, args.rerun, remap=remap)
+    if args.json:
+        print(json.dumps(result.timeline_json()))
+    else:
+        print(format_table(result))
+        speed = result.sim_seconds and result.log_seconds / max(result.wall_seconds, 1e-9)
+        print(f'{result.windows} windows, {len(result.resets)} window resets; '
+              f'{result.log_seconds:.1f} s of recording analysed in {result.wall_seconds:.2f} s '
+              f'({speed:.0f}x real time)')
+    if not result.report.ok:
+        print(f'gear-twin replay: warning: {result.report}', file=sys.stderr)
+    return 0 if result.report.messages else 2
+
+
 def run_sweep(args):
     from .plots import sweep_figure
     values = sweep_values(args.parameter, args.start, args.stop, args.points)
@@ -146,13 +308,13 @@ def run_sweep(args):
     settings = _settings(args)
     total = (settings.transient_periods + settings.record_periods) * (
         1 if args.mode == 'fresh' else len(values))
-    bar = None
-    if not args.no_progress:
-        from tqdm import tqdm
-        bar = tqdm(total=total, unit='period', desc=f'sweep {args.parameter}', file=sys.stderr)
+    bar = _progress(args, total, 'period', f'sweep {args.parameter}')
     try:
-        results = sweep(base, args.parameter, values, settings, args.mode,
-                        progress=bar.update if bar else None)
+        if args.scheduler or args.workers:
+            results = _distributed_sweep(args, base, values, settings, bar)
+        else:
+            results = sweep(base, args.parameter, values, settings, args.mode,
+                            progress=bar.update if bar else None)
     finally:
         if bar:
             bar.close()
@@ -172,15 +334,17 @@ def run_sweep(args):
 
 
 def run_ros(args):
-    from .nodes import monitor, sim
-    node_main = sim.main if args.command == 'sim' else monitor.main
-    return node_main([sys.argv[0]] + args.ros_args)
+    import importlib
+    node = importlib.import_module(f'.nodes.{args.command}', __package__)
+    return node.main([sys.argv[0]] + args.ros_args)
 
 
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
-    handlers = {'point': run_point, 'sweep': run_sweep, 'sim': run_ros, 'monitor': run_ros}
+    handlers = {'point': run_point, 'sweep': run_sweep, 'map': run_map,
+                'calibrate': run_calibrate, 'replay': run_replay, 'sim': run_ros,
+                'monitor': run_ros, 'record': run_ros, 'viz': run_ros}
     try:
         return handlers[args.command](args)
     except ValueError as exc:

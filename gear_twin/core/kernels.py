@@ -182,10 +182,11 @@ def _orthonormalise(u, v, mv):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)
-def _advance_lane(Z, Q, P, h, tab, k0, n_steps, renorm_every, log_growth,
+def _advance_lane(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
                   rec_every, rec, peaks, peak_count, peak_memory, z5_range, lane):
     """Advance one lane (see ``advance``); state and tangents stay in registers."""
     m = Q.shape[0]
+    tab = tabs[lane]
     two_n = tab.shape[0]
     n_per = two_n // 2
     want_peaks = peaks.shape[0] > 0
@@ -259,13 +260,14 @@ def _advance_lane(Z, Q, P, h, tab, k0, n_steps, renorm_every, log_growth,
 
 
 @nb.njit(parallel=True, cache=True, fastmath=FASTMATH)
-def advance(Z, Q, P, h, tab, k0, n_steps, renorm_every, log_growth,
+def advance(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
             rec_every, rec, peaks, peak_count, peak_memory, z5_range):
     """
     Advance every lane by ``n_steps`` RK4 steps starting at global step index ``k0``.
 
     Z (6, L) state, in/out.  Q (m, 6, L) tangent vectors, m = 0 (none) or N_TANGENT, in/out.
-    P (N_PARAMS, L) parameters; h (L,) step sizes 2 pi / (omega N); tab (2N, 3) forcing table.
+    P (N_PARAMS, L) parameters; h (L,) step sizes 2 pi / (omega N);
+    tabs (L, 2N, 3) each lane's forcing table (``forcing_table``).
     Tangent vectors are orthonormalised after every global step k with (k + 1) % renorm_every == 0,
     the log norms stored in log_growth (n_renorm, m, L) in order.
     The state after step k is stored in rec (n_rec, 6, L) when (k + 1) % rec_every == 0.
@@ -275,5 +277,5 @@ def advance(Z, Q, P, h, tab, k0, n_steps, renorm_every, log_growth,
     a zero-length first axis switch the corresponding output off.
     """
     for lane in nb.prange(Z.shape[1]):
-        _advance_lane(Z, Q, P, h, tab, k0, n_steps, renorm_every, log_growth, rec_every, rec,
+        _advance_lane(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth, rec_every, rec,
                       peaks, peak_count, peak_memory, z5_range, lane)

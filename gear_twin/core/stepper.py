@@ -48,8 +48,8 @@ class GearStepper:
     """
     RK4 stepper for L lanes of the nondimensional gear model.
 
-    ``params``: one GearParams, or a sequence of them (one per lane; all must share the stiffness
-    harmonics). ``state``: (6,) or (6, L); defaults to ``static_equilibrium``.
+    ``params``: one GearParams, or a sequence of them (one per lane). ``state``: (6,) or (6, L);
+    defaults to ``static_equilibrium``.
     """
 
     def __init__(self, params, steps_per_period=256, state=None):
@@ -68,8 +68,6 @@ class GearStepper:
         lanes = [params] if not isinstance(params, (list, tuple)) else list(params)
         if not lanes:
             raise ValueError('at least one lane is needed')
-        if len({p.stiffness_harmonics for p in lanes}) != 1:
-            raise ValueError('all lanes must share the stiffness harmonics')
         if hasattr(self, 'lane_params') and len(lanes) != self.n_lanes:
             raise ValueError(f'expected {self.n_lanes} parameter sets, got {len(lanes)}')
         self.lane_params = lanes
@@ -80,9 +78,14 @@ class GearStepper:
         assert self.P.shape == (N_PARAMS, self.n_lanes)
         omegas = np.array([p.omega for p in self.lane_params])
         self.h = 2.0 * np.pi / (omegas * self.steps_per_period)
-        harmonics = self.lane_params[0].stiffness_harmonics
+        harmonics = [p.stiffness_harmonics for p in self.lane_params]
         if harmonics != self._tab_harmonics:
-            self.tab = kernels.forcing_table(self.lane_params[0], self.steps_per_period)
+            tables = {}
+            for p in self.lane_params:
+                if p.stiffness_harmonics not in tables:
+                    tables[p.stiffness_harmonics] = kernels.forcing_table(
+                        p, self.steps_per_period)
+            self.tabs = np.ascontiguousarray(np.stack([tables[h] for h in harmonics]))
             self._tab_harmonics = harmonics
 
     @property
@@ -182,7 +185,7 @@ class GearStepper:
             peaks = (np.empty((0, L)), np.zeros(L, np.int64))
         peak_values, peak_count = peaks
         rng = z5_range if z5_range is not None else np.empty((0, L))
-        kernels.advance(self.Z, self.Q, self.P, self.h, self.tab, k0, n_steps, renorm_every,
+        kernels.advance(self.Z, self.Q, self.P, self.h, self.tabs, k0, n_steps, renorm_every,
                         log_growth, max(int(record_every), 1), rec,
                         peak_values, peak_count, self.peak_memory, rng)
         self.step_index += n_steps

@@ -1,23 +1,17 @@
 """
 Plumbing shared by the gear_twin nodes: parameter descriptors, batch messages, QoS, ``main``.
 
-Batches are ``std_msgs/Float64MultiArray`` with a two-dimensional row-major layout:
-``dim[0]`` = ('sample', n, n * c), ``dim[1]`` = (channel names joined by ',', c, c). The first
-channel is always the simulation time. No standard message carries a multi-channel time series
-with a time per sample (``sensor_msgs`` has none; ``diagnostic_msgs`` is text), and one message
-per sample would cost a DDS sample per RK4 record, so the array with a named layout is used.
+Batch messages (encode / decode) live in ``gear_twin.io.batch``; re-exported here.
 """
 
-import array
 import math
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from ..core.params import GearParams
+from ..io.batch import batch_message, read_batch  # noqa: F401 (the nodes' batch API)
 
 BATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
                        reliability=ReliabilityPolicy.RELIABLE,
@@ -102,37 +96,6 @@ def params_from_dict(d):
     d = dict(d)
     d['stiffness_harmonics'] = tuple(tuple(p) for p in d.get('stiffness_harmonics', ()))
     return GearParams(**d)
-
-
-def batch_message(channels, rows):
-    """Float64MultiArray of ``rows`` (n, c) with the documented 2-D layout."""
-    rows = np.ascontiguousarray(rows, dtype=np.float64)
-    n, c = rows.shape
-    if c != len(channels):
-        raise ValueError(f'{c} columns for {len(channels)} channel names')
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label='sample', size=n, stride=n * c),
-                      MultiArrayDimension(label=','.join(channels), size=c, stride=c)]
-    msg.layout.data_offset = 0
-    msg.data = array.array('d', rows.tobytes())
-    return msg
-
-
-def read_batch(msg):
-    """(channel names, rows (n, c)) of a batch message; ValueError if the layout is not ours."""
-    dims = msg.layout.dim
-    if len(dims) != 2 or dims[0].label != 'sample':
-        raise ValueError('expected a 2-D (sample x channel) layout')
-    n, c = dims[0].size, dims[1].size
-    data = np.frombuffer(msg.data, dtype=np.float64) if isinstance(msg.data, array.array) \
-        else np.asarray(msg.data, dtype=np.float64)
-    off = msg.layout.data_offset
-    if data.size < off + n * c:
-        raise ValueError(f'layout says {n} x {c} values, message holds {data.size - off}')
-    channels = dims[1].label.split(',')
-    if len(channels) != c:
-        raise ValueError('channel label does not name every channel')
-    return channels, data[off:off + n * c].reshape(n, c)
 
 
 def key_values(values):

@@ -1,0 +1,45 @@
+"""
+The batch layout of gear_twin's sample streams: ``std_msgs/Float64MultiArray``, sample x channel.
+
+Batches are ``std_msgs/Float64MultiArray`` with a two-dimensional row-major layout:
+``dim[0]`` = ('sample', n, n * c), ``dim[1]`` = (channel names joined by ',', c, c). The first
+channel is always the simulation time. No standard message carries a multi-channel time series
+with a time per sample (``sensor_msgs`` has none; ``diagnostic_msgs`` is text), and one message
+per sample would cost a DDS sample per RK4 record, so the array with a named layout is used.
+"""
+
+import array
+
+import numpy as np
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+
+def batch_message(channels, rows):
+    """Build the Float64MultiArray of ``rows`` (n, c) with the documented 2-D layout."""
+    rows = np.ascontiguousarray(rows, dtype=np.float64)
+    n, c = rows.shape
+    if c != len(channels):
+        raise ValueError(f'{c} columns for {len(channels)} channel names')
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label='sample', size=n, stride=n * c),
+                      MultiArrayDimension(label=','.join(channels), size=c, stride=c)]
+    msg.layout.data_offset = 0
+    msg.data = array.array('d', rows.tobytes())
+    return msg
+
+
+def read_batch(msg):
+    """Return (channel names, rows (n, c)) of a batch; ValueError if the layout is not ours."""
+    dims = msg.layout.dim
+    if len(dims) != 2 or dims[0].label != 'sample':
+        raise ValueError('expected a 2-D (sample x channel) layout')
+    n, c = dims[0].size, dims[1].size
+    data = np.frombuffer(msg.data, dtype=np.float64) if hasattr(msg.data, 'tobytes') \
+        else np.asarray(msg.data, dtype=np.float64)
+    off = msg.layout.data_offset
+    if data.size < off + n * c:
+        raise ValueError(f'layout says {n} x {c} values, message holds {data.size - off}')
+    channels = dims[1].label.split(',')
+    if len(channels) != c:
+        raise ValueError('channel label does not name every channel')
+    return channels, data[off:off + n * c].reshape(n, c)

@@ -1,0 +1,341 @@
+"""
+Rerun views of the twin: one blueprint, a recording exporter, a sweep exporter, a live logger.
+
+Timeline ``sim_time_s``: simulated physical time in s (state and exponent times t = omega_n tau
+are divided by ``omega_n_rad_s`` from /gear/params; without it, omega_n = 1). Sweeps use a
+timeline named after the swept parameter (nondimensional; Rerun shows it with an 's' unit).
+
+Entities: ``series/z5`` (z5 = p / b_c), ``series/mesh_force`` (N), ``phase`` (z5, z6 of the
+last ``PHASE_WINDOW_S`` s), ``poincare`` (section samples, all), ``spectrum`` (amplitude of z5
+over the last ``spectrum_periods`` forcing periods, frequency in multiples of omega),
+``lle/lambda1``, ``lle/lambda2`` (per unit t) and ``lle/regime/<regime>`` markers at every
+/gear/regime, ``log/regime`` and ``log/alerts`` (text). Sweeps: ``bifurcation/z5`` (Poincare
+z5 against the parameter), ``lle/lambda1`` below it, ``log/sweep``.
+
+2-D views draw y downwards, so the phase portrait and the section are logged as (z5, -z6):
+z6 reads upwards as usual; hover values show -z6.
+"""
+
+import json
+import uuid
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from ..core.analysis import spectrum
+from ..core.regime import REGIMES
+from .batch import read_batch
+from .mcap_log import LogReader, decode
+
+TIMELINE = 'sim_time_s'
+PHASE_WINDOW_S = 2.0
+REGIME_COLORS = {'periodic': (60, 170, 80), 'quasi-periodic': (230, 170, 40),
+                 'intermittent': (230, 110, 30), 'chaotic': (220, 40, 40),
+                 'undecided': (150, 150, 150)}
+_LEVELS = {0: 'INFO', 1: 'WARN', 2: 'ERROR', 3: 'DEBUG'}    # DiagnosticStatus level -> TextLog
+_BATCH = 'std_msgs/msg/Float64MultiArray'
+
+
+def blueprint():
+    """Return the recording / live blueprint: series left, portraits, spectrum and logs right."""
+    recent = rrb.VisibleTimeRange(TIMELINE,
+                                  start=rrb.TimeRangeBoundary.cursor_relative(
+                                      seconds=-PHASE_WINDOW_S),
+                                  end=rrb.TimeRangeBoundary.cursor_relative())
+    everything = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
+                                      end=rrb.TimeRangeBoundary.cursor_relative())
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin='/series/z5', name='z5 = p / b_c'),
+                rrb.TimeSeriesView(origin='/series/mesh_force', name='mesh force (N)'),
+                rrb.TimeSeriesView(origin='/lle', name='lambda_1, lambda_2 (per unit t) '
+                                                       'and regime'),
+            ),
+            rrb.Vertical(
+                rrb.Horizontal(
+                    rrb.Spatial2DView(origin='/phase', name='phase portrait (z5, z6)',
+                                      time_ranges=[recent]),
+                    rrb.Spatial2DView(origin='/poincare', name='Poincare section (z5, z6)',
+                                      time_ranges=[everything]),
+                ),
+                rrb.BarChartView(origin='/spectrum', name='spectrum of z5 (x: f / omega)'),
+                rrb.TextLogView(origin='/log', name='regime and alerts'),
+            ),
+        ),
+        collapse_panels=True,
+    )
+
+
+def sweep_blueprint(parameter):
+    """Return the sweep blueprint: bifurcation diagram over ``parameter``, LLE spectrum below."""
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.TimeSeriesView(origin='/bifurcation', name=f'bifurcation diagram: Poincare z5 '
+                                                           f'vs {parameter}',
+                               plot_legend=rrb.PlotLegend(visible=False)),
+            rrb.TimeSeriesView(origin='/lle', name=f'Lyapunov exponents vs {parameter}'),
+            rrb.TextLogView(origin='/log', name='points'),
+            row_shares=[3, 2, 1],
+        ),
+        collapse_panels=True,
+    )
+
+
+def new_stream(application_id='gear_twin', rrd_path=None, default_blueprint=None):
+    """Return a RecordingStream (its own, not the global one), saving to ``rrd_path`` if given."""
+    rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
+    if rrd_path is not None:
+        rec.save(str(rrd_path), default_blueprint=default_blueprint)
+    return rec
+
+
+def finish(rec):
+    """Flush and close a stream (writes the .rrd footer)."""
+    rec.flush()
+    rec.disconnect()
+
+
+class TwinLogger:
+    """
+    Turn the twin's messages into Rerun entities on one RecordingStream (offline or live).
+
+    Feed decoded messages with ``log(topic, msg)``: the recorded topics above, by name.
+    ``spectrum_periods``: forcing periods of z5 in each spectrum (one every quarter of that).
+    """
+
+    def __init__(self, rec, spectrum_periods=64):
+        self.rec = rec
+        self.spectrum_periods = int(spectrum_periods)
+        self.omega_n = 1.0
+        self.samples_per_period = None
+        self.time_s = 0.0
+        self._z5 = np.empty(0)
+        self._since_spectrum = 0
+        self._last_status = {}
+        rec.log('series/z5', rr.SeriesLines(names='z5', colors=(40, 110, 220)), static=True)
+        rec.log('series/mesh_force', rr.SeriesLines(names='mesh force (N)', colors=(200, 80, 40)),
+                static=True)
+        rec.log('lle/lambda1', rr.SeriesLines(names='lambda_1', colors=(30, 30, 30)),
+                static=True)
+        rec.log('lle/lambda2', rr.SeriesLines(names='lambda_2', colors=(140, 140, 140)),
+                static=True)
+        for regime in REGIMES + ('undecided',):
+            rec.log(f'lle/regime/{regime}', rr.SeriesPoints(
+                names=regime, colors=REGIME_COLORS[regime], marker_sizes=4.0), static=True)
+
+    # -- dispatch
+    def log(self, topic, msg):
+        """Log one decoded message of ``topic``; unknown topics are ignored."""
+        handler = {'/gear/state': self._state, '/gear/poincare': self._poincare,
+                   '/gear/force': self._force, '/gear/lle': self._lle,
+                   '/gear/params': self._params, '/gear/regime': self._regime,
+                   '/diagnostics': self._diagnostics}.get(topic)
+        if handler is not None:
+            handler(msg)
+
+    def _columns(self, path, times_s, values):
+        self.rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, duration=times_s)],
+                              columns=rr.Scalars.columns(scalars=values))
+
+    def _at_now(self):
+        self.rec.set_time(TIMELINE, duration=self.time_s)
+
+    # -- topics
+    def _params(self, msg):
+        try:
+            info = json.loads(msg.data)
+        except ValueError:
+            return
+        self.omega_n = float(info.get('omega_n_rad_s') or 1.0)
+        self.samples_per_period = info.get('samples_per_period') or self.samples_per_period
+        params = info.get('params', {})
+        self._at_now()
+        self.rec.log('log/params', rr.TextLog(
+            f"parameters: epoch {info.get('epoch')}, omega {params.get('omega')}, backlash "
+            f"{params.get('backlash')}, mesh frequency {info.get('mesh_frequency_hz', 0):.4g} Hz",
+            level='INFO'))
+
+    def _state(self, msg):
+        names, rows = read_batch(msg)
+        if not rows.shape[0] or 'z5' not in names:
+            return
+        t = rows[:, names.index('t')] / self.omega_n
+        z5 = rows[:, names.index('z5')]
+        self._columns('series/z5', t, z5)
+        self.time_s = float(t[-1])
+        if 'z6' in names:
+            self._at_now()
+            z6 = rows[:, names.index('z6')]
+            self.rec.log('phase', rr.Points2D(np.column_stack([z5, -z6]), radii=-1.5,
+                                              colors=(40, 110, 220)))
+        self._spectrum(z5)
+
+    def _spectrum(self, z5):
+        spp = self.samples_per_period
+        if not spp:
+            return
+        keep = self.spectrum_periods * int(spp)
+        self._z5 = np.concatenate([self._z5, z5])[-keep:]
+        self._since_spectrum += z5.size
+        if self._z5.size == keep and self._since_spectrum >= keep // 4:
+            self._since_spectrum = 0
+            freq, amp = spectrum(self._z5, int(spp))
+            self._at_now()
+            self.rec.log('spectrum', rr.BarChart(amp, abscissa=freq))
+
+    def _poincare(self, msg):
+        names, rows = read_batch(msg)
+        if not rows.shape[0] or 'z5' not in names or 'z6' not in names:
+            return
+        t = rows[:, names.index('t')] / self.omega_n
+        self.rec.set_time(TIMELINE, duration=float(t[-1]))
+        pts = np.column_stack([rows[:, names.index('z5')], -rows[:, names.index('z6')]])
+        self.rec.log('poincare', rr.Points2D(pts, radii=-2.0, colors=(220, 40, 40)))
+
+    def _force(self, msg):
+        names, rows = read_batch(msg)
+        if rows.shape[0] and 'mesh_force_n' in names:
+            t = rows[:, names.index('time_s')]
+            self._columns('series/mesh_force', t, rows[:, names.index('mesh_force_n')])
+            self.time_s = max(self.time_s, float(t[-1]))
+
+    def _lle(self, msg):
+        names, rows = read_batch(msg)
+        if not rows.shape[0]:
+            return
+        t = rows[:, names.index('t')] / self.omega_n
+        for name, path in (('lle1', 'lle/lambda1'), ('lle2', 'lle/lambda2')):
+            if name in names:
+                self._columns(path, t, rows[:, names.index(name)])
+
+    def _regime(self, status):
+        values = {kv.key: kv.value for kv in status.values}
+        regime = values.get('regime', status.message or 'undecided')
+        if regime not in REGIME_COLORS:
+            regime = 'undecided'
+        t_end = values.get('t_end')
+        if t_end not in (None, 'none'):
+            self.rec.set_time(TIMELINE, duration=float(t_end) / self.omega_n)
+        else:
+            self._at_now()
+        lle = values.get('lle')
+        if lle not in (None, 'none'):
+            self.rec.log(f'lle/regime/{regime}', rr.Scalars(float(lle)))
+        key = ('regime', regime, values.get('period'))
+        if self._last_status.get('/gear/regime') != key:
+            self._last_status['/gear/regime'] = key
+            period = values.get('period', 'none')
+            self.rec.log('log/regime', rr.TextLog(
+                f'regime {regime}' + (f', period {period}' if period != 'none' else '')
+                + (f', lambda_1 {lle}' if lle else ''), level=_LEVELS.get(status.level, 'INFO')))
+
+    def _diagnostics(self, array):
+        self._at_now()
+        for status in array.status:
+            key = (status.level, status.message)
+            if self._last_status.get(status.name) == key:
+                continue
+            self._last_status[status.name] = key
+            self.rec.log('log/alerts', rr.TextLog(f'{status.name}: {status.message}',
+                                                  level=_LEVELS.get(status.level, 'INFO')))
+
+
+def log_recording(path, rrd_path, *, remap=None, spectrum_periods=64,
+                  application_id='gear_twin'):
+    """
+    Export a recording (bare .mcap or rosbag2 directory) to an .rrd; return its ReadReport.
+
+    Damaged logs export what is readable (see ``mcap_log.LogReader``).
+    """
+    reader = LogReader(path, remap=remap)
+    rec = new_stream(application_id, rrd_path, blueprint())
+    logger = TwinLogger(rec, spectrum_periods=spectrum_periods)
+    try:
+        for m in reader:
+            if m.type_name == _BATCH or m.topic in ('/gear/params', '/gear/regime',
+                                                    '/diagnostics'):
+                try:
+                    msg = decode(m.type_name, m.data)
+                    logger.log(m.topic, msg)
+                except (ValueError, TypeError, ImportError) as exc:
+                    reader.report.problem(f'{m.topic} at {m.log_time_ns} ns not logged: {exc}')
+    finally:
+        finish(rec)
+    return reader.report
+
+
+def log_sweep(parameter, values, results, rrd_path, application_id='gear_twin_sweep'):
+    """
+    Export a sweep to an .rrd: ``values`` of ``parameter``, ``results`` the PointResult list.
+
+    Each point logs its Poincare z5 samples (``PointResult.section[:, 4]``) as the bifurcation
+    diagram, lambda_1, lambda_2 and the mesh-only exponent, and one text line.
+    """
+    rec = new_stream(application_id, rrd_path, sweep_blueprint(parameter))
+    try:
+        rec.log('bifurcation/z5', rr.SeriesPoints(colors=(30, 30, 30), marker_sizes=1.0,
+                                                  names='z5 on the section'), static=True)
+        rec.log('lle/lambda1', rr.SeriesLines(names='lambda_1', colors=(30, 30, 30)),
+                static=True)
+        rec.log('lle/lambda2', rr.SeriesLines(names='lambda_2', colors=(140, 140, 140)),
+                static=True)
+        rec.log('lle/lambda_mesh', rr.SeriesLines(names='lambda_1 (mesh only)',
+                                                  colors=(40, 110, 220)), static=True)
+        for value, r in zip(values, results):
+            rec.set_time(parameter, duration=float(value))
+            section = np.asarray(r.section)
+            if section.size:
+                rec.log('bifurcation/z5', rr.Scalars(section[:, 4]))
+            for path, lle in (('lle/lambda1', r.lle), ('lle/lambda2', r.lle2),
+                              ('lle/lambda_mesh', r.lle_mesh)):
+                if np.isfinite(lle):
+                    rec.log(path, rr.Scalars(float(lle)))
+            level = {'periodic': 'INFO', 'chaotic': 'ERROR'}.get(r.regime, 'WARN')
+            period = f', period {r.period}' if r.period is not None else ''
+            rec.log('log/sweep', rr.TextLog(
+                f'{parameter} {float(value):.6g}: {r.regime}{period}, lambda_1 {r.lle:.4g}, '
+                f'confidence {r.confidence:.2f}', level=level))
+    finally:
+        finish(rec)
+
+
+def serve(application_id='gear_twin', open_browser=False, web_port=None, grpc_port=None):
+    """Return a stream served over gRPC with the web viewer (``rerun --serve-web`` style)."""
+    rec = new_stream(application_id)
+    uri = rec.serve_grpc(grpc_port=grpc_port, default_blueprint=blueprint())
+    rr.serve_web_viewer(web_port=web_port, open_browser=open_browser, connect_to=uri)
+    return rec, uri
+
+
+def log_regime_map(omegas, backlashes, codes, periods, lle, rrd_path,
+                   application_id='gear_twin_regime_map'):
+    """
+    Export an (omega, backlash) regime map to an .rrd: one coloured point per grid point.
+
+    ``codes``, ``periods``, ``lle``: arrays (len(backlashes), len(omegas)); codes index
+    ``core.regime.REGIMES``, period 0 = none. Logged as ``regime_map/<regime>`` points at
+    (omega, -backlash) (2-D views draw y downwards: backlash reads upwards), labelled with the
+    period and lambda_1.
+    """
+    omegas, backlashes = np.asarray(omegas, float), np.asarray(backlashes, float)
+    codes, periods, lle = np.asarray(codes), np.asarray(periods), np.asarray(lle, float)
+    bp = rrb.Blueprint(rrb.Spatial2DView(origin='/regime_map',
+                                         name='regime map: omega (x) vs backlash (y)'),
+                       collapse_panels=True)
+    rec = new_stream(application_id, rrd_path, bp)
+    try:
+        om, bl = np.meshgrid(omegas, backlashes)
+        span = max(np.ptp(omegas) / max(len(omegas), 1), 1e-9)
+        for code, regime in enumerate(REGIMES):
+            sel = codes == code
+            if not sel.any():
+                continue
+            labels = [f'{regime}' + (f' P{int(p)}' if p else '') + f', lambda_1 {x:.3g}'
+                      for p, x in zip(periods[sel], lle[sel])]
+            rec.log(f'regime_map/{regime}', rr.Points2D(
+                np.column_stack([om[sel], -bl[sel]]), radii=0.4 * span,
+                colors=REGIME_COLORS[regime], labels=labels, show_labels=False), static=True)
+    finally:
+        finish(rec)

@@ -1,0 +1,129 @@
+"""
+Offline re-analysis of a recording with the live monitor's code (``core.window.WindowTracker``).
+
+The recording's ``/gear/params`` and ``/gear/state`` messages are fed to a tracker in log-time
+order, exactly as the monitor receives them, so the windows, exponents and alerts are the ones
+the monitor computes on the same stream. The result is a regime timeline: one segment per alert,
+from the end of the window that raised it to the next alert (or the end of the data). Times are
+simulated physical seconds (nondimensional t / omega_n, omega_n from ``/gear/params``).
+"""
+
+from dataclasses import asdict, dataclass
+import json
+import time
+
+from .core.window import STATE_COLUMNS, WindowTracker
+from .io.mcap_log import LogReader, decode, decode_batch
+
+
+@dataclass
+class Segment:
+    """
+    One stretch of the timeline (the project's vocabulary: regime, period, lle).
+
+    ``period``: that of the window that raised the alert; ``lle``: the mean lambda_1 of the
+    segment's windows (per unit of nondimensional time).
+    """
+
+    start: float
+    end: float
+    regime: str
+    period: object
+    lle: float
+    windows: int
+
+
+@dataclass
+class ReplayResult:
+    timeline: list
+    windows: int
+    resets: list
+    report: object            # io.mcap_log.ReadReport
+    sim_seconds: float        # simulated physical time covered by /gear/state
+    log_seconds: float        # recorded wall-clock span
+    wall_seconds: float       # time this analysis took
+    live_alerts: list         # (log time s, regime) of the recorded /gear/regime messages
+
+    def timeline_json(self):
+        return [{k: v for k, v in asdict(s).items() if k != 'windows'} for s in self.timeline]
+
+
+def _params_from(info):
+    from .nodes.common import params_from_dict
+    return params_from_dict(info['params'])
+
+
+def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=None,
+           state_topic='/gear/state', params_topic='/gear/params', regime_topic='/gear/regime'):
+    """Re-analyse the log at ``path`` (bare .mcap or rosbag2 directory); see the module doc."""
+    t0 = time.perf_counter()
+    reader = LogReader(path, topics={state_topic, params_topic, regime_topic}, remap=remap)
+    tracker = WindowTracker(window_periods, hop_periods, hysteresis_windows)
+    omega_n = None
+    events, live = [], []
+    first_log = last_log = None
+    t_first = t_last = None
+    for msg in reader:
+        first_log = msg.log_time_ns if first_log is None else first_log
+        last_log = msg.log_time_ns
+        try:
+            if msg.topic == params_topic:
+                info = json.loads(decode(msg.type_name, msg.data).data)
+                tracker.set_params(_params_from(info), info['steps_per_period'],
+                                   info['samples_per_period'], info.get('epoch'),
+                                   info.get('since_cycle', 0.0))
+                omega_n = info.get('omega_n_rad_s', omega_n)
+            elif msg.topic == state_topic:
+                channels, rows = decode_batch(msg.data)
+                rows = rows[:, [channels.index(c) for c in STATE_COLUMNS]]
+                if rows.shape[0]:
+                    t_first = rows[0, 0] if t_first is None else t_first
+                    t_last = rows[-1, 0]
+                events.extend(tracker.add(rows))
+            elif msg.topic == regime_topic:
+                status = decode(msg.type_name, msg.data)
+                live.append(((msg.log_time_ns - first_log) * 1e-9, status.message))
+        except (ValueError, KeyError, TypeError) as exc:
+            reader.report.problem(f'{msg.topic} at {msg.log_time_ns} ns: unreadable ({exc})')
+    scale = 1.0 / omega_n if omega_n else 1.0
+    timeline = []
+    for e in events:
+        if e.alert_changed:
+            if timeline:
+                timeline[-1].end = e.t_end * scale
+            timeline.append(Segment(e.t_end * scale, e.t_end * scale, e.alert, e.result.period,
+                                    e.result.lle, 0))
+        if timeline:                      # lle: the mean over the segment's windows
+            seg = timeline[-1]
+            seg.windows += 1
+            seg.lle += (e.result.lle - seg.lle) / seg.windows
+    if timeline and t_last is not None:
+        timeline[-1].end = t_last * scale
+    return ReplayResult(
+        timeline=timeline, windows=len(events), resets=tracker.resets, report=reader.report,
+        sim_seconds=float((t_last - t_first) * scale) if t_first is not None else 0.0,
+        log_seconds=(last_log - first_log) * 1e-9 if first_log is not None else 0.0,
+        wall_seconds=time.perf_counter() - t0, live_alerts=live)
+
+
+def format_table(result):
+    """Return the timeline as a fixed-width text table."""
+    lines = [f'{"start (s)":>12} {"end (s)":>12}  {"regime":<15} {"period":>6} {"lle":>10}']
+    for s in result.timeline:
+        lines.append(f'{s.start:12.5f} {s.end:12.5f}  {s.regime:<15} '
+                     f'{s.period if s.period else "-":>6} {s.lle:10.5f}')
+    return '\n'.join(lines)
+
+
+def write_outputs(result, csv_path=None, json_path=None):
+    """Write the timeline as CSV and/or JSON."""
+    rows = result.timeline_json()
+    if csv_path:
+        import csv
+        with open(csv_path, 'w', newline='') as f:
+            w = csv.DictWriter(f, fieldnames=['start', 'end', 'regime', 'period', 'lle'])
+            w.writeheader()
+            w.writerows(rows)
+    if json_path:
+        with open(json_path, 'w') as f:
+            json.dump(rows, f, indent=1)

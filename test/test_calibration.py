@@ -1,0 +1,100 @@
+"""The calibration, regime-map and dask machinery on small grids (no published number asserted)."""
+
+import numpy as np
+import pytest
+
+from gear_twin import calibrate, regime_map
+from gear_twin.core import calibration
+from gear_twin.core.params import preset
+from gear_twin.core.published import BACKLASH_STUDY, FREQUENCY_STUDY, STUDIES, agreement, label
+from gear_twin.core.study import PointResult, StudySettings, analyse_points
+
+TINY = StudySettings(transient_periods=20, record_periods=20, steps_per_period=64)
+
+
+def test_published_tables():
+    assert FREQUENCY_STUDY.label_at(2.5) == 'chaos'
+    assert FREQUENCY_STUDY.label_at(3.1) == 'period-1'
+    assert BACKLASH_STUDY.label_at(0.074) == 'intermittent'
+    assert FREQUENCY_STUDY.label_at(2.0) is None
+    assert len(FREQUENCY_STUDY.boundaries) + len(BACKLASH_STUDY.boundaries) == 7
+    assert label('periodic', 4) == 'period-4' and label('chaotic', None) == 'chaos'
+    assert agreement('chaos', 'intermittent') == 0.5 and agreement('period-2', 'period-4') == 0
+
+
+def _fake(regime, period):
+    empty = np.zeros((0, 6))
+    return PointResult(0.0, 0.0, regime, period, 0.0, 0.0, 0.0, 0.0, 1.0, '', empty,
+                       np.zeros(0), empty, np.zeros(6), np.zeros(0))
+
+
+def _published_results(shift=0.0):
+    """Make results that reproduce the published tables exactly (grids optionally shifted)."""
+    def fake(lab):
+        if lab in ('chaos', 'intermittent'):
+            return _fake('chaotic' if lab == 'chaos' else 'intermittent', None)
+        return _fake('periodic', int(lab.split('-')[1]))
+    out = []
+    for study in STUDIES:
+        span = study.stop - study.start
+        out += [fake(study.label_at(min(max(v - shift * span, study.start), study.stop)))
+                for v in calibration.grid(study)]
+    for study in STUDIES:
+        out += [fake(lab) for _, lab in study.samples]
+    return out
+
+
+def test_score_is_one_for_the_published_table_and_drops_when_shifted():
+    perfect = calibration.score(_published_results())
+    assert perfect['s_samples'] == 1.0 and perfect['s_grid'] == 1.0
+    # Boundaries can only be located to the grid spacing.
+    spacing = max((s.stop - s.start) / (calibration.GRID_POINTS[s.name] - 1) for s in STUDIES)
+    assert perfect['boundary_distance'] <= spacing / min(s.stop - s.start for s in STUDIES)
+    shifted = calibration.score(_published_results(shift=0.1))
+    assert shifted['score'] < perfect['score'] and shifted['boundary_distance'] > 0.05
+    flat = calibration.score([_fake('periodic', 1)] * len(_published_results()))
+    assert flat['boundary_distance'] == 1.0 and flat['score'] < shifted['score']
+
+
+def test_unstable_linearisation_is_rejected():
+    assert calibration.implausibility(
+        calibration.Candidate('as-printed', 4.0, 1.0, 0.2).params()) is not None
+    assert calibration.implausibility(preset()) is None
+
+
+def test_calibration_run_on_a_local_cluster_is_resumable(tmp_path):
+    path = str(tmp_path / 'results.jsonl')
+    cands = [calibration.Candidate('as-printed', 4.0, 2.0, 0.2),
+             calibration.Candidate('as-printed', 4.0, 1.0, 0.2),    # rejected
+             calibration.Candidate('forcing-scale', 1.0, 2.0, 0.1, 4.0)]
+    records = calibrate.run([], path, workers=1, chunk=2, settings=TINY, candidates=cands)
+    assert [r['key'] for r in records] == [c.key for c in cands] or \
+        sorted(r['key'] for r in records) == sorted(c.key for c in cands)
+    assert sum(1 for r in records if r['rejected']) == 1
+    ranked = calibrate.ranking(records)
+    assert len(ranked) == 2 and all(0.0 <= r['score'] <= 1.0 for r in ranked)
+    # The same candidate evaluated in-process gives the same record.
+    (direct,) = calibration.evaluate([cands[0]], TINY)
+    saved = next(r for r in records if r['key'] == cands[0].key)
+    assert direct['score'] == saved['score'] and direct['sweeps'] == saved['sweeps']
+    again = calibrate.run([], path, workers=1, settings=TINY, candidates=cands)
+    assert len(again) == 3                              # nothing was evaluated twice
+    assert calibrate.candidate_of(saved) == cands[0]
+
+
+def test_regime_map_on_a_local_cluster_matches_in_process(tmp_path):
+    omegas, backlashes = np.array([2.3, 2.7, 3.0]), np.array([0.5, 1.0])
+    codes, periods, lle = regime_map.compute(preset(), omegas, backlashes, TINY, workers=1,
+                                             chunk=2)
+    assert codes.shape == periods.shape == lle.shape == (2, 3)
+    direct = analyse_points([preset().with_changes(omega=w, backlash=b)
+                             for b in backlashes for w in omegas], TINY)
+    assert np.allclose(lle.ravel(), [r.lle for r in direct])
+    regime_map.figure(omegas, backlashes, codes, periods, str(tmp_path / 'map.png'), STUDIES)
+    assert (tmp_path / 'map.png').stat().st_size > 5000
+
+
+@pytest.mark.parametrize('hypothesis', calibration.HYPOTHESES)
+def test_search_spaces(hypothesis):
+    space = calibration.search_space(hypothesis)
+    assert len({c.key for c in space}) == len(space) > 10

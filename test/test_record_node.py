@@ -1,0 +1,106 @@
+"""
+The recorder as a real process: a test node publishes, ``gear_recorder`` records, a signal ends it.
+
+Discovery is waited for (the publishers see the recorder's subscriptions; reliable samples are
+acknowledged) rather than slept through.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
+
+from gear_twin.io.mcap_log import decode, decode_batch, read_log  # noqa: E402
+from gear_twin.nodes import common  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DOMAIN_ID = 101 + os.getpid() % 100
+STATE = ('t', 'z1', 'z2', 'z3', 'z4', 'z5', 'z6', 'cycle')
+
+
+def wait_for(predicate, timeout, what):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.02)
+    pytest.fail(f'timed out after {timeout} s waiting for {what}')
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_recorder_records_everything_and_finalises_on_signal(tmp_path, sig):
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    node = rclpy.create_node('gear_twin_record_test', context=context)
+    state_pub = node.create_publisher(Float64MultiArray, '/gear/state', common.BATCH_QOS)
+    params_pub = node.create_publisher(String, '/gear/params', common.LATCHED_QOS)
+    diag_pub = node.create_publisher(DiagnosticArray, '/diagnostics', common.DIAGNOSTICS_QOS)
+    other_pub = node.create_publisher(String, '/not_recorded', 10)
+    params = json.dumps({'epoch': 3})
+    params_pub.publish(String(data=params))       # before the recorder exists: latched
+    bag = tmp_path / 'bag'
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''),
+               PYTHONUNBUFFERED='1')
+    log = open(tmp_path / 'recorder.log', 'w')
+    proc = subprocess.Popen([sys.executable, '-m', 'gear_twin.nodes.record', '--output',
+                             str(bag), '--flush-interval-s', '0.2', '--ros-args', '-p',
+                             'discovery_interval_s:=0.2'],
+                            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
+    try:
+        for pub in (state_pub, params_pub, diag_pub):
+            wait_for(lambda: pub.get_subscription_count() > 0 or proc.poll() is not None, 30,
+                     f'the recorder to subscribe {pub.topic_name}')
+        assert proc.poll() is None, (tmp_path / 'recorder.log').read_text()
+        sent = []
+        for i in range(40):
+            columns = [np.arange(4.0) + 4 * i] + [np.full(4, i + j) for j in range(7)]
+            rows = np.column_stack(columns)
+            state_pub.publish(common.batch_message(STATE, rows))
+            sent.append(rows)
+            if i % 10 == 0:
+                diag_pub.publish(DiagnosticArray(status=[common.status('test', 0, f'{i}', {})]))
+            other_pub.publish(String(data='x'))
+            time.sleep(0.05)
+        for pub in (state_pub, diag_pub):
+            assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+        proc.send_signal(sig)
+        assert proc.wait(20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        log.close()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    output = (tmp_path / 'recorder.log').read_text()
+    assert 'Traceback' not in output, output
+    got, report = read_log(bag)
+    assert report.ok, str(report)
+    assert (bag / 'metadata.yaml').exists()
+    topics = [m.topic for m in got]
+    assert '/not_recorded' not in topics
+    assert topics.count('/gear/params') == 1 and topics.count('/diagnostics') == 4
+    assert decode('std_msgs/msg/String', got[topics.index('/gear/params')].data).data == params
+    states = [decode_batch(m.data)[1] for m in got if m.topic == '/gear/state']
+    assert len(states) == len(sent)
+    for rows, want in zip(states, sent):
+        np.testing.assert_array_equal(rows, want)
+    times = [m.log_time_ns for m in got]
+    assert times == sorted(times)
+    highlevel = pytest.importorskip('rosbags.highlevel')
+    with highlevel.AnyReader([bag]) as reader:
+        assert sum(1 for c, t, raw in reader.messages()
+                   if reader.deserialize(raw, c.msgtype) is not None) == len(got)

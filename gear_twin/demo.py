@@ -1,11 +1,13 @@
 """
 The main job: sim + monitor + recorder for a bounded time, a live omega ramp through the regimes.
 
-``./run demo`` (or ``python -m gear_twin.demo [--duration S] [--out DIR]``). The sim ramps omega
-from 2.7 (period-1 in the seed preset) down to 2.2 (chaotic) over most of the run; the monitor's
-regime alerts are printed as they arrive on /diagnostics; the recorder writes a rosbag2 directory
-(MCAP). At the end the recording is re-analysed offline (``gear-twin replay``) and exported to
-Rerun (``.rrd``), and the paths and commands to look at them are printed.
+``./run demo`` (or ``python -m gear_twin.demo [--duration S] [--out DIR]``). The sim starts at
+omega 2.7 (period-1 in the seed preset, after a chaotic start-up transient); after a quarter of
+the run a live parameter change starts a ramp of omega down to 2.2 (chaotic) over half the run.
+The monitor's regime alerts are printed as they arrive on /diagnostics; the recorder writes a
+rosbag2 directory (MCAP). At the end the recording is re-analysed offline (``gear-twin replay``),
+compared window by window with what the live monitor published, and exported to Rerun
+(``.rrd``); the paths and the commands to look at them are printed.
 """
 
 import argparse
@@ -44,43 +46,65 @@ def _stop(proc, timeout=20.0):
         return proc.wait()
 
 
-def _watch(duration, env_domain):
-    """Print the monitor's alerts (level changes on /diagnostics) for ``duration`` seconds."""
-    os.environ['ROS_DOMAIN_ID'] = env_domain
+def _watch(duration, domain, warmup, ramp):
+    """
+    Print the monitor's alerts (changes on /diagnostics) for ``duration`` s; start the ramp.
+
+    After ``warmup`` s the omega ramp is started live, through /gear_sim's set_parameters
+    service (what ``ros2 param set`` does). Returns the alerts as (s, level, regime).
+    """
+    os.environ['ROS_DOMAIN_ID'] = domain
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rclpy.executors import ExternalShutdownException
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
     from .nodes.common import DIAGNOSTICS_QOS, LEVEL_NAMES
     rclpy.init()
     node = rclpy.create_node('gear_twin_demo')
+    params = AsyncParameterClient(node, 'gear_sim')
     start = time.monotonic()
-    last = {}
+    last, alerts = {}, []
+    ramp_future = None
+
+    def stamp():
+        return f'[{time.monotonic() - start:6.1f} s]'
 
     def on_diag(msg):
         for st in msg.status:
             values = {kv.key: kv.value for kv in st.values}
             key = (st.level, st.message)
-            if st.name == STATUS_NAME and last.get(st.name) != key:
-                last[st.name] = key
-                omega = values.get('omega', '?')
-                lle = values.get('lle', '?')
+            if last.get(st.name) == key:
+                continue
+            last[st.name] = key
+            if st.name == STATUS_NAME:
                 period = values.get('period', '')
-                print(f'[{time.monotonic() - start:6.1f} s] ALERT {LEVEL_NAMES[st.level]:5s} '
-                      f'{st.message}{f" (period {period})" if period not in ("", "None") else ""}'
-                      f'  omega={omega} lambda1={lle}', flush=True)
-            elif st.name.startswith('gear_sim') and st.level >= 2 and last.get(st.name) != key:
-                last[st.name] = key
-                print(f'[{time.monotonic() - start:6.1f} s] SIM {st.message}', flush=True)
+                shown = f' (period {period})' if period.lower() not in ('', 'none') else ''
+                alerts.append((time.monotonic() - start, LEVEL_NAMES[st.level], st.message))
+                print(f'{stamp()} ALERT {LEVEL_NAMES[st.level]:5s} {st.message}{shown}  '
+                      f"omega={values.get('omega', '?')} lambda1={values.get('lle', '?')}",
+                      flush=True)
+            elif st.name.startswith('gear_sim') and st.level == DiagnosticStatus.ERROR:
+                print(f'{stamp()} SIM {st.message}', flush=True)
 
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, DIAGNOSTICS_QOS)
     try:
         while time.monotonic() - start < duration:
             rclpy.spin_once(node, timeout_sec=0.1)
+            if ramp_future is None and time.monotonic() - start >= warmup \
+                    and params.services_are_ready():
+                ramp_future = params.set_parameters([
+                    Parameter('ramp_start', value=2.7), Parameter('ramp_end', value=2.2),
+                    Parameter('ramp_duration', value=float(ramp)),
+                    Parameter('ramp_parameter', value='omega')])
+                print(f'{stamp()} live change: omega ramps 2.7 -> 2.2 over {ramp:g} s '
+                      '(set_parameters on /gear_sim)', flush=True)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+    return alerts
 
 
 def main(argv=None):
@@ -99,9 +123,9 @@ def main(argv=None):
     print(f'gear_twin demo: {args.duration:g} s, ROS_DOMAIN_ID={domain}, output in {out}')
     print('compiling / loading the numerical kernels ...', flush=True)
     _warm_kernels()
-    ramp = max(args.duration - 12.0, 5.0)
-    sim_args = ['--ros-args', '-p', 'ramp_parameter:=omega', '-p', 'ramp_start:=2.7',
-                '-p', 'ramp_end:=2.2', '-p', f'ramp_duration:={ramp:g}']
+    warmup = 0.25 * args.duration
+    ramp = 0.5 * args.duration
+    sim_args = ['--ros-args', '-p', 'omega:=2.7']
     procs = {}
     logs = []
     try:
@@ -111,9 +135,9 @@ def main(argv=None):
                 ('sim', 'gear_twin.nodes.sim', sim_args)):
             procs[name], log = _start(module, pargs, env, os.path.join(out, f'{name}.log'))
             logs.append(log)
-        print(f'sim: omega ramps 2.7 -> 2.2 over {ramp:g} s; alerts as the monitor raises them:',
-              flush=True)
-        _watch(args.duration, domain)
+        print('sim at omega 2.7 (period-1 once its start-up transient has decayed); alerts as '
+              'the monitor raises them:', flush=True)
+        _watch(args.duration, domain, warmup, ramp)
     finally:
         codes = {name: _stop(procs[name]) for name in ('sim', 'monitor', 'recorder')
                  if name in procs}
@@ -126,6 +150,9 @@ def main(argv=None):
     print(f'offline re-analysis ({result.windows} windows, {result.wall_seconds:.2f} s for '
           f'{result.log_seconds:.1f} s of recording):')
     print(format_table(result))
+    both, same = result.window_agreement()
+    print(f'windows analysed both live (recorded /gear/regime) and offline: {both}, with the '
+          f'same regime: {same}')
     rrd = os.path.join(out, f'twin_{stamp}.rrd')
     from .io.rerun_log import log_recording
     log_recording(bag, rrd)

@@ -42,7 +42,13 @@ class ReplayResult:
     sim_seconds: float        # simulated physical time covered by /gear/state
     log_seconds: float        # recorded wall-clock span
     wall_seconds: float       # time this analysis took
-    live_alerts: list         # (log time s, regime) of the recorded /gear/regime messages
+    live_windows: dict        # window end t -> regime, from the recorded /gear/regime messages
+    offline_windows: dict     # window end t -> regime, from this analysis
+
+    def window_agreement(self):
+        """Return (windows found both live and offline, of which with the same regime)."""
+        both = [t for t in self.offline_windows if t in self.live_windows]
+        return len(both), sum(self.live_windows[t] == self.offline_windows[t] for t in both)
 
     def timeline_json(self):
         return [{k: v for k, v in asdict(s).items() if k != 'windows'} for s in self.timeline]
@@ -60,7 +66,7 @@ def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=
     reader = LogReader(path, topics={state_topic, params_topic, regime_topic}, remap=remap)
     tracker = WindowTracker(window_periods, hop_periods, hysteresis_windows)
     omega_n = None
-    events, live = [], []
+    events, live = [], {}
     first_log = last_log = None
     t_first = t_last = None
     for msg in reader:
@@ -81,8 +87,9 @@ def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=
                     t_last = rows[-1, 0]
                 events.extend(tracker.add(rows))
             elif msg.topic == regime_topic:
-                status = decode(msg.type_name, msg.data)
-                live.append(((msg.log_time_ns - first_log) * 1e-9, status.message))
+                values = {kv.key: kv.value for kv in decode(msg.type_name, msg.data).values}
+                if 't_end' in values and 'window_regime' in values:
+                    live[float(values['t_end'])] = values['window_regime']
         except (ValueError, KeyError, TypeError) as exc:
             reader.report.problem(f'{msg.topic} at {msg.log_time_ns} ns: unreadable ({exc})')
     scale = 1.0 / omega_n if omega_n else 1.0
@@ -103,7 +110,8 @@ def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=
         timeline=timeline, windows=len(events), resets=tracker.resets, report=reader.report,
         sim_seconds=float((t_last - t_first) * scale) if t_first is not None else 0.0,
         log_seconds=(last_log - first_log) * 1e-9 if first_log is not None else 0.0,
-        wall_seconds=time.perf_counter() - t0, live_alerts=live)
+        wall_seconds=time.perf_counter() - t0, live_windows=live,
+        offline_windows={e.t_end: e.result.regime for e in events})
 
 
 def format_table(result):

@@ -205,8 +205,8 @@ def test_batches_have_the_documented_layout_and_continuous_time(twin):
     for msg in msgs:
         assert [d.label for d in msg.layout.dim][0] == 'sample'
         channels, r = common.read_batch(msg)
-        assert channels == ['t', 'z1', 'z2', 'z3', 'z4', 'z5', 'z6', 'cycle']
-        assert msg.layout.dim[0].stride == r.size and msg.layout.dim[1].stride == 8
+        assert channels == ['t', 'z1', 'z2', 'z3', 'z4', 'z5', 'z6', 'cycle', 'omega', 'backlash']
+        assert msg.layout.dim[0].stride == r.size and msg.layout.dim[1].stride == len(channels)
         rows.append(r)
     rows = np.concatenate(rows)
     dc = np.diff(rows[:, 7])
@@ -218,7 +218,7 @@ def test_batches_have_the_documented_layout_and_continuous_time(twin):
     for name, first in (('displacement', 'time_s,y_g1_m,y_g2_m,p_m,cycle'),
                         ('force', 'time_s,mesh_force_n,bearing_force_1_n,bearing_force_2_n,'
                                   'load_factor'),
-                        ('poincare', 't,z1,z2,z3,z4,z5,z6,cycle')):
+                        ('poincare', 't,z1,z2,z3,z4,z5,z6,cycle,omega,backlash')):
         wait_for(lambda: client.batches[name], 10, f'/gear/{name}')
         channels, r = common.read_batch(client.batches[name][-1][1])
         assert ','.join(channels) == first

@@ -53,7 +53,8 @@ def test_short_window_and_section_indices():
 def _rows(p, periods, samples_per_period=8, transient=300):
     states, cycles, _ = _received(p, periods, samples_per_period, transient)
     t = cycles * 2 * np.pi / p.omega
-    return np.column_stack([t, states, cycles])
+    return np.column_stack([t, states, cycles, np.full_like(t, p.omega),
+                            np.full_like(t, p.backlash)])
 
 
 def test_tracker_is_data_driven_and_resets_on_gaps():

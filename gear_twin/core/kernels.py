@@ -20,7 +20,8 @@ from .params import (P_B, P_B1, P_B2, P_CLEAR, P_EPS, P_FAT, P_FB1, P_FB2, P_FM,
 
 N_TANGENT = 3
 FASTMATH = {'contract'}
-"""FMA contraction only: no reassociation (the plain and tangent kernels then produce
+"""
+FMA contraction only: no reassociation (the plain and tangent kernels then produce
 bit-identical trajectories) and no 'nnan'/'ninf' (a diverging lane stays visible)."""
 TAB_G, TAB_COS, TAB_SIN = 0, 1, 2
 
@@ -183,7 +184,7 @@ def _orthonormalise(u, v, mv):
 
 @nb.njit(cache=True, fastmath=FASTMATH)
 def _advance_lane(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
-                  rec_every, rec, peaks, peak_count, peak_memory, z5_range, lane):
+                  rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed, lane):
     """Advance one lane (see ``advance``); state and tangents stay in registers."""
     m = Q.shape[0]
     tab = tabs[lane]
@@ -212,6 +213,10 @@ def _advance_lane(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
     n_rec = 0
     for step in range(n_steps):
         k = k0 + step
+        if step % n_per == 0 and step // n_per < reseed.shape[0]:
+            j = step // n_per
+            y = (reseed[j, 0, lane], reseed[j, 1, lane], reseed[j, 2, lane],
+                 reseed[j, 3, lane], reseed[j, 4, lane], reseed[j, 5, lane])
         i0 = 2 * (k % n_per)
         i2 = (i0 + 2) % two_n
         g0, c0, s0 = tab[i0, TAB_G], tab[i0, TAB_COS], tab[i0, TAB_SIN]
@@ -261,7 +266,7 @@ def _advance_lane(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
 
 @nb.njit(parallel=True, cache=True, fastmath=FASTMATH)
 def advance(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
-            rec_every, rec, peaks, peak_count, peak_memory, z5_range):
+            rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed):
     """
     Advance every lane by ``n_steps`` RK4 steps starting at global step index ``k0``.
 
@@ -278,4 +283,18 @@ def advance(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
     """
     for lane in nb.prange(Z.shape[1]):
         _advance_lane(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth, rec_every, rec,
-                      peaks, peak_count, peak_memory, z5_range, lane)
+                      peaks, peak_count, peak_memory, z5_range, reseed, lane)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def advance_serial(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
+                   rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed):
+    """
+    Run ``advance`` on the calling thread, lane after lane.
+
+    For one or a few lanes: a parallel region costs more than it gains there, and its idle
+    OpenMP threads keep spinning for a while after it, slowing the caller's next numpy calls.
+    """
+    for lane in range(Z.shape[1]):
+        _advance_lane(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth, rec_every, rec,
+                      peaks, peak_count, peak_memory, z5_range, reseed, lane)

@@ -15,6 +15,8 @@ import numpy as np
 from . import kernels
 from .params import N_PARAMS
 
+SERIAL_BELOW = 4
+"""Batches with fewer lanes run on the calling thread (``kernels.advance_serial``)."""
 DIVERGENCE_LIMIT = 1e6
 """|z_i| above this (or a non-finite value) counts as numerical divergence."""
 
@@ -118,6 +120,18 @@ class GearStepper:
         if self.Q.shape[0]:
             self.enable_tangent()
 
+    def reseed(self, state, step_index):
+        """
+        Set the state (6,) or (6, L) at global step ``step_index``; tangent vectors are kept.
+
+        Time becomes step_index * h (exact for a constant omega).
+        """
+        state = np.asarray(state, dtype=float)
+        self.Z[:] = state[:, None] if state.ndim == 1 else state
+        self.step_index = int(step_index)
+        self.t = self.step_index * self.h
+        self.peak_memory[:] = np.nan
+
     @property
     def state(self):
         """Return the current state: (6,) for a single lane, else (6, L). A copy."""
@@ -156,7 +170,8 @@ class GearStepper:
         self.Q = np.zeros((0, 6, self.n_lanes))
 
     # -- stepping ------------------------------------------------------------------------
-    def advance(self, n_steps, record_every=0, renorm_every=None, peaks=None, z5_range=None):
+    def advance(self, n_steps, record_every=0, renorm_every=None, peaks=None, z5_range=None,
+                reseed=None):
         """
         Advance all lanes by ``n_steps`` RK4 steps.
 
@@ -165,6 +180,10 @@ class GearStepper:
         renorm_every: tangent renormalisation interval in steps (default one forcing period).
         peaks: optional (capacity, L) array and (L,) int64 counter, a pair, for z5 maxima.
         z5_range: optional (2, L) running min/max of z5.
+        reseed: optional (n, 6) or (n, 6, L) states that replace the state at the start of each
+        of the first n forcing periods of this call (which must start on a period boundary);
+        tangent vectors carry on. With record_every = steps_per_period the records are then the
+        one-period predictions from each reseeded state.
         """
         n_steps = int(n_steps)
         if n_steps < 0:
@@ -185,9 +204,19 @@ class GearStepper:
             peaks = (np.empty((0, L)), np.zeros(L, np.int64))
         peak_values, peak_count = peaks
         rng = z5_range if z5_range is not None else np.empty((0, L))
-        kernels.advance(self.Z, self.Q, self.P, self.h, self.tabs, k0, n_steps, renorm_every,
-                        log_growth, max(int(record_every), 1), rec,
-                        peak_values, peak_count, self.peak_memory, rng)
+        if reseed is None:
+            reseed = np.empty((0, 6, L))
+        else:
+            if k0 % self.steps_per_period:
+                raise ValueError('reseeding needs the call to start on a forcing period')
+            reseed = np.asarray(reseed, dtype=float)
+            if reseed.ndim == 2:
+                reseed = np.repeat(reseed[:, :, None], L, axis=2)
+            reseed = np.ascontiguousarray(reseed)
+        kernel = kernels.advance if self.n_lanes >= SERIAL_BELOW else kernels.advance_serial
+        kernel(self.Z, self.Q, self.P, self.h, self.tabs, k0, n_steps, renorm_every,
+               log_growth, max(int(record_every), 1), rec,
+               peak_values, peak_count, self.peak_memory, rng, reseed)
         self.step_index += n_steps
         self.t += n_steps * self.h
         return AdvanceResult(rec, rec_steps + 1, log_growth)

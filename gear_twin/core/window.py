@@ -51,35 +51,42 @@ class WindowExponents:
 
 def window_exponents(params, steps_per_period, section, first_cycle, stepper=None):
     """
-    Exponents of the trajectory through the received section samples (module docstring).
+    Return the exponents of the trajectory through the received section samples (module doc).
 
     ``section`` (n, 6): consecutive Poincare samples, the first at forcing cycle ``first_cycle``
-    (an integer). Exponents are per unit of nondimensional time. ``stepper``: an optional
-    single-lane GearStepper to reuse (its parameters are set to ``params``).
+    (an integer). ``params``: one GearParams, or a sequence of n - 1 (one per period, e.g. the
+    plant's parameters during a live ramp). Exponents are per unit of nondimensional time.
+    ``stepper``: an optional single-lane GearStepper to reuse.
     """
     section = np.asarray(section, dtype=float)
     n = section.shape[0] - 1
     if n < 1:
         raise ValueError('window_exponents needs at least two section samples')
+    per_period = list(params) if isinstance(params, (list, tuple)) else [params] * n
+    if len(per_period) != n:
+        raise ValueError(f'{len(per_period)} parameter sets for {n} periods')
     N = int(steps_per_period)
     if stepper is None or stepper.steps_per_period != N:
-        stepper = GearStepper(params, N, section[0])
-    else:
-        stepper.set_params(params)
+        stepper = GearStepper(per_period[0], N, section[0])
     stepper.enable_tangent()
-    Q = stepper.Q.copy()
     growth = np.empty((n, 3))
     predicted = np.empty((n, 6))
-    for k in range(n):
-        stepper.reset(section[k], step_index=(int(first_cycle) + k) * N)
-        stepper.Q[...] = Q
-        res = stepper.advance(N, renorm_every=N)
-        growth[k] = res.log_growth[0, :, 0]
-        Q = stepper.Q.copy()
-        predicted[k] = stepper.Z[:, 0]
+    k = 0
+    while k < n:                         # one kernel call per run of equal parameters
+        end = k + 1
+        while end < n and per_period[end] is per_period[k]:
+            end += 1
+        if per_period[k] is not stepper.params:
+            stepper.set_params(per_period[k])
+        stepper.reseed(section[k], (int(first_cycle) + k) * N)
+        res = stepper.advance((end - k) * N, record_every=N, renorm_every=N,
+                              reseed=section[k:end])
+        growth[k:end] = res.log_growth[:, :, 0]
+        predicted[k:end] = res.records[:, :, 0]
+        k = end
     stepper.disable_tangent()
-    period_t = 2.0 * np.pi / params.omega
-    lle, lle2, lle_mesh = growth.mean(axis=0) / period_t
+    duration = sum(2.0 * np.pi / p.omega for p in per_period)
+    lle, lle2, lle_mesh = growth.sum(axis=0) / duration
     residual = np.max(np.abs(predicted - section[1:]), axis=1)
     return WindowExponents(float(lle), float(lle2), float(lle_mesh), growth, predicted, residual)
 
@@ -112,7 +119,8 @@ def analyse_window(params, steps_per_period, states, cycles, period_rtol=DEFAULT
     Classify a window of received samples: exponents along it, Poincare period, 0-1 test.
 
     ``states`` (n, 6) and ``cycles`` (n,): consecutive samples (any number per period, integer
-    cycles on the section). The attractor scale for the period test is the window's z5 range.
+    cycles on the section); ``params`` as in ``window_exponents``. The attractor scale for the
+    period test is the window's z5 range.
     Raises ValueError when the window holds fewer than MIN_WINDOW_PERIODS + 1 section samples.
     """
     states = np.asarray(states, dtype=float)
@@ -135,8 +143,10 @@ def analyse_window(params, steps_per_period, states, cycles, period_rtol=DEFAULT
                         scale, exps.residual)
 
 
-STATE_COLUMNS = ('t',) + tuple(f'z{i}' for i in range(1, 7)) + ('cycle',)
-"""Row layout the tracker takes: nondimensional time, the state, the forcing cycle."""
+STATE_COLUMNS = ('t',) + tuple(f'z{i}' for i in range(1, 7)) + ('cycle', 'omega', 'backlash')
+"""Row layout of /gear/state and of the tracker's input: nondimensional time, the state, the
+forcing cycle, and the plant's omega and backlash when the sample was computed (they change
+along a live ramp; the twin integrates each period with the plant's values)."""
 CYCLE_TOL = 1e-6
 
 
@@ -215,6 +225,7 @@ class WindowTracker:
             raise ValueError('samples_per_period must divide steps_per_period')
         new_epoch = self.params is None or epoch != self.epoch
         self.params, self.epoch = params, epoch
+        self._variants = {}
         self.steps_per_period, self.samples_per_period = steps_per_period, samples_per_period
         self.since_cycle = since_cycle
         if self._shadow is None or self._shadow.steps_per_period != steps_per_period:
@@ -222,6 +233,14 @@ class WindowTracker:
         if new_epoch:
             self.reset(f'new parameters (epoch {epoch}, omega {params.omega:g}, backlash '
                        f'{params.backlash:g}) from cycle {since_cycle:g}')
+
+    def _params_at(self, row):
+        """Return the parameters with the omega and backlash a sample row carries."""
+        key = (row[8], row[9])
+        if key not in self._variants:
+            self._variants[key] = self.params.with_changes(omega=float(row[8]),
+                                                           backlash=float(row[9]))
+        return self._variants[key]
 
     def add(self, rows):
         """Append rows (n, 8) and return the WindowEvents now due (possibly none)."""
@@ -244,7 +263,7 @@ class WindowTracker:
         else:
             self._rows = np.concatenate([self._rows, rows])
         events = []
-        while True:
+        while self._rows[-1, 7] >= self._next_due() - CYCLE_TOL:
             event = self._next_window()
             if event is None:
                 break
@@ -254,23 +273,38 @@ class WindowTracker:
             self._rows = self._rows[-keep:]
         return events
 
+    def _next_due(self):
+        """Return the section cycle at which the next window ends."""
+        first = np.ceil(self.since_cycle - CYCLE_TOL) + self.window_periods
+        if self._last_end is None:
+            return first
+        return self._last_end + self.hop_periods
+
     def _next_window(self):
-        """Analyse the earliest due window: the first one, then every hop_periods periods."""
+        """
+        Analyse the earliest due window, if any.
+
+        Windows end on a fixed grid of forcing cycles, since_cycle + W + j hop (j = 0, 1, ...),
+        whatever the first sample received: two receivers of the same stream (the monitor and a
+        recorder that subscribed later) analyse the same windows.
+        """
         sec = section_indices(self._rows[:, 7])
         W = self.window_periods
         if sec.size < W + 1:
             return None
-        if self._last_end is None:
-            end = W
-        else:
-            cycles = self._rows[sec, 7]
-            due = np.flatnonzero(cycles >= self._last_end + self.hop_periods - CYCLE_TOL)
-            if due.size == 0 or due[0] < W:
-                return None
-            end = due[0]
+        cycles = np.round(self._rows[sec, 7])
+        first = np.ceil(self.since_cycle - CYCLE_TOL) + W
+        on_grid = (cycles >= first) & (np.mod(cycles - first, self.hop_periods) == 0)
+        due = np.flatnonzero(on_grid & (np.arange(sec.size) >= W)
+                             & (cycles > (self._last_end if self._last_end is not None
+                                          else -np.inf)))
+        if due.size == 0:
+            return None
+        end = due[0]
         window = self._rows[sec[end - W]:sec[end] + 1]
-        self._last_end = float(self._rows[sec[end], 7])
-        result = analyse_window(self.params, self.steps_per_period, window[:, 1:7], window[:, 7],
+        self._last_end = float(cycles[end])
+        per_period = [self._params_at(row) for row in self._rows[sec[end - W + 1:end + 1]]]
+        result = analyse_window(per_period, self.steps_per_period, window[:, 1:7], window[:, 7],
                                 self.period_rtol, self.max_period, stepper=self._shadow)
         self.windows += 1
         self.windows_since_reset += 1

@@ -42,6 +42,9 @@ import yaml
 from .. import __version__
 from .batch import read_batch
 
+_YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+"""libyaml's safe loader where PyYAML has it (metadata.yaml parses ~50x faster)."""
+
 PROFILE = 'ros2'
 SCHEMA_ENCODING = 'ros2msg'
 MESSAGE_ENCODING = 'cdr'
@@ -537,7 +540,7 @@ class LogReader:
         listed = []
         if meta.exists():
             try:
-                info = yaml.safe_load(meta.read_text(encoding='utf-8'))
+                info = yaml.load(meta.read_text(encoding='utf-8'), Loader=_YAML_LOADER)
                 info = info['rosbag2_bagfile_information']
                 storage = info.get('storage_identifier', STORAGE_IDENTIFIER)
                 if storage != STORAGE_IDENTIFIER:

@@ -5,6 +5,7 @@ Batch messages (encode / decode) live in ``gear_twin.io.batch``; re-exported her
 """
 
 import math
+import sys
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -126,6 +127,8 @@ def run(node_factory, args=None):
     # Single-lane steppers gain nothing from threads, and a parallel region waits for a worker
     # thread that a busy machine may not schedule for milliseconds.
     numba.set_num_threads(1)
+    from rclpy.exceptions import ParameterException
+
     rclpy.init(args=args)
     node = None
     try:
@@ -133,6 +136,12 @@ def run(node_factory, args=None):
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ParameterException, ValueError) as exc:
+        if node is not None:
+            raise
+        # A bad parameter override or configuration at start-up: one line, no traceback.
+        print(f'{node_factory.__name__}: cannot start: {exc}', file=sys.stderr)
+        return 2
     except Exception:
         if rclpy.ok():
             raise

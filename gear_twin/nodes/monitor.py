@@ -179,7 +179,8 @@ class GearMonitor(Node):
             values.update({
                 'window_regime': r.regime, 'period': r.period, 'lle': r.lle, 'lle2': r.lle2,
                 'lle_mesh': r.lle_mesh, 'zero_one': r.zero_one, 'confidence': r.confidence,
-                'window': r.n_periods, 't_start': self._last.t_start, 't_end': self._last.t_end,
+                'window': r.n_periods, 't_start': repr(self._last.t_start),
+                't_end': repr(self._last.t_end),   # exact: replay matches windows by it
                 'residual_max': float(np.max(r.residual)), 'reason': r.reason})
         if tracker.params is not None:
             values.update({'omega': tracker.params.omega, 'backlash': tracker.params.backlash,

@@ -10,11 +10,12 @@ period, one of them on the Poincare section (phase 0). Parameter changes apply a
 
 Topics (batches: ``common.batch_message`` layout, channel names in ``layout.dim[1].label``):
 
-- ``/gear/state``: ``t,z1,z2,z3,z4,z5,z6,cycle`` (nondimensional; cycle = forcing cycles since
-  the start, integer on the Poincare section: the twin's phase reference)
+- ``/gear/state``: ``t,z1,z2,z3,z4,z5,z6,cycle,omega,backlash`` (nondimensional; cycle = forcing
+  cycles since the start, integer on the Poincare section: the twin's phase reference; omega and
+  backlash as the chunk was computed, so a live ramp is in the data)
 - ``/gear/displacement``: ``time_s,y_g1_m,y_g2_m,p_m,cycle`` (s, m, m, m, -)
 - ``/gear/force``: ``time_s,mesh_force_n,bearing_force_1_n,bearing_force_2_n,load_factor``
-- ``/gear/poincare``: ``t,z1,...,z6,cycle``, the section samples only
+- ``/gear/poincare``: as ``/gear/state``, the section samples only
 - ``/gear/params``: std_msgs/String JSON, transient_local (see ``GearSim._params_json``)
 - ``/diagnostics``: ``gear_sim: simulation`` status at 1 Hz and at once on divergence
 """
@@ -33,12 +34,13 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from ..core.geometry import seed_design, seed_scales
-from ..core.params import PRESET_NAMES, STATE_NAMES, preset
+from ..core.params import PRESET_NAMES, preset
 from ..core.stepper import GearStepper, static_equilibrium
 from ..core.observables import forces_n
+from ..core.window import STATE_COLUMNS
 from . import common
 
-STATE_CHANNELS = ('t',) + STATE_NAMES + ('cycle',)
+STATE_CHANNELS = STATE_COLUMNS
 DISPLACEMENT_CHANNELS = ('time_s', 'y_g1_m', 'y_g2_m', 'p_m', 'cycle')
 FORCE_CHANNELS = ('time_s', 'mesh_force_n', 'bearing_force_1_n', 'bearing_force_2_n',
                   'load_factor')
@@ -297,7 +299,9 @@ class GearSim(Node):
         cycle = res.record_steps / N
         pub = {name: p for name, p in self._pub.items() if p.get_subscription_count() > 0}
         if 'state' in pub or 'poincare' in pub:
-            state = np.column_stack([t0 + offset, z, cycle])
+            e = self._effective
+            state = np.column_stack([t0 + offset, z, cycle, np.full_like(cycle, e.omega),
+                                     np.full_like(cycle, e.backlash)])
             if 'state' in pub:
                 pub['state'].publish(common.batch_message(STATE_CHANNELS, state))
             on_section = res.record_steps % N == 0

@@ -28,16 +28,16 @@ def load(path):
 
 
 def run(hypotheses, path, scheduler=None, workers=None, chunk=2, settings=SEARCH_SETTINGS,
-        progress=None, limit=None, candidates=None):
+        progress=None, limit=None, candidates=None, spaces=('grid',)):
     """
     Evaluate the candidates not yet in ``path``; return all records.
 
-    The candidates are the search spaces of ``hypotheses``, or ``candidates`` when given.
+    The candidates are the ``spaces`` of the ``hypotheses``, or ``candidates`` when given.
     """
     records = load(path)
     done = {r['key'] for r in records}
-    pool = candidates if candidates is not None else [c for h in hypotheses
-                                                      for c in search_space(h)]
+    pool = candidates if candidates is not None else [c for h in hypotheses for sp in spaces
+                                                      for c in search_space(h, sp)]
     todo = [c for c in pool if c.key not in done]
     if limit is not None:
         todo = todo[:limit]

@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 
-from .core.calibration import HYPOTHESES
+from .core.calibration import HYPOTHESES, SPACES
 from .core.params import PRESET_NAMES, preset
 from .core.study import SWEEP_MODES, StudySettings, analyse_points, sweep, sweep_values
 
@@ -88,6 +88,8 @@ def build_parser():
     cal = sub.add_parser('calibrate', help="search the source's omitted constants against its "
                                            'published tables')
     cal.add_argument('--hypothesis', nargs='+', default=list(HYPOTHESES), choices=HYPOTHESES)
+    cal.add_argument('--space', nargs='+', default=['grid', 'sobol'], choices=SPACES,
+                     help='candidate sets: a coarse grid and/or a wider Sobol sample')
     cal.add_argument('--results', default='calibration/results.jsonl',
                      help='JSON-lines results file (resumed if it exists)')
     cal.add_argument('--chunk', type=int, default=2, help='candidates per task')
@@ -244,14 +246,14 @@ def run_calibrate(args):
     from . import calibrate
     from .core.calibration import search_space
     os.makedirs(os.path.dirname(os.path.abspath(args.results)), exist_ok=True)
-    total = sum(len(search_space(h)) for h in args.hypothesis)
+    total = sum(len(search_space(h, sp)) for h in args.hypothesis for sp in args.space)
     bar = _progress(args, total, 'candidate', 'calibrate')
     if bar:
         bar.update(len({r['key'] for r in calibrate.load(args.results)}))
     try:
         records = calibrate.run(args.hypothesis, args.results, args.scheduler, args.workers,
                                 args.chunk, progress=bar.update if bar else None,
-                                limit=args.limit)
+                                limit=args.limit, spaces=args.space)
     finally:
         if bar:
             bar.close()

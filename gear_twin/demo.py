@@ -11,6 +11,7 @@ compared window by window with what the live monitor published, and exported to 
 """
 
 import argparse
+import math
 import os
 import random
 import signal
@@ -111,36 +112,47 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog='gear_twin.demo', description=__doc__.splitlines()[1])
     ap.add_argument('--duration', type=float, default=45.0, help='wall-clock seconds (>= 15)')
     ap.add_argument('--out', default='out/demo', help='output directory')
+    ap.add_argument('--omega', type=float, default=None,
+                    help='hold this omega instead of the ramp (sample-point recordings)')
+    ap.add_argument('--backlash', type=float, default=1.0, help='half backlash b')
+    ap.add_argument('--name', default=None, help='recording name (default twin_<date-time>)')
+    ap.add_argument('--no-rerun', action='store_true', help='skip the .rrd export')
     args = ap.parse_args(argv)
     if not args.duration >= 15.0:
         ap.error('--duration must be >= 15 s')
+    for name in ('omega', 'backlash'):
+        value = getattr(args, name)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            ap.error(f'--{name} must be a positive number')
     out = os.path.abspath(args.out)
     os.makedirs(out, exist_ok=True)
-    stamp = time.strftime('%Y_%m_%d-%H_%M_%S')
-    bag = os.path.join(out, f'twin_{stamp}')
+    name = args.name or f'twin_{time.strftime("%Y_%m_%d-%H_%M_%S")}'
+    bag = os.path.join(out, name)
     domain = os.environ.get('ROS_DOMAIN_ID') or str(random.randint(1, 100))
     env = dict(os.environ, ROS_DOMAIN_ID=domain)
     print(f'gear_twin demo: {args.duration:g} s, ROS_DOMAIN_ID={domain}, output in {out}')
     print('compiling / loading the numerical kernels ...', flush=True)
     _warm_kernels()
-    warmup = 0.25 * args.duration
+    start_omega = 2.7 if args.omega is None else args.omega
+    warmup = 0.25 * args.duration if args.omega is None else math.inf
     ramp = 0.5 * args.duration
-    sim_args = ['--ros-args', '-p', 'omega:=2.7']
+    sim_args = ['--ros-args', '-p', f'omega:={float(start_omega)!r}',
+                '-p', f'backlash:={float(args.backlash)!r}']
     procs = {}
     logs = []
     try:
-        for name, module, pargs in (
+        for node, module, pargs in (
                 ('recorder', 'gear_twin.nodes.record', ['--output', bag]),
                 ('monitor', 'gear_twin.nodes.monitor', []),
                 ('sim', 'gear_twin.nodes.sim', sim_args)):
-            procs[name], log = _start(module, pargs, env, os.path.join(out, f'{name}.log'))
+            procs[node], log = _start(module, pargs, env, os.path.join(out, f'{node}.log'))
             logs.append(log)
-        print('sim at omega 2.7 (period-1 once its start-up transient has decayed); alerts as '
-              'the monitor raises them:', flush=True)
+        print(f'sim at omega {start_omega:g}, b {args.backlash:g}; alerts as the monitor raises '
+              'them:', flush=True)
         _watch(args.duration, domain, warmup, ramp)
     finally:
-        codes = {name: _stop(procs[name]) for name in ('sim', 'monitor', 'recorder')
-                 if name in procs}
+        codes = {node: _stop(procs[node]) for node in ('sim', 'monitor', 'recorder')
+                 if node in procs}
         for log in logs:
             log.close()
     print(f'exit codes: {codes}')
@@ -153,11 +165,12 @@ def main(argv=None):
     both, same = result.window_agreement()
     print(f'windows analysed both live (recorded /gear/regime) and offline: {both}, with the '
           f'same regime: {same}')
-    rrd = os.path.join(out, f'twin_{stamp}.rrd')
-    from .io.rerun_log import log_recording
-    log_recording(bag, rrd)
-    print(f'\nRerun recording: {rrd}')
-    print('look at it:   ./run rerun ' + os.path.relpath(rrd))
+    if not args.no_rerun:
+        rrd = bag + '.rrd'
+        from .io.rerun_log import log_recording
+        log_recording(bag, rrd)
+        print(f'\nRerun recording: {rrd}')
+        print('look at it:   ./run rerun ' + os.path.relpath(rrd))
     print('replay it:    ./run gear-twin replay ' + os.path.relpath(bag))
     print('republish it: ./run gear-twin replay ' + os.path.relpath(bag) + ' --publish')
     return 0 if all(code == 0 for code in codes.values()) else 1

@@ -95,6 +95,8 @@ def test_regime_map_on_a_local_cluster_matches_in_process(tmp_path):
 
 
 @pytest.mark.parametrize('hypothesis', calibration.HYPOTHESES)
-def test_search_spaces(hypothesis):
-    space = calibration.search_space(hypothesis)
-    assert len({c.key for c in space}) == len(space) > 10
+@pytest.mark.parametrize('space', calibration.SPACES)
+def test_search_spaces(hypothesis, space):
+    cands = calibration.search_space(hypothesis, space)
+    assert len({c.key for c in cands}) == len(cands) > 10
+    assert cands == calibration.search_space(hypothesis, space)     # reproducible

@@ -28,6 +28,8 @@ from .published import STUDIES, agreement, label
 from .study import StudySettings, analyse_points
 
 HYPOTHESES = ('as-printed', 'forcing-scale')
+SPACES = ('grid', 'sobol')
+SOBOL_POINTS = 128
 GRID_POINTS = {'frequency': 46, 'backlash': 31}
 SEARCH_SETTINGS = StudySettings(transient_periods=600, record_periods=150)
 """Shorter than the reports' 1000 + 200 periods, to afford the search; the best candidates are
@@ -144,14 +146,35 @@ def evaluate(candidates, settings=SEARCH_SETTINGS):
     return records
 
 
-def search_space(hypothesis):
-    """Return the candidate grid of one hypothesis (README: 'Reproduction')."""
+def search_space(hypothesis, space='grid'):
+    """
+    Return the candidates of one hypothesis (README: 'Reproduction').
+
+    'grid': a coarse grid; 'sobol': SOBOL_POINTS scrambled-Sobol points (seeded, so the same
+    every run) over wider ranges: k33 in [1.2, 8], bearing ratio in [1.25, 5], kappa in
+    [0, 0.35], and for 'forcing-scale' a log-uniform scale in [0.3, 10] with k33 in [1, 6].
+    """
+    if hypothesis not in HYPOTHESES:
+        raise ValueError(f'unknown hypothesis {hypothesis!r} (known: {", ".join(HYPOTHESES)})')
+    if space == 'sobol':
+        from scipy.stats import qmc
+        u = qmc.Sobol(d=4, scramble=True, seed=2026).random(SOBOL_POINTS)
+        out = []
+        for a, b, c, d in np.round(u, 4):
+            if hypothesis == 'as-printed':
+                out.append(Candidate(hypothesis, round(1.2 + 6.8 * a, 3),
+                                     round(1.25 + 3.75 * b, 3), round(0.35 * c, 3)))
+            else:
+                out.append(Candidate(hypothesis, round(1.0 + 5.0 * a, 3),
+                                     round(1.25 + 3.75 * b, 3), round(0.35 * c, 3),
+                                     round(float(0.3 * (10 / 0.3) ** d), 3)))
+        return out
+    if space != 'grid':
+        raise ValueError(f'unknown search space {space!r} (known: {", ".join(SPACES)})')
     if hypothesis == 'as-printed':
         return [Candidate('as-printed', k33, r, kappa)
                 for k33 in (1.0, 2.0, 3.0, 3.5, 4.0, 4.5, 5.0, 6.0, 8.0)
                 for r in (1.5, 2.0, 3.0) for kappa in (0.0, 0.1, 0.2, 0.3)]
-    if hypothesis == 'forcing-scale':
-        return [Candidate('forcing-scale', k33, r, kappa, s)
-                for k33 in (1.0, 1.5, 2.0) for r in (2.0, 3.0) for kappa in (0.1, 0.2)
-                for s in (2.0, 4.0, 6.0, 8.0, 10.0)]
-    raise ValueError(f'unknown hypothesis {hypothesis!r} (known: {", ".join(HYPOTHESES)})')
+    return [Candidate('forcing-scale', k33, r, kappa, s)
+            for k33 in (1.0, 1.5, 2.0) for r in (2.0, 3.0) for kappa in (0.1, 0.2)
+            for s in (2.0, 4.0, 6.0, 8.0, 10.0)]

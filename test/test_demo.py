@@ -1,0 +1,41 @@
+"""The README's main job end to end: sim + monitor + recorder, replay, Rerun export."""
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+pytest.importorskip('rclpy')
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.mark.ros
+def test_demo_records_and_the_replay_repeats_the_live_windows(tmp_path):
+    env = dict(os.environ, PYTHONPATH=ROOT, ROS_DOMAIN_ID=str(101 + os.getpid() % 100))
+    proc = subprocess.run([sys.executable, '-m', 'gear_twin.demo', '--duration', '20',
+                           '--out', str(tmp_path), '--name', 'run'], env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "exit codes: {'sim': 0, 'monitor': 0, 'recorder': 0}" in proc.stdout
+    both, same = map(int, re.search(r'offline: (\d+), with the same regime: (\d+)',
+                                    proc.stdout).groups())
+    assert both >= 5 and same == both, proc.stdout
+    # The independent rosbags library reads the rosbag2 directory and decodes every message.
+    from rosbags.highlevel import AnyReader
+    from pathlib import Path
+    with AnyReader([Path(tmp_path / 'run')]) as reader:
+        topics = {c.topic for c in reader.connections}
+        count = 0
+        for conn, _, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            count += 1
+    assert {'/gear/state', '/gear/params', '/gear/regime', '/diagnostics'} <= topics
+    assert count > 100
+    rerun = shutil.which('rerun') or os.path.join(os.path.dirname(sys.executable), 'rerun')
+    if os.path.exists(rerun):
+        verify = subprocess.run([rerun, 'rrd', 'verify', str(tmp_path / 'run.rrd')],
+                                capture_output=True, text=True, timeout=120)
+        assert verify.returncode == 0, verify.stdout + verify.stderr

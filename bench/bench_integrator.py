@@ -2,7 +2,7 @@
 RK4 stepper against scipy solve_ivp (RK45, DOP853) at equal accuracy on the same trajectory.
 
 Run: ./run python bench/bench_integrator.py
-A point on the seed's period-1 attractor (omega = 2.6) is integrated for 20 forcing periods.
+A point on the seed's period-1 attractor (omega = 3.0) is integrated for 20 forcing periods.
 The stepper's error at 256 steps per period against a DOP853 reference (rtol 1e-13) sets the
 accuracy; each solve_ivp method then gets the loosest rtol (decades) that reaches it. Timings are
 the best of 3. solve_ivp calls an independent plain-Python right-hand side (test/reference_model).
@@ -32,9 +32,9 @@ def best_of(fn, n=3):
 
 
 def main():
-    p = preset().with_changes(omega=2.6)
+    p = preset().with_changes(omega=3.0)
     warm = GearStepper(p, 256)
-    warm.advance_periods(300)
+    warm.advance_periods(600)
     z0 = warm.state
     periods = 20
     t_end = periods * 2 * np.pi / p.omega

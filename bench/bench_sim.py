@@ -1,11 +1,11 @@
 """
 Benchmarks of the ROS 2 twin loop with real processes (figures for the README).
 
-1. gear_sim at time_scale 1.0 (physical time, mesh ~4.9 kHz) with a subscriber on /gear/state:
+1. gear_sim at time_scale 1.0 (physical time, mesh ~4.4 kHz) with a subscriber on /gear/state:
    the node's busy wall time per simulated second (its own /diagnostics ``busy_s_per_sim_s``),
    its process CPU per wall second (/proc), and whether it kept pace (real_time_factor).
 2. End-to-end latency: sim + monitor at time_scale 0.05 with the monitor's default window (64
-   periods, hop 16, hysteresis 2); omega is switched live 2.6 -> 2.2 (periodic -> chaos) through
+   periods, hop 16, hysteresis 2); omega is switched live 3.0 -> 2.2 (periodic -> chaos) through
    /gear_sim/set_parameters; the wall time from the service reply to the ERROR on /diagnostics
    and the number of windows of the new epoch it took.
 3. Monitor CPU at the default rates (time_scale 0.004, window 64, hop 16).
@@ -164,12 +164,12 @@ def bench_realtime(client, seconds, spp, steps, rate):
 
 
 def bench_latency(client, repeats):
-    sim = start('gear_twin.nodes.sim', ['-p', 'time_scale:=0.05', '-p', 'omega:=2.6'])
+    sim = start('gear_twin.nodes.sim', ['-p', 'time_scale:=0.05', '-p', 'omega:=3.0'])
     mon = start('gear_twin.nodes.monitor', [])
     out = []
     try:
         for _ in range(repeats):
-            t = client.set_omega(2.6) if out else time.monotonic()
+            t = client.set_omega(3.0) if out else time.monotonic()
             wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t)
                               if s.level == DiagnosticStatus.OK], 120, 'OK')
             epoch = client.epoch()
@@ -224,7 +224,7 @@ def main():
                   f'{r["overruns"]} overruns, {r["samples_per_s"]:.0f} samples/s', flush=True)
         lat = bench_latency(client, args.repeats)
         for dt, n in lat:
-            print(f'latency omega 2.6 -> 2.2 to ERROR: {dt:.3f} s wall, {n} windows', flush=True)
+            print(f'latency omega 3.0 -> 2.2 to ERROR: {dt:.3f} s wall, {n} windows', flush=True)
         mon_cpu, sim_cpu = bench_monitor_cpu(client, args.seconds)
         print(f'default rates (time_scale 0.004): monitor CPU {100 * mon_cpu:.1f} %, '
               f'sim CPU {100 * sim_cpu:.1f} % of a core', flush=True)

@@ -2,15 +2,15 @@
 gear_sim:
   ros__parameters:
     preset: seed
-    omega: 2.3                 # forcing frequency / omega_n (2.2-2.26: chaotic, >= 2.46: period 1)
+    omega: 2.3                 # forcing / omega_n (seed: 2.2-2.58 chaotic, 2.6-2.72 mostly period 2, >= 2.73 period 1)
     backlash: 1.0              # half backlash / b_c
     time_scale: 0.004          # simulated s per wall s: forcing at ~20 Hz on the wall clock
     publish_rate: 50.0         # Hz: one chunk (and one message per topic) per 20 ms
     steps_per_period: 256      # RK4 steps per forcing period (read-only)
     samples_per_period: 32     # published samples per forcing period (use 4 at time_scale 1.0)
     ramp_parameter: ""         # "omega" or "backlash" starts a live ramp
-    ramp_start: 2.6
-    ramp_end: 2.2
+    ramp_start: 3.0
+    ramp_end: 2.3
     ramp_duration: 20.0        # wall-clock s
 
 gear_monitor:

@@ -95,9 +95,21 @@ def build_parser():
     cal.add_argument('--chunk', type=int, default=2, help='candidates per task')
     cal.add_argument('--limit', type=int, default=None, help='evaluate at most N new candidates')
     cal.add_argument('--top', type=int, default=5, help='candidates listed per hypothesis')
+    cal.add_argument('--rescore', type=int, default=0, metavar='K',
+                     help='re-run the best K of each hypothesis with the full 1000 + 200 '
+                          'periods into RESULTS with suffix .rescored.jsonl')
     cal.add_argument('--no-progress', action='store_true', help='no progress bar')
     cal.add_argument('--json', action='store_true', help='print the ranking as JSON')
     _add_distributed_options(cal, default_local=True)
+
+    rep = sub.add_parser('reproduce', help="the source's whole study, published vs gear_twin, "
+                                           'into one folder')
+    rep.add_argument('--out', default='docs/reproduction', help='output folder')
+    rep.add_argument('--preset', default='seed',
+                     help=f'parameter preset ({", ".join(PRESET_NAMES)})')
+    rep.add_argument('--map-points', type=int, nargs=2, default=(46, 41),
+                     metavar=('N_OMEGA', 'N_B'))
+    _add_distributed_options(rep, default_local=True)
 
     rp = sub.add_parser('replay', help='re-analyse a recording (.mcap or rosbag2 directory)')
     rp.add_argument('log', help='bare .mcap file or rosbag2 directory')
@@ -257,6 +269,13 @@ def run_calibrate(args):
     finally:
         if bar:
             bar.close()
+    if args.rescore:
+        best = [calibrate.candidate_of(r) for h in args.hypothesis
+                for r in calibrate.ranking(records, h)[:args.rescore]]
+        path = args.results.replace('.jsonl', '') + '.rescored.jsonl'
+        records = calibrate.run([], path, args.scheduler, args.workers, 1,
+                                settings=StudySettings(), candidates=best)
+        print(f'rescored with the full settings: {path}')
     ranking = {h: calibrate.ranking(records, h)[:args.top] for h in args.hypothesis}
     if args.json:
         keys = ('key', 'score', 's_samples', 's_grid', 'boundary_distance')
@@ -270,6 +289,18 @@ def run_calibrate(args):
         for r in rs:
             print(f"  {r['score']:.3f}  samples {r['s_samples']:.2f}  grid {r['s_grid']:.2f}  "
                   f"boundaries {r['boundary_distance']:.2f}  {r['key']}")
+    return 0
+
+
+def run_reproduce(args):
+    from .reproduce import run
+    if min(args.map_points) < 2:
+        raise ValueError('--map-points must be >= 2 in both directions')
+    preset(args.preset)
+    text = run(args.out, args.preset, map_points=tuple(args.map_points),
+               scheduler=args.scheduler, workers=args.workers,
+               log=lambda m: print(m, file=sys.stderr, flush=True))
+    print(text)
     return 0
 
 
@@ -345,7 +376,8 @@ def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     handlers = {'point': run_point, 'sweep': run_sweep, 'map': run_map,
-                'calibrate': run_calibrate, 'replay': run_replay, 'sim': run_ros,
+                'calibrate': run_calibrate, 'reproduce': run_reproduce, 'replay': run_replay,
+                'sim': run_ros,
                 'monitor': run_ros, 'record': run_ros, 'viz': run_ros}
     try:
         return handlers[args.command](args)

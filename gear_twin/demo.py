@@ -2,8 +2,9 @@
 The main job: sim + monitor + recorder for a bounded time, a live omega ramp through the regimes.
 
 ``./run demo`` (or ``python -m gear_twin.demo [--duration S] [--out DIR]``). The sim starts at
-omega 2.7 (period-1 in the seed preset, after a chaotic start-up transient); after a quarter of
-the run a live parameter change starts a ramp of omega down to 2.2 (chaotic) over half the run.
+omega 3.0 (period-1 in the seed preset, after a chaotic start-up transient of 200-400 periods)
+at time_scale 0.01 (forcing at ~57 Hz of wall time); after 30 % of the run a live parameter change
+starts a ramp of omega down to 2.3 (chaotic) over half the run.
 The monitor's regime alerts are printed as they arrive on /diagnostics; the recorder writes a
 rosbag2 directory (MCAP). At the end the recording is re-analysed offline (``gear-twin replay``),
 compared window by window with what the live monitor published, and exported to Rerun
@@ -20,6 +21,9 @@ import sys
 import time
 
 STATUS_NAME = 'gear_monitor: regime'
+RAMP = (3.0, 2.3)
+"""omega from period-1 into chaos in the seed preset."""
+TIME_SCALE = 0.01
 
 
 def _warm_kernels():
@@ -95,11 +99,11 @@ def _watch(duration, domain, warmup, ramp):
             if ramp_future is None and time.monotonic() - start >= warmup \
                     and params.services_are_ready():
                 ramp_future = params.set_parameters([
-                    Parameter('ramp_start', value=2.7), Parameter('ramp_end', value=2.2),
+                    Parameter('ramp_start', value=RAMP[0]), Parameter('ramp_end', value=RAMP[1]),
                     Parameter('ramp_duration', value=float(ramp)),
                     Parameter('ramp_parameter', value='omega')])
-                print(f'{stamp()} live change: omega ramps 2.7 -> 2.2 over {ramp:g} s '
-                      '(set_parameters on /gear_sim)', flush=True)
+                print(f'{stamp()} live change: omega ramps {RAMP[0]:g} -> {RAMP[1]:g} over '
+                      f'{ramp:g} s (set_parameters on /gear_sim)', flush=True)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -133,10 +137,11 @@ def main(argv=None):
     print(f'gear_twin demo: {args.duration:g} s, ROS_DOMAIN_ID={domain}, output in {out}')
     print('compiling / loading the numerical kernels ...', flush=True)
     _warm_kernels()
-    start_omega = 2.7 if args.omega is None else args.omega
-    warmup = 0.25 * args.duration if args.omega is None else math.inf
+    start_omega = RAMP[0] if args.omega is None else args.omega
+    warmup = 0.3 * args.duration if args.omega is None else math.inf
     ramp = 0.5 * args.duration
-    sim_args = ['--ros-args', '-p', f'omega:={float(start_omega)!r}',
+    sim_args = ['--ros-args', '-p', f'time_scale:={TIME_SCALE!r}',
+                '-p', f'omega:={float(start_omega)!r}',
                 '-p', f'backlash:={float(args.backlash)!r}']
     procs = {}
     logs = []

@@ -17,7 +17,7 @@ def _reference(p, z0, t_end, t_eval):
     return sol.y.T
 
 
-@pytest.mark.parametrize('omega, clearances', [(2.6, False), (3.0, False), (2.6, True)])
+@pytest.mark.parametrize('omega, clearances', [(2.8, False), (3.0, False), (3.0, True)])
 def test_rk4_matches_dop853_on_the_attractor(omega, clearances):
     """
     Follow DOP853 for 10 periods on a periodic attractor.
@@ -28,7 +28,7 @@ def test_rk4_matches_dop853_on_the_attractor(omega, clearances):
     """
     p = preset().with_changes(omega=omega, bearing_clearances=clearances)
     warm = GearStepper(p, 256)
-    warm.advance_periods(300)
+    warm.advance_periods(600)
     z0 = warm.state
     s = GearStepper(p, 256, state=z0)
     res = s.advance_periods(10, record_every=256)
@@ -50,17 +50,21 @@ def test_rk4_matches_dop853_off_the_attractor():
     assert np.max(np.abs(res.records[:, :, 0] - ref)) < 1e-5
 
 
-def test_step_halving_converges_at_fourth_order():
-    p = preset().with_changes(omega=2.6)
+def test_step_halving_converges_at_fourth_order_where_the_model_is_smooth():
+    """
+    Halving the step divides the error by about 2^4 where no dead-zone kink is crossed.
+
+    With b = 0 and linear bearings the model is a smooth linear time-periodic system. Across the
+    kinks the convergence is irregular (measured: successive ratios between 0.2 and 460 on the
+    seed's orbits), which is why the accuracy tests above compare with DOP853 instead.
+    """
+    p = preset().with_changes(omega=3.0, backlash=0.0)
     z0 = static_equilibrium(p) + np.array([0.0, 0.0, 0.0, 0.0, 0.3, 0.0])
     finals = []
-    for n in (64, 128, 256):
+    for n in (32, 64, 128, 256):
         s = GearStepper(p, n, state=z0)
         s.advance_periods(5)
         finals.append(s.state)
-    e1 = np.max(np.abs(finals[0] - finals[1]))
-    e2 = np.max(np.abs(finals[1] - finals[2]))
-    # Richardson: successive differences shrink by 2^4 for a 4th-order method; the dead zone's
-    # kinks cost a little order, so accept anything clearly above 2nd order.
-    assert e2 < e1
-    assert e1 / e2 > 6.0
+    diffs = [np.max(np.abs(a - b)) for a, b in zip(finals, finals[1:])]
+    ratios = [d0 / d1 for d0, d1 in zip(diffs, diffs[1:])]
+    assert all(12.0 < r < 20.0 for r in ratios), ratios

@@ -49,7 +49,7 @@ def test_henon_largest_exponent():
     assert exps.sum() == pytest.approx(np.log(0.3), rel=1e-6)
 
 
-@pytest.mark.parametrize('omega', [2.22, 2.6])
+@pytest.mark.parametrize('omega', [2.22, 3.0])
 def test_gear_tangent_and_two_trajectory_estimates_agree(omega):
     """
     Agree to 1e-3 from the same start over 1000 periods.

@@ -35,7 +35,7 @@ pytestmark = pytest.mark.ros
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DOMAIN_ID = 1 + os.getpid() % 100
-SIM_ARGS = ['-p', 'time_scale:=0.05', '-p', 'omega:=2.6', '-p', 'samples_per_period:=16',
+SIM_ARGS = ['-p', 'time_scale:=0.05', '-p', 'omega:=3.0', '-p', 'samples_per_period:=16',
             '-p', 'publish_rate:=50.0']
 WINDOW, HOP, HYSTERESIS = 40, 10, 2
 MONITOR_ARGS = ['-p', f'window_periods:={WINDOW}', '-p', f'hop_periods:={HOP}',
@@ -233,7 +233,7 @@ def test_periodic_setting_gives_ok(twin):
     status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t0)
                                if s.level == DiagnosticStatus.OK], 40, 'an OK regime status')[-1]
     assert status.message == 'periodic'
-    assert values(status)['omega'] == '2.6'
+    assert values(status)['omega'] == '3'
 
 
 def test_invalid_values_are_rejected_with_a_reason_and_the_stream_goes_on(twin):
@@ -251,7 +251,7 @@ def test_invalid_values_are_rejected_with_a_reason_and_the_stream_goes_on(twin):
     wait_for(lambda: len(client.since(client.batches['state'], t0)) >= 5, 10,
              'batches after the rejected changes')
     assert procs['sim'].poll() is None
-    assert latest_params(client)['params']['omega'] == 2.6
+    assert latest_params(client)['params']['omega'] == 3.0
 
 
 def test_live_omega_change_switches_the_alert(twin):
@@ -267,7 +267,7 @@ def test_live_omega_change_switches_the_alert(twin):
     # that read intermittent, as finite windows of chaos sometimes do).
     assert int(values(status)['windows_since_reset']) <= HYSTERESIS + 2, values(status)
     assert values(status)['omega'] == '2.2'
-    # and back into a periodic regime (omega 3.0 leaves the chaotic transient in ~150 periods)
+    # and back into a periodic regime (omega 3.0 leaves the chaotic transient in 200-400 periods)
     t1 = time.monotonic()
     assert client.set_parameter('omega', 3.0).successful
     status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t1)

@@ -17,9 +17,10 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 def test_clear_points_of_the_seed_preset():
     """Points well inside regions of one regime of the project's seed ω sweep."""
     p = preset()
-    res = analyse_points([p.with_changes(omega=w) for w in (2.21, 2.6, 3.0)], StudySettings())
+    res = analyse_points([p.with_changes(omega=w) for w in (2.4, 2.8, 3.0)],
+                         StudySettings(record_periods=1000))
     chaos, p1a, p1b = res
-    assert chaos.regime == 'chaotic' and chaos.lle > 0.05 and chaos.zero_one > 0.5
+    assert chaos.regime == 'chaotic' and chaos.lle > 0.05 and chaos.zero_one > 0.8
     for r in (p1a, p1b):
         assert (r.regime, r.period) == ('periodic', 1)
         # Bearing modes pin lambda_1 near -zeta11; the mesh block decays near -zeta33.
@@ -69,13 +70,13 @@ def test_bad_arguments_give_one_line_and_nonzero_exit(args):
 
 
 def test_point_json_and_figure(tmp_path):
-    proc = _cli('point', '--omega', '2.6', '--transient', '300', '--periods', '60', '--json',
+    proc = _cli('point', '--omega', '3.0', '--transient', '400', '--periods', '60', '--json',
                 '--out', str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     assert set(out) == {'omega', 'backlash', 'regime', 'period', 'lle', 'lle2'}
     assert out['regime'] == 'periodic' and out['period'] == 1
-    assert (tmp_path / 'point_omega2.6_b1.png').stat().st_size > 10_000
+    assert (tmp_path / 'point_omega3_b1.png').stat().st_size > 10_000
 
 
 def test_sweep_outputs(tmp_path):

@@ -20,7 +20,7 @@ def _received(p, periods, samples_per_period=8, transient=400):
     return states, np.concatenate([[transient], cycles]), start
 
 
-@pytest.mark.parametrize('omega, regime', [(2.21, 'chaotic'), (2.6, 'periodic')])
+@pytest.mark.parametrize('omega, regime', [(2.21, 'chaotic'), (3.0, 'periodic')])
 def test_window_matches_the_batch_analysis(omega, regime):
     p = preset().with_changes(omega=omega)
     states, cycles, start = _received(p, 64)
@@ -36,7 +36,7 @@ def test_window_matches_the_batch_analysis(omega, regime):
 
 
 def test_residual_grows_when_the_plant_drifts():
-    p = preset().with_changes(omega=2.6)
+    p = preset().with_changes(omega=3.0)
     states, cycles, _ = _received(p, 40)
     drifted = analyse_window(p.with_changes(k33=p.k33 * 1.01), 256, states, cycles)
     assert np.median(drifted.residual) > 1e-4

@@ -90,16 +90,28 @@ def lanes(params):
     return out
 
 
-def _boundary_distance(study, values, labels):
-    distances = []
-    span = study.stop - study.start
+def predicted_boundaries(study, values, labels):
+    """
+    Locate each published boundary in a predicted label sequence over ``values``.
+
+    Returns (published value, label below, label above, predicted value or None): the predicted
+    value is the grid transition between the same two labels (chaos and intermittent chaos count
+    as alike) nearest the published one, at the midpoint of the two grid points.
+    """
+    out = []
     for value, below, above in study.boundaries:
         hits = [0.5 * (values[i] + values[i + 1]) for i in range(len(values) - 1)
                 if agreement(labels[i], below) > 0 and agreement(labels[i + 1], above) > 0
                 and labels[i] != labels[i + 1]]
-        d = min(abs(h - value) for h in hits) / span if hits else 1.0
-        distances.append(min(d, 1.0))
-    return distances
+        out.append((value, below, above, min(hits, key=lambda h: abs(h - value))
+                    if hits else None))
+    return out
+
+
+def _boundary_distance(study, values, labels):
+    span = study.stop - study.start
+    return [1.0 if p is None else min(abs(p - v) / span, 1.0)
+            for v, _, _, p in predicted_boundaries(study, values, labels)]
 
 
 def score(results):

@@ -138,8 +138,10 @@ b_c = 10 um: the project's choice (the source gives none); epsilon = 0.1 is then
 transmission error and b = 1 a 10 um half backlash, both usual for a precision-ground pair."""
 
 
-def seed_scales(design=None, k33=4.0, b_c_m=B_C_SEED_M):
-    """omega_n from the geometry for a chosen k33: omega_n = sqrt(k_hm / (k33 m_c))."""
+def seed_scales(design=None, k33=None, b_c_m=B_C_SEED_M):
+    """Return the scales for k33 (default: the seed's): omega_n = sqrt(k_hm / (k33 m_c))."""
+    from .params import SEED_K33
+    k33 = SEED_K33 if k33 is None else k33
     design = design or seed_design()
     m_c = design.equivalent_mass_kg
     return Scales(math.sqrt(design.mesh_stiffness_n_m / (k33 * m_c)), b_c_m, m_c)

@@ -148,6 +148,9 @@ class GearParams:
         return K, C
 
 
+SEED_K33 = 5.026
+
+
 def _seed():
     """
     Build the published constants plus the project's choices for what the source omits.
@@ -156,28 +159,31 @@ def _seed():
     f_m = 0.01, f_b1 = 0.1, f_b2 = 0.2, F_aT = 0.05 omega^2 sin(omega t), epsilon = 0.1, b = 1.0
     (frequency study), bearing clearances off.
 
-    Chosen by the project (the source gives none of them):
+    Chosen by the project (the source gives none of them), calibrated by ``gear-twin calibrate``
+    (README, "Reproduction": the best candidate of the 'as-printed' hypothesis, re-scored with
+    1000 + 200 periods; score 0.33 of 1, against 0.22 for the first, uncalibrated choice
+    k33 = 4, k11 = k22 = 8, kappa = 0.2):
 
-    - k33 = 4.0: omega_n is taken as half the in-contact mesh natural frequency
-      sqrt(k_mesh / m_c), so k33 = (sqrt(k_mesh/m_c) / omega_n)^2 = 4. With k33 = 1 the published
-      forcing leaves the response far below b = 1 (period-1 everywhere); k33 in 3.5-6 puts the
-      mesh resonance near the published omega band (see README, "Constants the project chose").
+    - k33 = 5.026: omega_n = sqrt(k_mesh / m_c) / sqrt(k33), i.e. the in-contact mesh natural
+      frequency is sqrt(k33) = 2.24 omega_n, inside the published omega band. With k33 = 1 the
+      published forcing leaves the response far below b = 1 (period-1 everywhere).
     - k13 = k33 m_c / m_1 and k23 = k33 m_c / m_2 from the geometry (``geometry.seed_design``):
       the mesh force divided by each gear's mass.
-    - k11 = k22 = 8.0 (bearing stiffness twice the mesh's in these units): stiffer than the mesh
-      so the in-contact linearisation is stable (k11 <= k33 self-excites, giving spurious chaos).
-    - one stiffness harmonic, relative amplitude 0.2 at phase 0 (contact ratio 1.72 of the
-      geometry: single/double tooth contact alternate; 0.2 is a common first-harmonic value).
+    - k11 = k22 = 1.652 k33 = 8.303: bearings stiffer than the mesh; k11 <= 1.05 k33 makes the
+      in-contact linearisation self-excite (spurious chaos; such candidates are rejected).
+    - one stiffness harmonic, relative amplitude 0.028 at phase 0 (the calibration preferred a
+      nearly constant mesh stiffness).
     - bearing clearances b_1 = b_2 = 0.5 when switched on (half the backlash); off by default.
     """
     from .geometry import seed_design
     design = seed_design()
-    k33 = 4.0
+    k33 = SEED_K33
+    k11 = 1.652 * k33
     return GearParams(
         omega=2.3, backlash=1.0, clearance_1=0.5, clearance_2=0.5, bearing_clearances=False,
         k33=k33, k13=k33 * design.equivalent_mass_kg / design.mass_1_kg,
-        k23=k33 * design.equivalent_mass_kg / design.mass_2_kg, k11=8.0, k22=8.0,
-        stiffness_harmonics=((0.2, 0.0),))
+        k23=k33 * design.equivalent_mass_kg / design.mass_2_kg, k11=k11, k22=k11,
+        stiffness_harmonics=((0.028, 0.0),))
 
 
 _PRESET_FACTORIES = {'seed': _seed}

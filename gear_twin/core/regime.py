@@ -18,8 +18,9 @@ The rule (exponents per unit of nondimensional time):
 
 The zero band must sit inside the bearing modes' decay rate (about -zeta11 = -0.01): every
 periodic orbit of the gear shows lambda_1 near -0.01, so the band is 0.003.
-The 0-1 test K (~0 regular, ~1 chaotic) and the margins of lambda_1 from the band set the
-confidence; where K contradicts the exponent, confidence drops.
+The 0-1 test K (~0 regular, ~1 chaotic; computed from >= ZERO_ONE_MIN_SAMPLES section samples,
+else unknown) and the margins of lambda_1 from the band set the confidence; where K contradicts
+the exponent, confidence drops.
 """
 
 from dataclasses import dataclass
@@ -28,6 +29,9 @@ import math
 from .analysis import detect_period, laminar_mask, run_lengths, zero_one_test
 
 REGIMES = ('periodic', 'quasi-periodic', 'chaotic', 'intermittent')
+ZERO_ONE_MIN_SAMPLES = 500
+"""Fewer Poincare samples leave the 0-1 test undecided (NaN): on the seed's chaotic attractor
+(lambda_1 ~ 0.13) K measured 0.32 from 200 samples, 0.85-0.89 from 500, 0.98 from 1000."""
 LLE_ZERO_BAND = 3e-3
 MIN_LAMINAR_RUN = 4.0
 
@@ -95,8 +99,13 @@ def indicators_from_section(section_z5z6, scale, lle, lle2, period_rtol, max_per
     period = detect_period(section_z5z6, scale, period_rtol, max_period)
     mask = laminar_mask(section_z5z6, scale)
     runs = run_lengths(mask)
-    return Indicators(period=period, lle=float(lle), lle2=float(lle2),
-                      zero_one=zero_one_test(section_z5z6[:, 0]) if period is None else 0.0,
+    if period is not None:
+        k = 0.0
+    elif section_z5z6.shape[0] >= ZERO_ONE_MIN_SAMPLES:
+        k = zero_one_test(section_z5z6[:, 0])
+    else:
+        k = float('nan')
+    return Indicators(period=period, lle=float(lle), lle2=float(lle2), zero_one=k,
                       laminar_fraction=float(mask.mean()) if mask.size else 0.0,
                       mean_laminar_run=float(runs.mean()) if runs.size else 0.0)
 

@@ -3,8 +3,8 @@
 
 Simulated physical time = wall time x ``time_scale``; nondimensional time t = omega_n tau with
 omega_n from the seed geometry (``geometry.seed_scales`` for the current k33). At
-``time_scale`` 1.0 the mesh frequency is ~4.9 kHz (omega 2.3); the default 0.004 shows the forcing
-at ~20 Hz of wall time. Every ``1 / publish_rate`` s the node advances by the steps owed to the
+``time_scale`` 1.0 the mesh frequency is ~4.4 kHz (omega 2.3); the default 0.004 shows the forcing
+at ~17 Hz of wall time. Every ``1 / publish_rate`` s the node advances by the steps owed to the
 clock (one chunk), then publishes every record of the chunk, ``samples_per_period`` per forcing
 period, one of them on the Poincare section (phase 0). Parameter changes apply at the next chunk.
 
@@ -122,7 +122,7 @@ class GearSim(Node):
         for name, (text, rng) in common.MODEL_PARAMETERS.items():
             self.declare_parameter(name, common.ros_value(base, name), d(text, rng))
         self.declare_parameter('time_scale', DEFAULT_TIME_SCALE, d(
-            'simulated physical seconds per wall-clock second (1.0 = real time, mesh ~4.9 kHz; '
+            'simulated physical seconds per wall-clock second (1.0 = real time, mesh ~4.4 kHz; '
             f'default {DEFAULT_TIME_SCALE}: forcing at ~20 Hz on the wall clock)', (1e-6, 10.0)))
         self.declare_parameter('publish_rate', 50.0, d(
             'chunks (and messages per topic) per wall-clock second, Hz', (1.0, 1000.0)))

@@ -15,26 +15,18 @@ Usage: ``python bench/bench_sim.py [--seconds 8] [--repeats 3]``. Prints the fig
 """
 
 import argparse
-import json
 import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
-from rclpy.executors import SingleThreadedExecutor
-from std_msgs.msg import Float64MultiArray, String
+from diagnostic_msgs.msg import DiagnosticStatus
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-from gear_twin.nodes import common  # noqa: E402
 from gear_twin.nodes.monitor import STATUS_NAME  # noqa: E402
+from gear_twin.nodes.probe import TwinProbe, wait_until as wait_for  # noqa: E402
 
 DOMAIN_ID = 1 + os.getpid() % 100
 TICKS = os.sysconf('SC_CLK_TCK')
@@ -64,76 +56,10 @@ def stop(proc):
         proc.wait()
 
 
-def wait_for(pred, timeout, what):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.005)
-    raise TimeoutError(what)
-
-
-class Client:
-    def __init__(self):
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=DOMAIN_ID)
-        self.node = rclpy.create_node('gear_twin_bench', context=self.ctx)
-        self.lock = threading.Lock()
-        self.diag, self.params, self.regimes, self.states = [], [], [], 0
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._add(self.diag), 50)
-        self.node.create_subscription(String, '/gear/params', self._add(self.params),
-                                      common.LATCHED_QOS)
-        self.node.create_subscription(DiagnosticStatus, '/gear/regime', self._add(self.regimes),
-                                      common.LATCHED_QOS)
-        self.node.create_subscription(Float64MultiArray, '/gear/state', self._count,
-                                      common.BATCH_QOS)
-        self.set_client = self.node.create_client(SetParameters, '/gear_sim/set_parameters')
-        self.ex = SingleThreadedExecutor(context=self.ctx)
-        self.ex.add_node(self.node)
-        self.running = True
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        while self.running and self.ctx.ok():
-            try:
-                self.ex.spin_once(timeout_sec=0.02)
-            except Exception:
-                break
-
-    def _add(self, store):
-        def cb(msg):
-            with self.lock:
-                store.append((time.monotonic(), msg))
-        return cb
-
-    def _count(self, msg):
-        self.states += 1
-
-    def statuses(self, name, t0):
-        with self.lock:
-            return [(t, s) for t, a in self.diag if t >= t0 for s in a.status if s.name == name]
-
-    def epoch(self):
-        with self.lock:
-            return json.loads(self.params[-1][1].data)['epoch'] if self.params else None
-
-    def set_omega(self, value):
-        assert self.set_client.wait_for_service(timeout_sec=30)
-        req = SetParameters.Request(parameters=[ParameterMsg(name='omega', value=ParameterValue(
-            type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
-        fut = self.set_client.call_async(req)
-        wait_for(fut.done, 10, 'set_parameters reply')
-        assert fut.result().results[0].successful
-        return time.monotonic()
-
-    def close(self):
-        self.running = False
-        self.thread.join(5.0)
-        self.ex.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.ctx)
+def set_omega(client, value):
+    """Set omega live; return the monotonic time of the service's reply."""
+    assert client.set_parameter('omega', value).successful
+    return time.monotonic()
 
 
 def kv(status):
@@ -146,7 +72,7 @@ def bench_realtime(client, seconds, spp, steps, rate):
                                         '-p', f'steps_per_period:={steps}',
                                         '-p', f'publish_rate:={float(rate)}'])
     try:
-        wait_for(lambda: client.states > 0, 120, 'sim started')
+        wait_for(lambda: client.batches['state'], 120, 'sim started')
         time.sleep(2.0)                     # let the discovery and the first chunks settle
         t0, c0 = time.monotonic(), cpu_s(sim)
         time.sleep(seconds)
@@ -169,12 +95,12 @@ def bench_latency(client, repeats):
     out = []
     try:
         for _ in range(repeats):
-            t = client.set_omega(3.0) if out else time.monotonic()
+            t = set_omega(client, 3.0) if out else time.monotonic()
             wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t)
                               if s.level == DiagnosticStatus.OK], 120, 'OK')
-            epoch = client.epoch()
-            t_change = client.set_omega(2.2)
-            wait_for(lambda: client.epoch() != epoch, 10, 'new epoch')
+            epoch = client.latest_params()['epoch']
+            t_change = set_omega(client, 2.2)
+            wait_for(lambda: client.latest_params()['epoch'] != epoch, 10, 'new epoch')
             t_alert, status = wait_for(lambda: [x for x in client.statuses(STATUS_NAME, t_change)
                                                 if x[1].level == DiagnosticStatus.ERROR], 60,
                                        'ERROR')[0]
@@ -209,7 +135,7 @@ def main():
     ap.add_argument('--repeats', type=int, default=3)
     args = ap.parse_args()
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    client = Client()
+    client = TwinProbe(DOMAIN_ID, 'gear_twin_bench')
     try:
         print(f'# {os.cpu_count()} CPUs, python {sys.version.split()[0]}')
         rt = []

@@ -4,7 +4,7 @@ gear_sim:
     preset: seed
     omega: 2.3                 # forcing / omega_n (seed: 2.2-2.58 chaotic, 2.6-2.72 mostly period 2, >= 2.73 period 1)
     backlash: 1.0              # half backlash / b_c
-    time_scale: 0.004          # simulated s per wall s: forcing at ~20 Hz on the wall clock
+    time_scale: 0.004          # simulated s per wall s: forcing at ~17 Hz on the wall clock
     publish_rate: 50.0         # Hz: one chunk (and one message per topic) per 20 ms
     steps_per_period: 256      # RK4 steps per forcing period (read-only)
     samples_per_period: 32     # published samples per forcing period (use 4 at time_scale 1.0)

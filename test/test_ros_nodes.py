@@ -6,13 +6,11 @@ The pair runs fast (time_scale 0.05: ~250 forcing periods per wall second) with 
 pair of processes; the last ones stop them. Discovery is waited for, never slept through.
 """
 
-import json
 import math
 import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -20,16 +18,12 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
-from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
-from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from std_msgs.msg import Float64MultiArray, String  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from gear_twin.nodes import common  # noqa: E402
 from gear_twin.nodes.monitor import STATUS_NAME  # noqa: E402
+from gear_twin.nodes.probe import TwinProbe  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -83,102 +77,19 @@ def wait_for(predicate, timeout, what):
     pytest.fail(f'timed out after {timeout} s waiting for {what}')
 
 
-class Client:
-    """Test node: records every message of the twin's topics (spun in a background thread)."""
-
-    def __init__(self):
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=DOMAIN_ID)
-        self.node = rclpy.create_node('gear_twin_test_client', context=self.context)
-        self.lock = threading.Lock()
-        self.batches = {name: [] for name in ('state', 'displacement', 'force', 'poincare')}
-        self.params, self.diagnostics, self.regimes = [], [], []
-        for name in self.batches:
-            self.node.create_subscription(Float64MultiArray, f'/gear/{name}',
-                                          self._recorder(self.batches[name]), common.BATCH_QOS)
-        self.node.create_subscription(String, '/gear/params', self._recorder(self.params),
-                                      common.LATCHED_QOS)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics',
-                                      self._recorder(self.diagnostics), 50)
-        self.node.create_subscription(DiagnosticStatus, '/gear/regime',
-                                      self._recorder(self.regimes), common.LATCHED_QOS)
-        self.set_client = self.node.create_client(SetParameters, '/gear_sim/set_parameters')
-        self.reset_client = self.node.create_client(Trigger, '/gear_sim/reset')
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.running = True
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        while self.running and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception:       # shutdown while waiting
-                break
-
-    def _recorder(self, store):
-        def record(msg):
-            with self.lock:
-                store.append((time.monotonic(), msg))
-        return record
-
-    def since(self, store, t0):
-        with self.lock:
-            return [m for t, m in store if t >= t0]
-
-    def statuses(self, name, t0=0.0):
-        """(arrival time, DiagnosticStatus) of every /diagnostics status called ``name``."""
-        with self.lock:
-            return [(t, s) for t, arr in self.diagnostics if t >= t0
-                    for s in arr.status if s.name == name]
-
-    def call(self, client, request, timeout=10.0):
-        assert client.wait_for_service(timeout_sec=timeout), f'{client.srv_name} not available'
-        future = client.call_async(request)
-        wait_for(future.done, timeout, f'a reply from {client.srv_name}')
-        return future.result()
-
-    def set_parameter(self, name, value):
-        if isinstance(value, bool):
-            pv = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
-        elif isinstance(value, int):
-            pv = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
-        elif isinstance(value, float):
-            pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
-        elif isinstance(value, str):
-            pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
-        elif isinstance(value, list):
-            pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
-                                double_array_value=value)
-        else:
-            raise TypeError(value)
-        request = SetParameters.Request(parameters=[ParameterMsg(name=name, value=pv)])
-        (result,) = self.call(self.set_client, request).results
-        return result
-
-    def close(self):
-        self.running = False
-        self.thread.join(5.0)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
-
 def values(status):
     return {kv.key: kv.value for kv in status.values}
 
 
 def latest_params(client):
-    with client.lock:
-        return json.loads(client.params[-1][1].data)
+    return client.latest_params()
 
 
 @pytest.fixture(scope='module')
 def twin(tmp_path_factory):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     log_dir = str(tmp_path_factory.mktemp('ros_nodes'))
-    client = Client()
+    client = TwinProbe(DOMAIN_ID, 'gear_twin_test_client')
     sim = start('gear_twin.nodes.sim', SIM_ARGS, log_dir)
     monitor = start('gear_twin.nodes.monitor', MONITOR_ARGS, log_dir)
     procs = {'sim': sim, 'monitor': monitor}

@@ -186,7 +186,19 @@ def _seed():
         stiffness_harmonics=((0.028, 0.0),))
 
 
-_PRESET_FACTORIES = {'seed': _seed}
+def _seed_forcing_scaled():
+    """
+    Build the best candidate of the calibration's 'forcing-scale' hypothesis (README).
+
+    k33 = 5.33, k11 = k22 = 2.748 k33, kappa = 0.255 and the published f_at and epsilon scaled by
+    0.65: the hypothesis that the source's forcing is nondimensionalised differently from the
+    printed equations. Score 0.42 of 1 (the 'seed' preset: 0.33).
+    """
+    from .calibration import Candidate
+    return Candidate('forcing-scale', 5.33, 2.748, 0.255, 0.65).params(_seed())
+
+
+_PRESET_FACTORIES = {'seed': _seed, 'seed-forcing-scaled': _seed_forcing_scaled}
 PRESET_NAMES = tuple(_PRESET_FACTORIES)
 
 

@@ -123,7 +123,7 @@ class GearSim(Node):
             self.declare_parameter(name, common.ros_value(base, name), d(text, rng))
         self.declare_parameter('time_scale', DEFAULT_TIME_SCALE, d(
             'simulated physical seconds per wall-clock second (1.0 = real time, mesh ~4.4 kHz; '
-            f'default {DEFAULT_TIME_SCALE}: forcing at ~20 Hz on the wall clock)', (1e-6, 10.0)))
+            f'default {DEFAULT_TIME_SCALE}: forcing at ~17 Hz on the wall clock)', (1e-6, 10.0)))
         self.declare_parameter('publish_rate', 50.0, d(
             'chunks (and messages per topic) per wall-clock second, Hz', (1.0, 1000.0)))
         self.declare_parameter('steps_per_period', 256, d(

@@ -119,11 +119,15 @@ def main(argv=None):
     ap.add_argument('--omega', type=float, default=None,
                     help='hold this omega instead of the ramp (sample-point recordings)')
     ap.add_argument('--backlash', type=float, default=1.0, help='half backlash b')
+    ap.add_argument('--samples-per-period', type=int, default=32,
+                    help='published samples per forcing period (must divide 256)')
     ap.add_argument('--name', default=None, help='recording name (default twin_<date-time>)')
     ap.add_argument('--no-rerun', action='store_true', help='skip the .rrd export')
     args = ap.parse_args(argv)
     if not args.duration >= 15.0:
         ap.error('--duration must be >= 15 s')
+    if args.samples_per_period < 1 or 256 % args.samples_per_period:
+        ap.error('--samples-per-period must divide 256')
     for name in ('omega', 'backlash'):
         value = getattr(args, name)
         if value is not None and not (math.isfinite(value) and value > 0):
@@ -142,7 +146,8 @@ def main(argv=None):
     ramp = 0.5 * args.duration
     sim_args = ['--ros-args', '-p', f'time_scale:={TIME_SCALE!r}',
                 '-p', f'omega:={float(start_omega)!r}',
-                '-p', f'backlash:={float(args.backlash)!r}']
+                '-p', f'backlash:={float(args.backlash)!r}',
+                '-p', f'samples_per_period:={args.samples_per_period}']
     procs = {}
     logs = []
     try:

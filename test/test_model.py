@@ -16,7 +16,7 @@ from gear_twin.core.stepper import GearStepper, static_equilibrium
                                             (-3.0, 1.0, -2.0), (0.3, 0.0, 0.3)])
 def test_dead_zone(x, b, expected):
     assert dead_zone(x, b) == expected
-    assert dead_zone_slope(x, b) == (1.0 if abs(x) > b else 0.0)
+    assert dead_zone_slope(x, b) == (1.0 if abs(x) >= b else 0.0)  # kink point: slope 1
 
 
 @pytest.mark.parametrize('change', [{'omega': 0.0}, {'omega': -1.0}, {'backlash': -0.1},

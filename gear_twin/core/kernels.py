@@ -14,7 +14,7 @@ stay in registers (tuples of scalars) for the whole call.
 import numba as nb
 import numpy as np
 
-from .params import (P_B, P_B1, P_B2, P_CLEAR, P_EPS, P_FAT, P_FB1, P_FB2, P_FM, P_K11,
+from .params import (P_B, P_B1, P_B2, P_EPS, P_FAT, P_FB1, P_FB2, P_FM, P_K11,
                      P_K13, P_K22, P_K23, P_K33, P_OMEGA, P_ZETA11, P_ZETA13, P_ZETA22,
                      P_ZETA23, P_ZETA33)
 
@@ -41,8 +41,8 @@ def dead_zone(x, b):
 
 @nb.njit(inline='always', fastmath=FASTMATH)
 def dead_zone_slope(x, b):
-    """df/dx: 1 outside the dead zone, 0 inside."""
-    return 1.0 if abs(x) > b else 0.0
+    """df/dx: 1 outside the dead zone (and everywhere for b = 0), 0 inside."""
+    return 1.0 if abs(x) >= b else 0.0
 
 
 @nb.njit(inline='always', fastmath=FASTMATH)
@@ -53,9 +53,8 @@ def _rhs(P, y, g, c, s):
     P is one lane's packed parameters as a tuple (see ``_lane_params``).
     """
     z1, z2, z3, z4, z5, z6 = y
-    clear = P[P_CLEAR]
-    fb1 = clear * dead_zone(z1, P[P_B1]) + (1.0 - clear) * z1
-    fb2 = clear * dead_zone(z3, P[P_B2]) + (1.0 - clear) * z3
+    fb1 = dead_zone(z1, P[P_B1])          # width 0 (clearances off): linear bearings
+    fb2 = dead_zone(z3, P[P_B2])
     fh = g * dead_zone(z5, P[P_B])
     w = P[P_OMEGA]
     forcing = P[P_FM] + w * w * (P[P_FAT] * s + P[P_EPS] * c)
@@ -73,9 +72,8 @@ def _rhs(P, y, g, c, s):
 @nb.njit(inline='always', fastmath=FASTMATH)
 def _jv(P, y, g, v):
     """Return J(y) v (v a 6-tuple): the tangent (variational) equations."""
-    clear = P[P_CLEAR]
-    d1 = clear * dead_zone_slope(y[0], P[P_B1]) + (1.0 - clear)
-    d3 = clear * dead_zone_slope(y[2], P[P_B2]) + (1.0 - clear)
+    d1 = dead_zone_slope(y[0], P[P_B1])
+    d3 = dead_zone_slope(y[2], P[P_B2])
     mesh_force = g * dead_zone_slope(y[4], P[P_B]) * v[4]
     a13, a23 = 2.0 * P[P_ZETA13], 2.0 * P[P_ZETA23]
     return (v[1],
@@ -118,8 +116,7 @@ def _lane_params(P, lane):
     """Return lane ``lane``'s parameters as a tuple (kept in registers by the step loop)."""
     return (P[0, lane], P[1, lane], P[2, lane], P[3, lane], P[4, lane], P[5, lane], P[6, lane],
             P[7, lane], P[8, lane], P[9, lane], P[10, lane], P[11, lane], P[12, lane],
-            P[13, lane], P[14, lane], P[15, lane], P[16, lane], P[17, lane], P[18, lane],
-            P[19, lane])
+            P[13, lane], P[14, lane], P[15, lane], P[16, lane], P[17, lane], P[18, lane])
 
 
 @nb.njit(inline='always', fastmath=FASTMATH)

@@ -28,8 +28,8 @@ import numpy as np
 (P_ZETA11, P_ZETA22, P_ZETA13, P_ZETA23, P_ZETA33,
  P_K11, P_K22, P_K13, P_K23, P_K33,
  P_FM, P_FB1, P_FB2, P_FAT, P_EPS,
- P_B, P_B1, P_B2, P_CLEAR, P_OMEGA) = range(20)
-N_PARAMS = 20
+ P_B, P_B1, P_B2, P_OMEGA) = range(19)
+N_PARAMS = 19
 
 STATE_NAMES = ('z1', 'z2', 'z3', 'z4', 'z5', 'z6')
 """z1 = y_g1/b_c, z2 = z1', z3 = y_g2/b_c, z4 = z3', z5 = p/b_c, z6 = z5'."""
@@ -124,8 +124,10 @@ class GearParams:
         p[P_K13], p[P_K23], p[P_K33] = self.k13, self.k23, self.k33
         p[P_FM], p[P_FB1], p[P_FB2] = self.f_m, self.f_b1, self.f_b2
         p[P_FAT], p[P_EPS] = self.f_at, self.epsilon
-        p[P_B], p[P_B1], p[P_B2] = self.backlash, self.clearance_1, self.clearance_2
-        p[P_CLEAR] = 1.0 if self.bearing_clearances else 0.0
+        # Linear bearings are the dead zone of width 0: f(x) = x exactly.
+        p[P_B] = self.backlash
+        p[P_B1] = self.clearance_1 if self.bearing_clearances else 0.0
+        p[P_B2] = self.clearance_2 if self.bearing_clearances else 0.0
         p[P_OMEGA] = self.omega
         return p
 

@@ -195,6 +195,20 @@ def test_reset_service_starts_a_new_epoch(twin):
     assert latest_params(client)['epoch'] > before['epoch']
 
 
+def test_live_ramp_moves_omega_in_the_stream(twin):
+    client, _ = twin
+    t0 = time.monotonic()
+    for name, value in (('ramp_start', 3.0), ('ramp_end', 2.9), ('ramp_duration', 1.0),
+                        ('ramp_parameter', 'omega')):
+        assert client.set_parameter(name, value).successful, name
+    wait_for(lambda: latest_params(client)['params']['omega'] == 2.9
+             and not latest_params(client)['ramp']['active'], 15, 'the end of the ramp')
+    omegas = {round(float(w), 6) for m in client.since(client.batches['state'], t0)
+              for w in common.read_batch(m)[1][:, 8]}
+    assert {3.0, 2.9} <= omegas and len(omegas) > 3       # intermediate values were streamed
+    assert latest_params(client)['ramp']['active'] is False      # the ramp ended by itself
+
+
 def test_monitor_goes_stale_after_the_sim_stops(twin):
     client, procs = twin
     assert stop(procs['sim'], signal.SIGINT) == 0
@@ -226,3 +240,36 @@ def test_other_signal_exits_cleanly(twin, tmp_path, module, sig):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_divergence_is_reported_and_reset_and_the_node_lives_on(twin, tmp_path):
+    """k11 = 900 at 16 steps per period makes RK4 unstable (h omega_b ~ 3.9 > 2.8)."""
+    client, _ = twin
+    t0 = time.monotonic()
+    proc = start('gear_twin.nodes.sim', ['-p', 'steps_per_period:=16', '-p', 'k11:=900.0',
+                                         '-p', 'k22:=900.0', '-p', 'time_scale:=0.05'],
+                 str(tmp_path))
+    try:
+        status = wait_for(lambda: [s for _, s in client.statuses('gear_sim: simulation', t0)
+                                   if s.level == DiagnosticStatus.ERROR], STARTUP_S,
+                          'an ERROR status')[-1]
+        assert 'diverged' in status.message, status.message
+        assert int(values(status)['divergences']) >= 1
+        t1 = time.monotonic()
+        wait_for(lambda: client.statuses('gear_sim: simulation', t1), 5, 'the node alive')
+        assert proc.poll() is None
+        assert stop(proc, signal.SIGINT) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+@pytest.mark.parametrize('args, word', [(['-p', 'omega:=-1.0'], 'omega'),
+                                        (['-p', 'time_scale:=1'], 'time_scale')])
+def test_a_bad_start_up_parameter_gives_one_line_and_exit_2(tmp_path, args, word):
+    proc = subprocess.run([sys.executable, '-m', 'gear_twin.nodes.sim', '--ros-args', *args],
+                          cwd=ROOT, env=node_env(), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert 'Traceback' not in proc.stderr and word in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr

@@ -84,3 +84,19 @@ def test_classifier_rule():
     assert classify(_ind(lle=float('nan'))).confidence == 0.0
     assert classify(_ind(lle=0.1, zero_one=0.95)).confidence > \
         classify(_ind(lle=0.1, zero_one=0.1)).confidence
+
+
+def test_rosenstein_on_the_henon_map():
+    """
+    Read lambda_1 of the Henon map from its x series alone (published 0.419).
+
+    The estimator reads low on short fits (0.34-0.375 here for embeddings 2-4): the bar is 20 %.
+    """
+    from gear_twin.core.analysis import rosenstein_lle
+    x, y, xs = 0.1, 0.1, []
+    for i in range(2100):
+        x, y = 1 - 1.4 * x * x + y, 0.3 * x
+        if i >= 100:
+            xs.append(x)
+    lle = rosenstein_lle(np.array(xs), 1.0, emb_dim=2, lag=1, min_tsep=10, fit_len=3)
+    assert lle == pytest.approx(0.419, rel=0.2)

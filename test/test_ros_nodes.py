@@ -273,3 +273,21 @@ def test_a_bad_start_up_parameter_gives_one_line_and_exit_2(tmp_path, args, word
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert 'Traceback' not in proc.stderr and word in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_data_mode_monitor_reads_z5_alone(twin, tmp_path):
+    """A monitor in data mode (z5 of /gear/displacement only) beside a periodic sim: OK."""
+    client, _ = twin
+    t0 = time.monotonic()
+    sim = start('gear_twin.nodes.sim', SIM_ARGS, str(tmp_path))
+    mon = start('gear_twin.nodes.monitor', MONITOR_ARGS + ['-p', 'mode:=data'], str(tmp_path))
+    try:
+        status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t0)
+                                   if s.level == DiagnosticStatus.OK], 60, 'OK in data mode')[-1]
+        assert values(status)['mode'] == 'data' and status.message == 'periodic'
+        assert stop(mon, signal.SIGINT) == 0 and stop(sim, signal.SIGINT) == 0
+    finally:
+        for proc in (sim, mon):
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()

@@ -83,3 +83,34 @@ def test_tracker_is_data_driven_and_resets_on_gaps():
     tr_gap, with_gap = run([rows[:400], rows[420:]])
     assert any('not continuous' in why for why in tr_gap.resets)
     assert all(np.allclose(np.diff(e.rows[:, 7]), 1 / 8) for e in with_gap)
+
+
+@pytest.mark.parametrize('omega, regime', [(2.4, 'chaotic'), (3.0, 'periodic')])
+def test_data_mode_from_z5_alone(omega, regime):
+    from gear_twin.core.window import analyse_series
+    p = preset().with_changes(omega=omega)
+    states, cycles, start = _received(p, 64, samples_per_period=32, transient=1000)
+    res = analyse_series(states[:, 4], cycles, 32, omega)
+    assert res.regime == regime
+    if regime == 'chaotic':
+        # The 64-period time-series estimate against the attractor's tangent lambda_1 (1000
+        # periods; finite 64-period tangent estimates themselves range 0.12-0.19 here).
+        (batch,) = analyse_points([p], StudySettings(transient_periods=0, record_periods=1000),
+                                  state=start)
+        assert res.lle == pytest.approx(batch.lle, rel=0.35)
+    else:
+        assert res.period == 1
+
+
+def test_data_mode_tracker_gives_the_same_windows_as_the_twin_grid():
+    from gear_twin.core.window import WindowTracker
+    p = preset().with_changes(omega=2.21)
+    rows = _rows(p, 60)
+    twin = WindowTracker(window_periods=30, hop_periods=10)
+    data = WindowTracker(window_periods=30, hop_periods=10, mode='data')
+    for tr in (twin, data):
+        tr.set_params(p, 256, 8, epoch=0)
+    ev_twin = twin.add(rows)
+    ev_data = data.add(rows[:, [0, 5, 7]])
+    assert [e.t_end for e in ev_twin] == [e.t_end for e in ev_data]
+    assert all(e.result.regime in ('chaotic', 'intermittent') for e in ev_data)

@@ -112,3 +112,36 @@ def zero_one_test(phi, n_c=100, seed=0):
     denom = np.sqrt((nc ** 2).sum() * (Dc ** 2).sum(axis=1))
     K = np.where(denom > 0, (Dc * nc).sum(axis=1) / np.where(denom > 0, denom, 1.0), 0.0)
     return float(np.median(K))
+
+
+def rosenstein_lle(x, dt, emb_dim=6, lag=1, min_tsep=1, fit_len=16):
+    """
+    Largest Lyapunov exponent of a scalar series by Rosenstein, Collins & De Luca (1993).
+
+    Delay embedding (``emb_dim``, ``lag`` samples), each point's nearest neighbour at least
+    ``min_tsep`` samples away in time, mean log divergence of the pairs over ``fit_len`` steps,
+    slope fitted by least squares; per unit of the time ``dt`` between samples. A time-series
+    estimate: on periodic orbits it reads small positive values, so its sign must be decided by
+    other evidence (the period test). scipy computes the distances.
+    """
+    from scipy.spatial.distance import cdist
+    x = np.asarray(x, dtype=float)
+    n = x.size - (emb_dim - 1) * lag
+    if n <= min_tsep + fit_len:
+        raise ValueError(f'series too short for emb_dim {emb_dim}, lag {lag}, min_tsep '
+                         f'{min_tsep}, fit_len {fit_len}')
+    Y = np.stack([x[i * lag:i * lag + n] for i in range(emb_dim)], axis=1)
+    D = cdist(Y, Y)
+    idx = np.arange(n)
+    D[np.abs(idx[:, None] - idx[None, :]) < min_tsep] = np.inf
+    nn = np.argmin(D, axis=1)
+    mean_log = np.empty(fit_len)
+    for k in range(fit_len):
+        ok = (idx + k < n) & (nn + k < n)
+        d = np.linalg.norm(Y[idx[ok] + k] - Y[nn[ok] + k], axis=1)
+        d = d[d > 0]
+        mean_log[k] = np.mean(np.log(d)) if d.size else np.nan
+    good = np.isfinite(mean_log)
+    if good.sum() < 2:
+        return float('nan')
+    return float(np.polyfit(np.arange(fit_len)[good] * dt, mean_log[good], 1)[0])

@@ -64,9 +64,14 @@ def _agreement(k, chaotic):
     return k if chaotic else 1.0 - k
 
 
-def classify(ind):
-    """Classify one set of indicators (rule in the module docstring)."""
-    band = LLE_ZERO_BAND
+def classify(ind, zero_band=LLE_ZERO_BAND):
+    """
+    Classify one set of indicators (rule in the module docstring).
+
+    ``zero_band``: the exponents' zero band (the twin's 0.003; a time-series estimate needs a
+    wider one). A NaN lambda_2 (not measured) does not rule out quasi-periodicity.
+    """
+    band = zero_band
     if not math.isfinite(ind.lle):
         return Regime('chaotic', None, 0.0, 'non-finite exponent (diverged)')
     if ind.period is not None:
@@ -84,7 +89,7 @@ def classify(ind):
                           f'near-periodic stretches (mean run {ind.mean_laminar_run:.1f} periods)')
         return Regime('chaotic', None, conf,
                       f'lambda1 = {ind.lle:.4g} > 0, K = {ind.zero_one:.2f}')
-    if ind.lle >= -band and ind.lle2 < -band:
+    if ind.lle >= -band and not ind.lle2 >= -band:
         conf = round(0.5 + 0.5 * _agreement(ind.zero_one, False), 3)
         return Regime('quasi-periodic', None, conf,
                       f'lambda1 = {ind.lle:.4g} ~ 0, lambda2 = {ind.lle2:.4g} < 0, '

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD
+from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD, rosenstein_lle
 from .regime import classify, indicators_from_section
 from .stepper import GearStepper
 
@@ -143,10 +143,51 @@ def analyse_window(params, steps_per_period, states, cycles, period_rtol=DEFAULT
                         scale, exps.residual)
 
 
+DATA_LLE_ZERO_BAND = 0.03
+"""Zero band of the time-series exponent (data mode): Rosenstein's estimate read 0.004-0.027 on
+the seed's period-1 orbits (64-period windows, 32 samples per period) and 0.12-0.16 on its chaotic
+ones (the tangent lambda_1 there: 0.12-0.13)."""
+
+
+def analyse_series(z5, cycles, samples_per_period, omega, period_rtol=DEFAULT_PERIOD_RTOL,
+                   max_period=MAX_PERIOD):
+    """
+    Classify a window from z5 alone (data mode: what a displacement sensor gives).
+
+    Poincare section in delay coordinates (z5 on the section, z5 a quarter period earlier), the
+    period test on it, Rosenstein's exponent of the series (embedding 6, lag a quarter period,
+    neighbours at least a period apart, fit over half a period) and the classifier with
+    DATA_LLE_ZERO_BAND. A time-series exponent reads positive on periodic orbits too, so the
+    period test decides first; lambda_2 and the residual are not available (NaN, empty).
+    """
+    z5 = np.asarray(z5, dtype=float)
+    if samples_per_period % 4:
+        raise ValueError('data mode needs samples_per_period divisible by 4')
+    quarter = samples_per_period // 4
+    idx = section_indices(cycles)
+    idx = idx[idx >= quarter]
+    if idx.size < MIN_WINDOW_PERIODS + 1:
+        raise ValueError(f'a window needs {MIN_WINDOW_PERIODS + 1} section samples, '
+                         f'got {idx.size}')
+    section = np.stack([z5[idx], z5[idx - quarter]], axis=1)
+    dt = 2.0 * np.pi / omega / samples_per_period
+    lle = rosenstein_lle(z5[idx[0] - quarter:idx[-1] + 1], dt, emb_dim=6, lag=quarter,
+                         min_tsep=samples_per_period, fit_len=samples_per_period // 2)
+    scale = float(np.ptp(z5[idx[0]:idx[-1] + 1]))
+    ind = indicators_from_section(section, scale, lle, float('nan'), period_rtol, max_period)
+    reg = classify(ind, DATA_LLE_ZERO_BAND)
+    return WindowResult(reg.regime, reg.period, reg.confidence, reg.reason, lle, float('nan'),
+                        float('nan'), float(ind.zero_one), int(idx.size - 1), scale,
+                        np.empty(0))
+
+
 STATE_COLUMNS = ('t',) + tuple(f'z{i}' for i in range(1, 7)) + ('cycle', 'omega', 'backlash')
 """Row layout of /gear/state and of the tracker's input: nondimensional time, the state, the
 forcing cycle, and the plant's omega and backlash when the sample was computed (they change
 along a live ramp; the twin integrates each period with the plant's values)."""
+SERIES_COLUMNS = ('t', 'z5', 'cycle')
+"""Row layout of the data mode: nondimensional time, z5 = p / b_c (measured), forcing cycle."""
+MODES = {'twin': STATE_COLUMNS, 'data': SERIES_COLUMNS}
 CYCLE_TOL = 1e-6
 
 
@@ -173,18 +214,24 @@ class WindowTracker:
     """
     Sliding-window regime tracking over a received sample stream: the monitor's logic.
 
-    Feed parameter announcements (``set_params``) and sample rows (``add``, layout
-    STATE_COLUMNS) in arrival order; ``add`` returns the WindowEvents that became due, one per
-    ``hop_periods`` forcing periods once ``window_periods`` are held. The decision depends on
-    the data only (not on wall-clock timing), so a recording replayed through a tracker gives the
-    windows and alerts the live monitor gave. The window restarts on a new parameter epoch and
-    when the stream is not continuous (cycle step other than 1 / samples_per_period, or time not
-    increasing); ``resets`` lists the reasons. An alert changes only after ``hysteresis_windows``
+    Feed parameter announcements (``set_params``) and sample rows (``add``; layout
+    STATE_COLUMNS in 'twin' mode, SERIES_COLUMNS in 'data' mode) in arrival order; ``add``
+    returns the WindowEvents that became due, one per ``hop_periods`` forcing periods once
+    ``window_periods`` are held. The decision depends on the data only (not on wall-clock
+    timing), so a recording replayed through a tracker gives the windows and alerts the live
+    monitor gave. The window restarts on a new parameter epoch and when the stream is not
+    continuous (cycle step other than 1 / samples_per_period, or time not increasing);
+    ``resets`` lists the reasons. An alert changes only after ``hysteresis_windows``
     consecutive windows agree.
     """
 
     def __init__(self, window_periods=64, hop_periods=16, hysteresis_windows=2,
-                 period_rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PERIOD):
+                 period_rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PERIOD, mode='twin'):
+        if mode not in MODES:
+            raise ValueError(f'unknown mode {mode!r} (known: {", ".join(MODES)})')
+        self.mode = mode
+        self.columns = MODES[mode]
+        self._cycle = self.columns.index('cycle')
         if window_periods < MIN_WINDOW_PERIODS:
             raise ValueError(f'window_periods must be >= {MIN_WINDOW_PERIODS}')
         if hop_periods < 1 or hysteresis_windows < 1:
@@ -206,7 +253,7 @@ class WindowTracker:
         self._clear()
 
     def _clear(self):
-        self._rows = np.empty((0, len(STATE_COLUMNS)))
+        self._rows = np.empty((0, len(self.columns)))
         self._last_end = None
 
     def reset(self, why, clear_alert=False):
@@ -244,26 +291,26 @@ class WindowTracker:
 
     def add(self, rows):
         """Append rows (n, 8) and return the WindowEvents now due (possibly none)."""
-        rows = np.asarray(rows, dtype=float).reshape(-1, len(STATE_COLUMNS))
+        rows = np.asarray(rows, dtype=float).reshape(-1, len(self.columns))
         if self.params is None:
             return []
-        rows = rows[rows[:, 7] >= self.since_cycle - CYCLE_TOL]
+        rows = rows[rows[:, self._cycle] >= self.since_cycle - CYCLE_TOL]
         if rows.shape[0] == 0:
             return []
         step = 1.0 / self.samples_per_period
         joined = np.concatenate([self._rows[-1:], rows])
-        dc, dt = np.diff(joined[:, 7]), np.diff(joined[:, 0])
+        dc, dt = np.diff(joined[:, self._cycle]), np.diff(joined[:, 0])
         bad = np.flatnonzero((np.abs(dc - step) > CYCLE_TOL) | ~(dt > 0))
         if bad.size:
-            j = bad[-1]
-            self.reset(f'sample stream not continuous: cycle {joined[j, 7]:.6g} -> '
-                       f'{joined[j + 1, 7]:.6g}, t {joined[j, 0]:.6g} -> {joined[j + 1, 0]:.6g} '
+            j, c = bad[-1], self._cycle
+            self.reset(f'sample stream not continuous: cycle {joined[j, c]:.6g} -> '
+                       f'{joined[j + 1, c]:.6g}, t {joined[j, 0]:.6g} -> {joined[j + 1, 0]:.6g} '
                        f'(expected a cycle step of {step:g})')
             self._rows = joined[j + 1:]
         else:
             self._rows = np.concatenate([self._rows, rows])
         events = []
-        while self._rows[-1, 7] >= self._next_due() - CYCLE_TOL:
+        while self._rows[-1, self._cycle] >= self._next_due() - CYCLE_TOL:
             event = self._next_window()
             if event is None:
                 break
@@ -288,11 +335,11 @@ class WindowTracker:
         whatever the first sample received: two receivers of the same stream (the monitor and a
         recorder that subscribed later) analyse the same windows.
         """
-        sec = section_indices(self._rows[:, 7])
+        sec = section_indices(self._rows[:, self._cycle])
         W = self.window_periods
         if sec.size < W + 1:
             return None
-        cycles = np.round(self._rows[sec, 7])
+        cycles = np.round(self._rows[sec, self._cycle])
         first = np.ceil(self.since_cycle - CYCLE_TOL) + W
         on_grid = (cycles >= first) & (np.mod(cycles - first, self.hop_periods) == 0)
         due = np.flatnonzero(on_grid & (np.arange(sec.size) >= W)
@@ -303,9 +350,14 @@ class WindowTracker:
         end = due[0]
         window = self._rows[sec[end - W]:sec[end] + 1]
         self._last_end = float(cycles[end])
-        per_period = [self._params_at(row) for row in self._rows[sec[end - W + 1:end + 1]]]
-        result = analyse_window(per_period, self.steps_per_period, window[:, 1:7], window[:, 7],
-                                self.period_rtol, self.max_period, stepper=self._shadow)
+        if self.mode == 'twin':
+            per_period = [self._params_at(row) for row in self._rows[sec[end - W + 1:end + 1]]]
+            result = analyse_window(per_period, self.steps_per_period, window[:, 1:7],
+                                    window[:, 7], self.period_rtol, self.max_period,
+                                    stepper=self._shadow)
+        else:
+            result = analyse_series(window[:, 1], window[:, 2], self.samples_per_period,
+                                    self.params.omega, self.period_rtol, self.max_period)
         self.windows += 1
         self.windows_since_reset += 1
         if result.regime == self._candidate:

@@ -1,7 +1,7 @@
 """
 ``gear_monitor``: the twin. Classifies the regime of the received stream, window by window.
 
-Twin mode (the only mode so far): ``core.window.WindowTracker`` keeps a sliding window of
+Twin mode (default): ``core.window.WindowTracker`` keeps a sliding window of
 ``window_periods`` forcing periods of ``/gear/state`` and analyses it every ``hop_periods``
 periods of received data (data-driven, so ``gear-twin replay`` of a recording repeats it) with
 ``core.window.analyse_window``:
@@ -10,6 +10,11 @@ trajectory (a shadow stepper re-seeded at every received Poincare sample, tangen
 over; see ``core.window``), Poincare period detection on the received section samples (integer
 ``cycle``), the 0-1 test and ``core.regime.classify``. The shadow's one-period-ahead predictions
 against the received section give the twin residual.
+
+Data mode (``mode:=data``): the same windows over z5 = p / b_c of ``/gear/displacement`` alone,
+what a displacement sensor would give, analysed by ``core.window.analyse_series``: the period
+test on a delay-coordinate Poincare section decides periodic orbits, Rosenstein's time-series
+exponent (which reads positive on periodic orbits too) decides the rest; no lambda_2, no residual.
 
 An alert (the regime on /diagnostics) changes only after the same regime held for
 ``hysteresis_windows`` consecutive windows. The window is emptied when /gear/params announces a
@@ -53,8 +58,9 @@ class GearMonitor(Node):
         super().__init__('gear_monitor')
         d = common.descriptor
         self.declare_parameter('mode', 'twin', d(
-            "'twin': exponents from the model along /gear/state (data mode, from z5 alone, is "
-            'not implemented yet)', read_only=True))
+            "'twin': exponents from the model along /gear/state; 'data': from z5 of "
+            '/gear/displacement alone (time-series exponent, sign decided by the period test)',
+            read_only=True))
         self.declare_parameter('window_periods', 64, d(
             'window length in forcing periods', integer_range=(MIN_WINDOW_PERIODS, 100000),
             read_only=True))
@@ -71,12 +77,11 @@ class GearMonitor(Node):
             (1e-9, 0.5), read_only=True))
         self.declare_parameter('max_period', MAX_PERIOD, d(
             'longest Poincare period looked for', integer_range=(1, 1000), read_only=True))
-        if self.get_parameter('mode').value != 'twin':
-            raise ValueError("only mode 'twin' is implemented")
         g = self.get_parameter
+        self._mode = g('mode').value
         self._tracker = WindowTracker(g('window_periods').value, g('hop_periods').value,
                                       g('hysteresis_windows').value, g('period_rtol').value,
-                                      g('max_period').value)
+                                      g('max_period').value, mode=self._mode)
         warm = GearStepper(preset('seed'), 256)
         warm.enable_tangent()
         warm.advance(0)                    # compile (or load) the kernel now
@@ -88,8 +93,12 @@ class GearMonitor(Node):
         self._started = time.monotonic()
         self._stale = False
 
-        self.create_subscription(Float64MultiArray, '/gear/state', self._on_state,
-                                 common.BATCH_QOS)
+        if self._mode == 'twin':
+            self.create_subscription(Float64MultiArray, '/gear/state', self._on_state,
+                                     common.BATCH_QOS)
+        else:
+            self.create_subscription(Float64MultiArray, '/gear/displacement',
+                                     self._on_displacement, common.BATCH_QOS)
         self.create_subscription(String, '/gear/params', self._on_params, common.LATCHED_QOS)
         self._lle_pub = self.create_publisher(Float64MultiArray, '/gear/lle', common.BATCH_QOS)
         self._residual_pub = self.create_publisher(Float64MultiArray, '/gear/residual',
@@ -126,6 +135,23 @@ class GearMonitor(Node):
         except ValueError as exc:
             self.get_logger().error(f'unreadable /gear/state batch: {exc}', once=True)
             return
+        self._receive(rows)
+
+    def _on_displacement(self, msg):
+        """Feed the data mode: z5 = p / b_c, t = omega_n time_s from the sensor-like topic."""
+        if self._info is None:
+            return
+        try:
+            channels, rows = common.read_batch(msg)
+            cols = [channels.index(c) for c in ('time_s', 'p_m', 'cycle')]
+        except ValueError as exc:
+            self.get_logger().error(f'unreadable /gear/displacement batch: {exc}', once=True)
+            return
+        rows = rows[:, cols] * np.array([self._info['omega_n_rad_s'], 1.0 / self._info['b_c_m'],
+                                         1.0])
+        self._receive(rows)
+
+    def _receive(self, rows):
         self._last_rx = time.monotonic()
         if self._stale:
             self._stale = False
@@ -156,6 +182,15 @@ class GearMonitor(Node):
         self._lle_pub.publish(common.batch_message(
             ('t', 'lle1', 'lle2', 'lle_mesh'),
             np.array([[event.t_end, result.lle, result.lle2, result.lle_mesh]])))
+        if self._mode == 'twin':
+            self._publish_residual(event)
+        level = LEVELS.get(event.alert, DiagnosticStatus.STALE)
+        self._regime_pub.publish(common.status('gear_twin/regime', level,
+                                               event.alert or 'undecided', self._values()))
+
+    def _publish_residual(self, event):
+        """Publish the one-period prediction gaps of the periods not published yet."""
+        result = event.result
         on_section = event.rows[event.section[1:]]
         new = on_section[:, 7] > self._last_residual_cycle + CYCLE_TOL
         if new.any():
@@ -165,13 +200,10 @@ class GearMonitor(Node):
                 ('t', 'residual', 'residual_rel'),
                 np.column_stack([on_section[new, 0], res, res / scale])))
             self._last_residual_cycle = on_section[-1, 7]
-        level = LEVELS.get(event.alert, DiagnosticStatus.STALE)
-        self._regime_pub.publish(common.status('gear_twin/regime', level,
-                                               event.alert or 'undecided', self._values()))
 
     def _values(self):
         tracker = self._tracker
-        values = {'regime': tracker.alert or 'undecided', 'mode': 'twin',
+        values = {'regime': tracker.alert or 'undecided', 'mode': self._mode,
                   'windows': tracker.windows, 'windows_since_reset': tracker.windows_since_reset,
                   'window_resets': len(tracker.resets)}
         if self._last is not None:
@@ -181,7 +213,8 @@ class GearMonitor(Node):
                 'lle_mesh': r.lle_mesh, 'zero_one': r.zero_one, 'confidence': r.confidence,
                 'window': r.n_periods, 't_start': repr(self._last.t_start),
                 't_end': repr(self._last.t_end),   # exact: replay matches windows by it
-                'residual_max': float(np.max(r.residual)), 'reason': r.reason})
+                'residual_max': float(np.max(r.residual)) if r.residual.size else None,
+                'reason': r.reason})
         if tracker.params is not None:
             values.update({'omega': tracker.params.omega, 'backlash': tracker.params.backlash,
                            'epoch': tracker.epoch})

@@ -1,4 +1,4 @@
-"""The ament_python install layout: colcon build, the ament index, and the installed executables."""
+"""The ament_python install layout: colcon build, the ament index, the installed executables."""
 
 import glob
 import os

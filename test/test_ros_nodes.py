@@ -23,7 +23,7 @@ from std_srvs.srv import Trigger  # noqa: E402
 
 from gear_twin.nodes import common  # noqa: E402
 from gear_twin.nodes.monitor import STATUS_NAME  # noqa: E402
-from gear_twin.nodes.probe import TwinProbe  # noqa: E402
+from gear_twin.nodes.probe import TwinProbe, wait_until  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -68,13 +68,11 @@ def stop(proc, sig, timeout=20.0):
 
 
 def wait_for(predicate, timeout, what):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.02)
-    pytest.fail(f'timed out after {timeout} s waiting for {what}')
+    """Poll until ``predicate`` gives something true; a timeout fails the test."""
+    try:
+        return wait_until(predicate, timeout, what)
+    except TimeoutError as exc:
+        pytest.fail(str(exc))
 
 
 def values(status):

@@ -42,6 +42,7 @@ class GearParams:
     """
     Nondimensional constants of the model (names follow seed-model.md).
 
+    The field defaults are generic placeholders; ``preset('seed')`` holds the study's constants.
     ``backlash`` is the half backlash b, ``clearance_1``/``clearance_2`` the half radial bearing
     clearances b_1, b_2 (all in units of b_c). With ``bearing_clearances`` False the bearing
     restoring forces are linear (f_bi(x) = x), as in the source's backlash study.

@@ -11,8 +11,8 @@ The rule (exponents per unit of nondimensional time):
      runs last >= MIN_LAMINAR_RUN periods on average -> intermittent (chaotic bursts between
      near-periodic stretches);
    - else -> chaotic.
-3. else |lambda_1| <= LLE_ZERO_BAND and lambda_2 < -LLE_ZERO_BAND -> quasi-periodic (a torus: one
-   zero exponent, the rest negative).
+3. else |lambda_1| <= LLE_ZERO_BAND and lambda_2 < -LLE_ZERO_BAND (or not measured) ->
+   quasi-periodic (a torus: one zero exponent, the rest negative).
 4. else (lambda_1 < 0 but no period <= 32: a long transient or a longer period) -> periodic with
    period None and low confidence.
 

@@ -8,7 +8,8 @@ from the end of the window that raised it to the next alert (or the end of the d
 simulated physical seconds (nondimensional t / omega_n, omega_n from ``/gear/params``).
 """
 
-from dataclasses import asdict, dataclass
+from collections import Counter
+from dataclasses import asdict, dataclass, field
 import json
 import time
 
@@ -21,8 +22,9 @@ class Segment:
     """
     One stretch of the timeline (the project's vocabulary: regime, period, lle).
 
-    ``period``: that of the window that raised the alert; ``lle``: the mean lambda_1 of the
-    segment's windows (per unit of nondimensional time).
+    ``period``: the most frequent period among the segment's windows of its regime (None if they
+    found none); ``lle``: the mean lambda_1 of the segment's windows (per unit of nondimensional
+    time).
     """
 
     start: float
@@ -31,6 +33,7 @@ class Segment:
     period: object
     lle: float
     windows: int
+    periods: dict = field(default_factory=dict, repr=False)   # period -> windows
 
 
 @dataclass
@@ -51,7 +54,8 @@ class ReplayResult:
         return len(both), sum(self.live_windows[t] == self.offline_windows[t] for t in both)
 
     def timeline_json(self):
-        return [{k: v for k, v in asdict(s).items() if k != 'windows'} for s in self.timeline]
+        return [{k: v for k, v in asdict(s).items() if k not in ('windows', 'periods')}
+                for s in self.timeline]
 
 
 def _params_from(info):
@@ -104,6 +108,11 @@ def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=
             seg = timeline[-1]
             seg.windows += 1
             seg.lle += (e.result.lle - seg.lle) / seg.windows
+            if e.result.regime == seg.regime:
+                seg.periods[e.result.period] = seg.periods.get(e.result.period, 0) + 1
+    for seg in timeline:
+        found = Counter({p: n for p, n in seg.periods.items() if p is not None})
+        seg.period = found.most_common(1)[0][0] if found else None
     if timeline and t_last is not None:
         timeline[-1].end = t_last * scale
     return ReplayResult(

@@ -1,0 +1,50 @@
+"""``gear-twin replay`` on the committed sample logs, intact and damaged."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BAG = os.path.join(ROOT, 'bags', 'point_omega_3.0')
+
+
+def _replay(*args):
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    return subprocess.run([sys.executable, '-m', 'gear_twin.cli', 'replay', *args], env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.skipif(not os.path.isdir(BAG), reason='sample log missing')
+def test_replay_of_a_sample_log_prints_the_timeline_as_json(tmp_path):
+    proc = _replay(BAG, '--json', '--csv', str(tmp_path / 't.csv'))
+    assert proc.returncode == 0, proc.stderr
+    timeline = json.loads(proc.stdout)
+    assert timeline and all(set(s) == {'start', 'end', 'regime', 'period', 'lle'}
+                            for s in timeline)
+    assert all(a['end'] == b['start'] for a, b in zip(timeline, timeline[1:]))
+    # omega = 3.0 settles on the period-1 orbit after its chaotic start-up transient.
+    assert (timeline[-1]['regime'], timeline[-1]['period']) == ('periodic', 1)
+    assert (tmp_path / 't.csv').read_text().splitlines()[0] == 'start,end,regime,period,lle'
+
+
+@pytest.mark.skipif(not os.path.isdir(BAG), reason='sample log missing')
+def test_replay_of_a_truncated_log_warns_and_uses_what_is_readable(tmp_path):
+    damaged = tmp_path / 'damaged'
+    shutil.copytree(BAG, damaged)
+    (mcap,) = damaged.glob('*.mcap')
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:len(data) * 2 // 3])
+    proc = _replay(str(damaged))
+    assert proc.returncode == 0, proc.stderr
+    assert 'Traceback' not in proc.stderr and 'warning' in proc.stderr
+    assert 'windows' in proc.stdout
+
+
+def test_replay_of_no_log_is_one_line_and_exit_2(tmp_path):
+    proc = _replay(str(tmp_path / 'missing'))
+    assert proc.returncode == 2
+    assert 'Traceback' not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1

@@ -48,3 +48,27 @@ def test_replay_of_no_log_is_one_line_and_exit_2(tmp_path):
     proc = _replay(str(tmp_path / 'missing'))
     assert proc.returncode == 2
     assert 'Traceback' not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.skipif(not os.path.isdir(BAG), reason='sample log missing')
+def test_replay_of_a_log_written_by_another_tool_with_remapped_topics(tmp_path):
+    """rosbags (an independent writer) re-records the sample log under /plant/* names."""
+    rosbag2 = pytest.importorskip('rosbags.rosbag2')
+    from rosbags.typesys import Stores, get_typestore
+
+    from gear_twin.io.mcap_log import LogReader
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    out = tmp_path / 'foreign'
+    with rosbag2.Writer(out, version=9, storage_plugin=rosbag2.StoragePlugin.MCAP) as writer:
+        connections = {}
+        for msg in LogReader(BAG):
+            topic = msg.topic.replace('/gear/', '/plant/')
+            if topic not in connections:
+                connections[topic] = writer.add_connection(topic, msg.type_name,
+                                                           typestore=typestore)
+            writer.write(connections[topic], msg.log_time_ns, msg.data)
+    original = json.loads(_replay(BAG, '--json').stdout)
+    proc = _replay(str(out), '--json', '--remap', '/plant/state:=/gear/state',
+                   '/plant/params:=/gear/params', '/plant/regime:=/gear/regime')
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout) == original

@@ -73,6 +73,8 @@ def build_parser():
     sw.add_argument('--mode', choices=SWEEP_MODES, default='fresh',
                     help='fresh initial conditions, or continuation up/down')
     sw.add_argument('--no-progress', action='store_true', help='no progress bar')
+    sw.add_argument('--rerun', default=None, metavar='OUT.rrd',
+                    help='also export the sweep to Rerun')
     _add_distributed_options(sw, default_local=False)
     _add_study_options(sw)
 
@@ -356,6 +358,9 @@ def run_sweep(args):
         _write_sweep(out, args.parameter, values, results)
         sweep_figure(args.parameter, values, results,
                      os.path.join(out, f'sweep_{args.parameter}.png'))
+    if args.rerun:
+        from .io.rerun_log import log_sweep
+        log_sweep(args.parameter, values, results, args.rerun)
     if args.json:
         print(json.dumps([{'parameter': float(v), 'regime': r.regime, 'period': r.period,
                            'lle': r.lle} for v, r in zip(values, results)]))

@@ -72,3 +72,31 @@ def test_replay_of_a_log_written_by_another_tool_with_remapped_topics(tmp_path):
                    '/plant/params:=/gear/params', '/plant/regime:=/gear/regime')
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout) == original
+
+
+@pytest.mark.ros
+@pytest.mark.skipif(not os.path.isdir(BAG), reason='sample log missing')
+def test_publish_replays_the_topics_with_clock():
+    pytest.importorskip('rclpy')
+    from rosgraph_msgs.msg import Clock
+
+    from gear_twin.nodes.probe import TwinProbe, wait_until
+    domain = 131 + os.getpid() % 60
+    probe = TwinProbe(domain, 'gear_twin_replay_probe')
+    clocks = []
+    probe.node.create_subscription(Clock, '/clock', clocks.append, 10)
+    env = dict(os.environ, PYTHONPATH=ROOT, ROS_DOMAIN_ID=str(domain))
+    proc = subprocess.Popen([sys.executable, '-m', 'gear_twin.cli', 'replay', BAG, '--publish',
+                             '--rate', '4'], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        wait_until(lambda: len(probe.batches['state']) >= 20, 60, 'republished /gear/state')
+        assert proc.wait(60) == 0, proc.stderr.read()
+        assert clocks and probe.latest_params()['params']['omega'] == 3.0
+        stamps = [c.clock.sec + c.clock.nanosec * 1e-9 for c in clocks]
+        assert all(b >= a for a, b in zip(stamps, stamps[1:]))
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        probe.close()

@@ -81,7 +81,8 @@ def test_point_json_and_figure(tmp_path):
 
 def test_sweep_outputs(tmp_path):
     proc = _cli('sweep', 'omega', '2.2', '3.1', '--points', '10', '--transient', '100',
-                '--periods', '40', '--json', '--no-progress', '--out', str(tmp_path))
+                '--periods', '40', '--json', '--no-progress', '--out', str(tmp_path),
+                '--rerun', str(tmp_path / 'sweep.rrd'))
     assert proc.returncode == 0, proc.stderr
     rows = json.loads(proc.stdout)
     assert len(rows) == 10 and set(rows[0]) == {'parameter', 'regime', 'period', 'lle'}
@@ -89,3 +90,8 @@ def test_sweep_outputs(tmp_path):
     assert data['parameter'].size == 10 and data['poincare_z5z6'].shape == (10, 40, 2)
     assert (tmp_path / 'sweep_omega.csv').read_text().count('\n') == 11
     assert (tmp_path / 'sweep_omega.png').stat().st_size > 10_000
+    rerun = os.path.join(os.path.dirname(sys.executable), 'rerun')
+    if os.path.exists(rerun):
+        verify = subprocess.run([rerun, 'rrd', 'verify', str(tmp_path / 'sweep.rrd')],
+                                capture_output=True, text=True, timeout=120)
+        assert verify.returncode == 0, verify.stdout + verify.stderr

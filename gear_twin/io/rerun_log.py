@@ -270,13 +270,14 @@ def log_sweep(parameter, values, results, rrd_path, application_id='gear_twin_sw
     """
     Export a sweep to an .rrd: ``values`` of ``parameter``, ``results`` the PointResult list.
 
-    Each point logs its Poincare z5 samples (``PointResult.section[:, 4]``) as the bifurcation
-    diagram, lambda_1, lambda_2 and the mesh-only exponent, and one text line.
+    Each point logs the local maxima of z5 (``PointResult.peaks``, what the source's bifurcation
+    diagrams plot, as the PNG does), lambda_1, lambda_2 and the mesh-only exponent, and one text
+    line.
     """
     rec = new_stream(application_id, rrd_path, sweep_blueprint(parameter))
     try:
         rec.log('bifurcation/z5', rr.SeriesPoints(colors=(30, 30, 30), marker_sizes=1.0,
-                                                  names='z5 on the section'), static=True)
+                                                  names='local maxima of z5'), static=True)
         rec.log('lle/lambda1', rr.SeriesLines(names='lambda_1', colors=(30, 30, 30)),
                 static=True)
         rec.log('lle/lambda2', rr.SeriesLines(names='lambda_2', colors=(140, 140, 140)),
@@ -285,9 +286,9 @@ def log_sweep(parameter, values, results, rrd_path, application_id='gear_twin_sw
                                                   colors=(40, 110, 220)), static=True)
         for value, r in zip(values, results):
             rec.set_time(parameter, duration=float(value))
-            section = np.asarray(r.section)
-            if section.size:
-                rec.log('bifurcation/z5', rr.Scalars(section[:, 4]))
+            peaks = np.unique(np.round(np.asarray(r.peaks), 6))
+            if peaks.size:
+                rec.log('bifurcation/z5', rr.Scalars(peaks))
             for path, lle in (('lle/lambda1', r.lle), ('lle/lambda2', r.lle2),
                               ('lle/lambda_mesh', r.lle_mesh)):
                 if np.isfinite(lle):

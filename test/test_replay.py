@@ -52,7 +52,7 @@ def test_replay_of_no_log_is_one_line_and_exit_2(tmp_path):
 
 @pytest.mark.skipif(not os.path.isdir(BAG), reason='sample log missing')
 def test_replay_of_a_log_written_by_another_tool_with_remapped_topics(tmp_path):
-    """rosbags (an independent writer) re-records the sample log under /plant/* names."""
+    """Re-record the sample log with rosbags (an independent writer) under /plant/* names."""
     rosbag2 = pytest.importorskip('rosbags.rosbag2')
     from rosbags.typesys import Stores, get_typestore
 

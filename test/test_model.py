@@ -63,6 +63,9 @@ def test_physical_round_trip():
     for key, value in back.items():
         assert value == pytest.approx(getattr(p, key), rel=1e-12), key
     assert phys['mesh_stiffness_n_m'] == pytest.approx(d.mesh_stiffness_n_m)
+    assert s.omega_from_mesh_frequency_hz(phys['mesh_frequency_hz']) == pytest.approx(p.omega)
+    assert s.time_s(s.omega_n_rad_s) == pytest.approx(1.0)
+    assert s.velocity_m_s(1.0) == pytest.approx(s.displacement_m(1.0) * s.omega_n_rad_s)
 
 
 def _unforced(p):
@@ -119,6 +122,13 @@ def test_parameters_change_between_chunks_without_losing_phase():
     s.advance(28)
     assert s.phase_index == 0
     assert s.time == pytest.approx(100 * 2 * np.pi / (2.3 * 64) + 28 * 2 * np.pi / (2.6 * 64))
+
+
+def test_advance_by_time_takes_the_nearest_whole_number_of_steps():
+    s = GearStepper(preset(), 64)
+    h = s.h[0]
+    s.advance_time(10.4 * h)
+    assert s.step_index == 10 and s.time == pytest.approx(10 * h)
 
 
 def test_reset_and_bad_state():

@@ -286,9 +286,6 @@ class McapLogWriter:
         done = sum(f.path.stat().st_size for f in self._files[:-1] if f.path.exists())
         return done + (self._stream.tell() if self._stream is not None else 0)
 
-    def has_topic(self, topic):
-        return topic in self._topics
-
     def add_topic(self, topic, type_name, qos_profiles=()):
         """
         Declare a topic of ``type_name`` (``pkg/msg/Type``); ``qos_profiles``: the publishers'.

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD
+from .lyapunov import two_trajectory_lle
 from .regime import classify, indicators_from_section
 from .stepper import GearStepper
 
@@ -177,11 +178,10 @@ def wolf_lle(params, state, n_periods, steps_per_period=256, d0=1e-8, seed=0):
     ``state``: the starting state (on the attractor, after a transient). Returns lambda_1 per unit
     of nondimensional time.
     """
-    from .lyapunov import two_trajectory_lle
     stepper = GearStepper([params, params], steps_per_period)
 
     def advance(X):
-        stepper.reset(X, step_index=stepper.step_index)
+        stepper.reseed(X, stepper.step_index)
         stepper.advance_periods(1)
         X[:] = stepper.Z
 

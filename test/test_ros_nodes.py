@@ -289,3 +289,21 @@ def test_data_mode_monitor_reads_z5_alone(twin, tmp_path):
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
+
+
+def test_a_preset_sets_the_model_parameters(twin, tmp_path):
+    client, _ = twin
+    t0 = time.monotonic()
+    proc = start('gear_twin.nodes.sim', ['-p', 'preset:=seed-forcing-scaled'], str(tmp_path))
+    try:
+        wait_for(lambda: [m for m in client.since(client.params, t0)
+                          if '"seed-forcing-scaled"' in m.data], STARTUP_S, 'its /gear/params')
+        info = latest_params(client)
+        assert info['preset'] == 'seed-forcing-scaled'
+        assert info['params']['f_at'] == pytest.approx(0.05 * 0.65)
+        assert info['params']['k33'] == 5.33
+        assert stop(proc, signal.SIGINT) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

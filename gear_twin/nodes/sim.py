@@ -113,7 +113,6 @@ class GearSim(Node):
 
     # -- parameters ----------------------------------------------------------------------
     def _declare(self):
-        base = preset('seed')
         d = common.descriptor
         self.declare_parameter('preset', 'seed', d(
             f'named base parameter set ({", ".join(PRESET_NAMES)}); the model parameters '

@@ -184,6 +184,27 @@ def test_live_omega_change_switches_the_alert(twin):
     assert status.message == 'periodic'
 
 
+def test_viz_logs_the_live_streams_to_a_valid_rrd(twin, tmp_path):
+    client, procs = twin
+    assert procs['sim'].poll() is None
+    rrd = tmp_path / 'live.rrd'
+    proc = start('gear_twin.nodes.viz', ['-p', f'rrd:={rrd}'], str(tmp_path))
+    try:
+        wait_for(lambda: rrd.exists() and rrd.stat().st_size > 20_000 or proc.poll() is not None,
+                 60, 'the .rrd growing')
+        assert proc.poll() is None, open(proc.log_path).read()
+        assert stop(proc, signal.SIGINT) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    rerun = os.path.join(os.path.dirname(sys.executable), 'rerun')
+    if os.path.exists(rerun):
+        verify = subprocess.run([rerun, 'rrd', 'verify', str(rrd)], capture_output=True,
+                                text=True, timeout=120)
+        assert verify.returncode == 0, verify.stdout + verify.stderr
+
+
 def test_reset_service_starts_a_new_epoch(twin):
     client, _ = twin
     before = latest_params(client)

@@ -6,6 +6,7 @@ The pair runs fast (time_scale 0.05: ~250 forcing periods per wall second) with 
 pair of processes; the last ones stop them. Discovery is waited for, never slept through.
 """
 
+import contextlib
 import math
 import os
 import signal
@@ -55,6 +56,18 @@ def start(module, args, log_dir):
     return proc
 
 
+@contextlib.contextmanager
+def running(module, args, log_dir):
+    """Start a node for the ``with`` body; kill it at the end if the body did not stop it."""
+    proc = start(module, args, log_dir)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
 def stop(proc, sig, timeout=20.0):
     """Send ``sig``; return the exit code (kills and fails on a hang)."""
     if proc.poll() is None:
@@ -88,19 +101,14 @@ def twin(tmp_path_factory):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     log_dir = str(tmp_path_factory.mktemp('ros_nodes'))
     client = TwinProbe(DOMAIN_ID, 'gear_twin_test_client')
-    sim = start('gear_twin.nodes.sim', SIM_ARGS, log_dir)
-    monitor = start('gear_twin.nodes.monitor', MONITOR_ARGS, log_dir)
-    procs = {'sim': sim, 'monitor': monitor}
     try:
-        wait_for(lambda: len(client.batches['state']) >= 3 or sim.poll() is not None,
-                 STARTUP_S, 'the first /gear/state batches')
-        assert sim.poll() is None, open(sim.log_path).read()
-        yield client, procs
+        with running('gear_twin.nodes.sim', SIM_ARGS, log_dir) as sim, \
+                running('gear_twin.nodes.monitor', MONITOR_ARGS, log_dir) as monitor:
+            wait_for(lambda: len(client.batches['state']) >= 3 or sim.poll() is not None,
+                     STARTUP_S, 'the first /gear/state batches')
+            assert sim.poll() is None, open(sim.log_path).read()
+            yield client, {'sim': sim, 'monitor': monitor}
     finally:
-        for proc in procs.values():
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
         client.close()
 
 
@@ -188,16 +196,11 @@ def test_viz_logs_the_live_streams_to_a_valid_rrd(twin, tmp_path):
     client, procs = twin
     assert procs['sim'].poll() is None
     rrd = tmp_path / 'live.rrd'
-    proc = start('gear_twin.nodes.viz', ['-p', f'rrd:={rrd}'], str(tmp_path))
-    try:
+    with running('gear_twin.nodes.viz', ['-p', f'rrd:={rrd}'], str(tmp_path)) as proc:
         wait_for(lambda: rrd.exists() and rrd.stat().st_size > 20_000 or proc.poll() is not None,
                  60, 'the .rrd growing')
         assert proc.poll() is None, open(proc.log_path).read()
         assert stop(proc, signal.SIGINT) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
     rerun = os.path.join(os.path.dirname(sys.executable), 'rerun')
     if os.path.exists(rerun):
         verify = subprocess.run([rerun, 'rrd', 'verify', str(rrd)], capture_output=True,
@@ -249,26 +252,20 @@ def test_other_signal_exits_cleanly(twin, tmp_path, module, sig):
     assert all(p.poll() is not None for p in procs.values())   # the earlier tests stopped them
     name = 'gear_sim: simulation' if module.endswith('sim') else STATUS_NAME
     t0 = time.monotonic()
-    proc = start(module, [], str(tmp_path))
-    try:
+    with running(module, [], str(tmp_path)) as proc:
         wait_for(lambda: client.statuses(name, t0) or proc.poll() is not None, STARTUP_S,
                  f'{module} running')
         assert proc.poll() is None, open(proc.log_path).read()
         assert stop(proc, sig) == 0, open(proc.log_path).read()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
 
 
 def test_divergence_is_reported_and_reset_and_the_node_lives_on(twin, tmp_path):
     """k11 = 900 at 16 steps per period makes RK4 unstable (h omega_b ~ 3.9 > 2.8)."""
     client, _ = twin
     t0 = time.monotonic()
-    proc = start('gear_twin.nodes.sim', ['-p', 'steps_per_period:=16', '-p', 'k11:=900.0',
+    with running('gear_twin.nodes.sim', ['-p', 'steps_per_period:=16', '-p', 'k11:=900.0',
                                          '-p', 'k22:=900.0', '-p', 'time_scale:=0.05'],
-                 str(tmp_path))
-    try:
+                 str(tmp_path)) as proc:
         status = wait_for(lambda: [s for _, s in client.statuses('gear_sim: simulation', t0)
                                    if s.level == DiagnosticStatus.ERROR], STARTUP_S,
                           'an ERROR status')[-1]
@@ -278,10 +275,6 @@ def test_divergence_is_reported_and_reset_and_the_node_lives_on(twin, tmp_path):
         wait_for(lambda: client.statuses('gear_sim: simulation', t1), 5, 'the node alive')
         assert proc.poll() is None
         assert stop(proc, signal.SIGINT) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
 
 
 @pytest.mark.parametrize('args, word', [(['-p', 'omega:=-1.0'], 'omega'),
@@ -298,25 +291,20 @@ def test_data_mode_monitor_reads_z5_alone(twin, tmp_path):
     """A monitor in data mode (z5 of /gear/displacement only) beside a periodic sim: OK."""
     client, _ = twin
     t0 = time.monotonic()
-    sim = start('gear_twin.nodes.sim', SIM_ARGS, str(tmp_path))
-    mon = start('gear_twin.nodes.monitor', MONITOR_ARGS + ['-p', 'mode:=data'], str(tmp_path))
-    try:
+    with running('gear_twin.nodes.sim', SIM_ARGS, str(tmp_path)) as sim, \
+            running('gear_twin.nodes.monitor', MONITOR_ARGS + ['-p', 'mode:=data'],
+                    str(tmp_path)) as mon:
         status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t0)
                                    if s.level == DiagnosticStatus.OK], 60, 'OK in data mode')[-1]
         assert values(status)['mode'] == 'data' and status.message == 'periodic'
         assert stop(mon, signal.SIGINT) == 0 and stop(sim, signal.SIGINT) == 0
-    finally:
-        for proc in (sim, mon):
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
 
 
 def test_a_preset_sets_the_model_parameters(twin, tmp_path):
     client, _ = twin
     t0 = time.monotonic()
-    proc = start('gear_twin.nodes.sim', ['-p', 'preset:=seed-forcing-scaled'], str(tmp_path))
-    try:
+    with running('gear_twin.nodes.sim', ['-p', 'preset:=seed-forcing-scaled'],
+                 str(tmp_path)) as proc:
         wait_for(lambda: [m for m in client.since(client.params, t0)
                           if '"seed-forcing-scaled"' in m.data], STARTUP_S, 'its /gear/params')
         info = latest_params(client)
@@ -324,7 +312,3 @@ def test_a_preset_sets_the_model_parameters(twin, tmp_path):
         assert info['params']['f_at'] == pytest.approx(0.05 * 0.65)
         assert info['params']['k33'] == 5.33
         assert stop(proc, signal.SIGINT) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()

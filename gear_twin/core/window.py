@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD, rosenstein_lle
+from .params import STATE_NAMES
 from .regime import classify, indicators_from_section
 from .stepper import GearStepper
 
@@ -181,7 +182,7 @@ def analyse_series(z5, cycles, samples_per_period, omega, period_rtol=DEFAULT_PE
                         np.empty(0))
 
 
-STATE_COLUMNS = ('t',) + tuple(f'z{i}' for i in range(1, 7)) + ('cycle', 'omega', 'backlash')
+STATE_COLUMNS = ('t',) + STATE_NAMES + ('cycle', 'omega', 'backlash')
 """Row layout of /gear/state and of the tracker's input: nondimensional time, the state, the
 forcing cycle, and the plant's omega and backlash when the sample was computed (they change
 along a live ramp; the twin integrates each period with the plant's values)."""

@@ -36,3 +36,50 @@ def rhs(t, z, p):
         -2 * p.zeta33 * z6 - 2 * (p.zeta13 * z2 - p.zeta23 * z4) - p.k33 * g * fh + p.f_m
         + f_at + f_te,
     ]
+
+
+def _switching(p):
+    """Return the dead-zone boundaries as (state index, boundary) pairs: the RHS kinks."""
+    out = [(4, p.backlash), (4, -p.backlash)] if p.backlash > 0 else []
+    if p.bearing_clearances:
+        out += [(i, s * c) for i, c in ((0, p.clearance_1), (2, p.clearance_2)) if c > 0
+                for s in (1, -1)]
+    return out
+
+
+def solve(p, z0, t_eval, rtol=1e-12, atol=1e-13, method='DOP853'):
+    """
+    Integrate ``rhs`` with scipy's solve_ivp, stopping and restarting at every kink.
+
+    Each dead-zone boundary crossing is an event located by scipy (its root finder on the dense
+    output); the integration restarts there, so no step straddles a kink. Returns (len(t_eval), 6).
+    """
+    import numpy as np
+    from scipy.integrate import solve_ivp
+    events = []
+    for i, bnd in _switching(p):
+        def event(t, z, p, i=i, bnd=bnd):
+            return z[i] - bnd
+        event.terminal = True
+        events.append(event)
+    t_eval = np.asarray(t_eval, dtype=float)
+    out = np.empty((t_eval.size, 6))
+    t, z = 0.0, np.asarray(z0, dtype=float)
+    done = 0
+    while done < t_eval.size:
+        sol = solve_ivp(rhs, (t, t_eval[-1]), z, method=method, rtol=rtol, atol=atol,
+                        events=events, dense_output=True, args=(p,))
+        if not sol.success:
+            raise RuntimeError(sol.message)
+        upto = t_eval.size if sol.status != 1 else \
+            done + int(np.searchsorted(t_eval[done:], sol.t[-1], side='right'))
+        if upto > done:
+            out[done:upto] = sol.sol(t_eval[done:upto]).T
+        done = upto
+        t, z = sol.t[-1], sol.y[:, -1]
+        if sol.status == 1:
+            # Step past the boundary by 1e-11 (Euler: the RHS is continuous there, the error is
+            # ~1e-22) so that the same event does not fire again at once.
+            z = z + 1e-11 * np.asarray(rhs(t, z, p))
+            t = t + 1e-11
+    return out

@@ -1,70 +1,173 @@
-"""RK4 stepper against scipy's DOP853 on an independent right-hand side, and step halving."""
+"""The RK4 stepper with located kinks: DOP853 with event location, step halving, determinism."""
 
+import numba
 import numpy as np
 import pytest
-from reference_model import rhs
-from scipy.integrate import solve_ivp
+import reference_model
+from scipy.optimize import brentq
 
-from gear_twin.core.analysis import DEFAULT_PERIOD_RTOL
-from gear_twin.core.params import preset
+from gear_twin.core import stepper as stepper_module
+from gear_twin.core.presets import preset
 from gear_twin.core.stepper import GearStepper, static_equilibrium
 
 
-def _reference(p, z0, t_end, t_eval):
-    sol = solve_ivp(rhs, (0.0, t_end), z0, method='DOP853', rtol=1e-12, atol=1e-13,
-                    t_eval=t_eval, args=(p,))
-    assert sol.success
-    return sol.y.T
+def _settled(p, periods=1500):
+    warm = GearStepper(p, 256)
+    warm.advance_periods(periods)
+    return warm.state
+
+
+def _errors(p, z0, steps, periods=10):
+    """Max error over ``periods`` section samples against DOP853, relative to the z5 range."""
+    T = 2 * np.pi / p.omega
+    times = np.arange(1, periods + 1) * T
+    ref = reference_model.solve(p, z0, times)
+    scale = np.ptp(reference_model.solve(p, z0, np.linspace(0, times[-1], 3000))[:, 4])
+    out = []
+    for n in steps:
+        s = GearStepper(p, n, state=z0)
+        rec = s.advance_periods(periods, record_every=n).records[:, :, 0]
+        out.append(np.max(np.abs(rec - ref)) / scale)
+    return out
 
 
 @pytest.mark.parametrize('omega, clearances', [(2.8, False), (3.0, False), (3.0, True)])
-def test_rk4_matches_dop853_on_the_attractor(omega, clearances):
+def test_located_kinks_match_dop853_on_the_attractor(omega, clearances):
     """
-    Follow DOP853 for 10 periods on a periodic attractor.
+    Follow DOP853 (rtol 1e-12, every kink located by scipy's event finder) for 10 periods.
 
-    The dead zones' kinks limit fixed-step RK4 (about third order there), so the bar is what the
-    analysis needs: a tenth of the Poincare period test's tolerance (DEFAULT_PERIOD_RTOL times
-    the attractor's z5 range).
+    The issue's bars on the settled period-1 orbits with b = 1: 1e-5 of the z5 range at 64 steps
+    per period, 2e-8 at 256 (measured 3.7e-6 .. 4.8e-6 and 1.3e-8 .. 2.0e-8).
     """
     p = preset().with_changes(omega=omega, bearing_clearances=clearances)
-    warm = GearStepper(p, 256)
-    warm.advance_periods(600)
-    z0 = warm.state
-    s = GearStepper(p, 256, state=z0)
-    res = s.advance_periods(10, record_every=256)
-    times = res.record_steps * s.h[0]
-    ref = _reference(p, z0, times[-1], times)
-    fine = _reference(p, z0, times[-1], np.linspace(0, times[-1], 2000))
-    bar = 0.1 * DEFAULT_PERIOD_RTOL * np.ptp(fine[:, 4])
-    assert np.max(np.abs(res.records[:, :, 0] - ref)) < bar
+    e64, e256 = _errors(p, _settled(p), (64, 256))
+    assert e64 < 1e-5 and e256 < 2e-8, (e64, e256)
 
 
-def test_rk4_matches_dop853_off_the_attractor():
-    """From a strongly perturbed start (impacts on both flanks), one forcing period."""
+def test_located_kinks_match_dop853_off_the_attractor():
+    """From a strongly perturbed start (impacts on both flanks), two forcing periods."""
     p = preset().with_changes(omega=2.3)
     z0 = static_equilibrium(p) + np.array([0.05, 0.0, -0.05, 0.0, -1.5, 0.5])
-    s = GearStepper(p, 256, state=z0)
-    res = s.advance_periods(1, record_every=16)
-    times = res.record_steps * s.h[0]
-    ref = _reference(p, z0, times[-1], times)
-    assert np.max(np.abs(res.records[:, :, 0] - ref)) < 1e-5
+    assert np.max(np.abs(reference_model.solve(p, z0, [0.1])[0] - z0)) > 0  # a real run
+    e64, e256 = _errors(p, z0, (64, 256), periods=2)
+    assert e64 < 1e-4 and e256 < 1e-6, (e64, e256)
 
 
-def test_step_halving_converges_at_fourth_order_where_the_model_is_smooth():
+def test_step_halving_converges_at_fourth_order_across_the_kinks():
     """
-    Halving the step divides the error by about 2^4 where no dead-zone kink is crossed.
+    Halving the step divides the error by about 2^4 on the settled period-1 orbit at omega 3.0.
 
-    With b = 0 and linear bearings the model is a smooth linear time-periodic system. Across the
-    kinks the convergence is irregular (measured: successive ratios between 0.2 and 460 on the
-    seed's orbits), which is why the accuracy tests above compare with DOP853 instead.
+    b = 1: z5 leaves and re-enters contact twice per period. Without event location the ratios
+    were 2.3-2.6 (first order at the kinks); with it, measured 11.1, 14.5, 15.2, 15.6 for
+    16 .. 512 steps.
     """
-    p = preset().with_changes(omega=3.0, backlash=0.0)
-    z0 = static_equilibrium(p) + np.array([0.0, 0.0, 0.0, 0.0, 0.3, 0.0])
+    p = preset().with_changes(omega=3.0)
+    z0 = _settled(p)
     finals = []
-    for n in (32, 64, 128, 256):
+    for n in (32, 64, 128, 256, 512):
         s = GearStepper(p, n, state=z0)
-        s.advance_periods(5)
+        s.advance_periods(10)
         finals.append(s.state)
     diffs = [np.max(np.abs(a - b)) for a, b in zip(finals, finals[1:])]
     ratios = [d0 / d1 for d0, d1 in zip(diffs, diffs[1:])]
-    assert all(12.0 < r < 20.0 for r in ratios), ratios
+    assert all(13.0 < r < 19.0 for r in ratios), ratios
+
+
+def _period_doubling_omega(poincare_map, z, lo=2.725, hi=2.73, eps=1e-6):
+    """Return omega where a Floquet multiplier of the period-1 orbit crosses -1 (brentq)."""
+    state = {'z': np.asarray(z, dtype=float)}
+
+    def multiplier_plus_one(omega):
+        p = preset().with_changes(omega=omega)
+        z = state['z']
+        for _ in range(8):             # Newton on P(z) = z with a central-difference Jacobian
+            Z = np.concatenate([z[:, None], z[:, None] + eps * np.eye(6),
+                                z[:, None] - eps * np.eye(6)], axis=1)
+            out = poincare_map(p, Z)
+            J = (out[:, 1:7] - out[:, 7:13]) / (2 * eps)
+            dz = np.linalg.solve(J - np.eye(6), z - out[:, 0])
+            z = z + dz
+            if np.max(np.abs(dz)) < 1e-12:
+                break
+        state['z'] = z
+        ev = np.linalg.eigvals(J)
+        return ev[np.abs(ev.imag) < 1e-9].real.min() + 1.0
+
+    return brentq(multiplier_plus_one, lo, hi, xtol=1e-8)
+
+
+def test_period_doubling_point_matches_dop853():
+    """
+    The period-1 orbit's Floquet multiplier -1 near omega 2.7276, at 64 steps and with DOP853.
+
+    Measured: DOP853 2.7275462; 64 steps 2.7275441, 256 steps 2.7275464 (without event location
+    256 steps put it about 1e-3 away). The bar is the issue's 1e-4.
+    """
+    T = 2 * np.pi
+
+    def stepper_map(p, Z):
+        s = GearStepper([p] * Z.shape[1], 64, state=Z)
+        s.advance_periods(1)
+        return s.Z.copy()
+
+    def dop853_map(p, Z):
+        return np.stack([reference_model.solve(p, Z[:, j], [T / p.omega])[0]
+                         for j in range(Z.shape[1])], axis=1)
+
+    z0 = _settled(preset().with_changes(omega=2.74), 3000)
+    ours = _period_doubling_omega(stepper_map, z0)
+    ref = _period_doubling_omega(dop853_map, z0)
+    assert abs(ours - ref) < 1e-4, (ours, ref)
+    assert 2.72 < ref < 2.735
+
+
+def _run(omegas, steps=64, periods=300, serial_below=None, threads=None, chunks=None):
+    """Return lane 0's records, log growths and tangent vectors; optional kernel settings."""
+    old_serial, old_threads = stepper_module.SERIAL_BELOW, numba.get_num_threads()
+    try:
+        if serial_below is not None:
+            stepper_module.SERIAL_BELOW = serial_below
+        if threads is not None:
+            numba.set_num_threads(threads)
+        s = GearStepper([preset().with_changes(omega=w) for w in omegas], steps)
+        s.enable_tangent()
+        total = periods * steps
+        sizes = chunks or [total]
+        recs, growth = [], []
+        done = 0
+        while done < total:
+            n = min(sizes[len(recs) % len(sizes)], total - done)
+            res = s.advance(n, record_every=steps // 8)
+            recs.append(res.records[:, :, 0])
+            growth.append(res.log_growth[:, :, 0])
+            done += n
+        return np.concatenate(recs), np.concatenate(growth), s.Q[:, :, 0].copy()
+    finally:
+        stepper_module.SERIAL_BELOW = old_serial
+        numba.set_num_threads(old_threads)
+
+
+def test_a_lane_is_bit_identical_at_any_width_thread_count_and_chunking():
+    """
+    Run omega 2.7 alone, in batches, on 1 and 2 threads, in the sim node's uneven chunks.
+
+    omega 2.7 has a long chaotic transient, where any rounding difference grows: alone, in 4 and
+    901 lanes, serial and parallel, on 1 and 2 threads, and advanced in the sim node's uneven
+    chunks: the trajectory and the tangent growths are bit-identical.
+    """
+    wide = np.concatenate([[2.7], np.linspace(2.2, 3.1, 900)])
+    alone = _run([2.7])
+    others = {'parallel alone': _run([2.7], serial_below=1),
+              '4 lanes': _run([2.7, 2.723, 2.52, 3.0]),
+              '4 lanes serial': _run([2.7, 2.723, 2.52, 3.0], serial_below=100),
+              '901 lanes, 1 thread': _run(wide, threads=1, periods=150),
+              '901 lanes, 2 threads': _run(wide, threads=min(2, numba.config.NUMBA_NUM_THREADS),
+                                           periods=150),
+              'sim chunks': _run([2.7], chunks=[37, 1000, 5, 123])}
+    assert np.ptp(alone[0][:, 4]) > 0.5          # a large chaotic excursion, not a fixed point
+    for name, (rec, growth, q) in others.items():
+        n = rec.shape[0]
+        assert np.array_equal(rec, alone[0][:n]), name
+        assert np.array_equal(growth, alone[1][:growth.shape[0]]), name
+        if n == alone[0].shape[0]:
+            assert np.array_equal(q, alone[2]), name

@@ -9,7 +9,27 @@ steps per forcing period the step is h = 2 pi / (omega N) and the forcing at the
 is read from a table of 2N half-step phases, so the phase after k steps is exactly 2 pi k / N.
 Lanes run in parallel (numba prange); within a lane the state, tangent vectors and parameters
 stay in registers (tuples of scalars) for the whole call.
+
+Dead-zone kinks (event location). The model is piecewise linear: each dead zone (backlash b on
+z5, bearing clearances b1, b2 on z1, z3) has three branches (x > b, |x| <= b, x < -b), and the
+right-hand side is continuous across their boundaries but its derivative is not, which makes a
+fixed RK4 step that straddles a boundary first order there. Each step therefore integrates the
+branch ("mode") the step starts in, extended smoothly: f(x) = d x - o with slope d = |m| and
+offset o = m b for the branch m in (-1, 0, +1). When the step's end lies in another branch, the
+crossing time is the root of the cubic Hermite interpolant of the switching variable (x and its
+velocity at both ends, O(h^4) accurate), the step is split there, the mode switched, and the rest
+of the step integrated in the new mode (repeated for further crossings, at most MAX_CROSSINGS per
+step). The continuous right-hand side needs no saltation; the tangent equations follow the same
+split with each piece's constant slopes. The phase-locked grid is kept: the pieces fill one step
+exactly, and the forcing at a piece's stage times is computed from the phase directly.
+
+Determinism: no fast-math flags at all (not even FMA contraction), so every floating-point
+operation is the IEEE one written here whatever the compilation context, and a lane's result is
+bit-identical in the serial and the parallel kernel, at any batch width and thread count (no
+reduction crosses lanes). Measured on the 2-core machine: no speed lost against 'contract'.
 """
+
+import math
 
 import numba as nb
 import numpy as np
@@ -19,10 +39,8 @@ from .params import (P_B, P_B1, P_B2, P_EPS, P_FAT, P_FB1, P_FB2, P_FM, P_K11,
                      P_ZETA23, P_ZETA33)
 
 N_TANGENT = 3
-FASTMATH = {'contract'}
-"""
-FMA contraction only: no reassociation (the plain and tangent kernels then produce
-bit-identical trajectories) and no 'nnan'/'ninf' (a diverging lane stays visible)."""
+MAX_CROSSINGS = 6
+"""Most located dead-zone crossings in one step; further ones in the same step are stepped over."""
 TAB_G, TAB_COS, TAB_SIN = 0, 1, 2
 
 
@@ -33,29 +51,48 @@ def forcing_table(params, steps_per_period):
         [params.stiffness_variation(phase), np.cos(phase), np.sin(phase)], axis=1))
 
 
-@nb.njit(inline='always', fastmath=FASTMATH)
+def harmonics_table(lane_params):
+    """(L, H, 2) (amplitude, phase) of each lane's stiffness harmonics, zero-padded to H."""
+    width = max(1, max(len(p.stiffness_harmonics) for p in lane_params))
+    out = np.zeros((len(lane_params), width, 2))
+    for lane, p in enumerate(lane_params):
+        for r, pair in enumerate(p.stiffness_harmonics):
+            out[lane, r] = pair
+    return out
+
+
+@nb.njit(inline='always')
 def dead_zone(x, b):
     """f(x) = x - b for x > b, 0 for |x| <= b, x + b for x < -b."""
     return x - min(max(x, -b), b)
 
 
-@nb.njit(inline='always', fastmath=FASTMATH)
+@nb.njit(inline='always')
 def dead_zone_slope(x, b):
     """df/dx: 1 outside the dead zone (and everywhere for b = 0), 0 inside."""
     return 1.0 if abs(x) >= b else 0.0
 
 
-@nb.njit(inline='always', fastmath=FASTMATH)
-def _rhs(P, y, g, c, s):
+@nb.njit(inline='always')
+def branch(x, b):
+    """Return the dead-zone branch of x: +1 (x > b, and always for b = 0), 0 (|x| <= b), -1."""
+    if b <= 0.0 or x > b:
+        return 1
+    return -1 if x < -b else 0
+
+
+@nb.njit(inline='always')
+def _rhs(P, y, g, c, s, md):
     """
     Return dz/dt (a 6-tuple) at state y (6-tuple), stiffness g, cos/sin of the phase.
 
-    P is one lane's packed parameters as a tuple (see ``_lane_params``).
+    P is one lane's packed parameters as a tuple (see ``_lane_params``); md = (d1, o1, d3, o3,
+    d5, o5) the slopes and offsets of the branches being integrated (module docstring).
     """
     z1, z2, z3, z4, z5, z6 = y
-    fb1 = dead_zone(z1, P[P_B1])          # width 0 (clearances off): linear bearings
-    fb2 = dead_zone(z3, P[P_B2])
-    fh = g * dead_zone(z5, P[P_B])
+    fb1 = md[0] * z1 - md[1]
+    fb2 = md[2] * z3 - md[3]
+    fh = g * (md[4] * z5 - md[5])
     w = P[P_OMEGA]
     forcing = P[P_FM] + w * w * (P[P_FAT] * s + P[P_EPS] * c)
     a13, a23 = 2.0 * P[P_ZETA13], 2.0 * P[P_ZETA23]
@@ -69,38 +106,35 @@ def _rhs(P, y, g, c, s):
             -2.0 * P[P_ZETA33] * z6 - (a13 * z2 - a23 * z4) - P[P_K33] * fh + forcing)
 
 
-@nb.njit(inline='always', fastmath=FASTMATH)
-def _jv(P, y, g, v):
-    """Return J(y) v (v a 6-tuple): the tangent (variational) equations."""
-    d1 = dead_zone_slope(y[0], P[P_B1])
-    d3 = dead_zone_slope(y[2], P[P_B2])
-    mesh_force = g * dead_zone_slope(y[4], P[P_B]) * v[4]
+@nb.njit(inline='always')
+def _jv(P, md, g, v):
+    """Return J v (v a 6-tuple): the tangent equations of the branches ``md`` (see ``_rhs``)."""
+    mesh_force = g * md[4] * v[4]
     a13, a23 = 2.0 * P[P_ZETA13], 2.0 * P[P_ZETA23]
     return (v[1],
-            -2.0 * P[P_ZETA11] * v[1] - a13 * v[5] - P[P_K11] * d1 * v[0]
+            -2.0 * P[P_ZETA11] * v[1] - a13 * v[5] - P[P_K11] * md[0] * v[0]
             - P[P_K13] * mesh_force,
             v[3],
-            -2.0 * P[P_ZETA22] * v[3] + a23 * v[5] - P[P_K22] * d3 * v[2]
+            -2.0 * P[P_ZETA22] * v[3] + a23 * v[5] - P[P_K22] * md[2] * v[2]
             + P[P_K23] * mesh_force,
             v[5],
             -2.0 * P[P_ZETA33] * v[5] - (a13 * v[1] - a23 * v[3]) - P[P_K33] * mesh_force)
 
 
-@nb.njit(inline='always', fastmath=FASTMATH)
-def _jv_mesh(P, y, g, v):
+@nb.njit(inline='always')
+def _jv_mesh(P, md, g, v):
     """Return the mesh block's J[4:6, 4:6] (v4, v5): the (z5, z6) subsystem, bearings as inputs."""
-    return (v[1], -2.0 * P[P_ZETA33] * v[1]
-            - P[P_K33] * g * dead_zone_slope(y[4], P[P_B]) * v[0])
+    return (v[1], -2.0 * P[P_ZETA33] * v[1] - P[P_K33] * g * md[4] * v[0])
 
 
-@nb.njit(inline='always', fastmath=FASTMATH)
+@nb.njit(inline='always')
 def _axpy(y, a, k):
     """Return y + a k for 6-tuples."""
     return (y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3],
             y[4] + a * k[4], y[5] + a * k[5])
 
 
-@nb.njit(inline='always', fastmath=FASTMATH)
+@nb.njit(inline='always')
 def _rk4_sum(y, w, k1, k2, k3, k4):
     """Return y + w (k1 + 2 k2 + 2 k3 + k4) for 6-tuples."""
     return (y[0] + w * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
@@ -119,55 +153,187 @@ def _lane_params(P, lane):
             P[13, lane], P[14, lane], P[15, lane], P[16, lane], P[17, lane], P[18, lane])
 
 
-@nb.njit(inline='always', fastmath=FASTMATH)
-def _rk4(P, y, h, g0, c0, s0, g1, c1, s1, g2, c2, s2):
-    """Return the state after one RK4 step of size h."""
-    k1 = _rhs(P, y, g0, c0, s0)
-    k2 = _rhs(P, _axpy(y, 0.5 * h, k1), g1, c1, s1)
-    k3 = _rhs(P, _axpy(y, 0.5 * h, k2), g1, c1, s1)
-    k4 = _rhs(P, _axpy(y, h, k3), g2, c2, s2)
+@nb.njit(inline='always')
+def _rk4(P, md, y, h, f0, f1, f2):
+    """Return the state after one RK4 step of size h; f0, f1, f2 = (g, cos, sin) at the stages."""
+    k1 = _rhs(P, y, f0[0], f0[1], f0[2], md)
+    k2 = _rhs(P, _axpy(y, 0.5 * h, k1), f1[0], f1[1], f1[2], md)
+    k3 = _rhs(P, _axpy(y, 0.5 * h, k2), f1[0], f1[1], f1[2], md)
+    k4 = _rhs(P, _axpy(y, h, k3), f2[0], f2[1], f2[2], md)
     return _rk4_sum(y, h / 6.0, k1, k2, k3, k4)
 
 
-@nb.njit(inline='always', fastmath=FASTMATH)
-def _rk4_tangent(P, y, u, v, mv, h, g0, c0, s0, g1, c1, s1, g2, c2, s2):
+@nb.njit(inline='always')
+def _rk4_tangent(P, md, u, v, mv, h, g0, g1, g2):
     """
-    Return (y, u, v, mv) after one RK4 step of the joint state + tangent system.
+    Return (u, v, mv) after one RK4 step of the tangent equations (linear: J depends on t only).
 
     u, v: full 6-D tangent vectors; mv: the mesh-block vector (v5, v6).
     """
-    k1 = _rhs(P, y, g0, c0, s0)
-    u1 = _jv(P, y, g0, u)
-    v1 = _jv(P, y, g0, v)
-    m1 = _jv_mesh(P, y, g0, mv)
-    y2 = _axpy(y, 0.5 * h, k1)
-    k2 = _rhs(P, y2, g1, c1, s1)
-    u2 = _jv(P, y2, g1, _axpy(u, 0.5 * h, u1))
-    v2 = _jv(P, y2, g1, _axpy(v, 0.5 * h, v1))
-    m2 = _jv_mesh(P, y2, g1, (mv[0] + 0.5 * h * m1[0], mv[1] + 0.5 * h * m1[1]))
-    y3 = _axpy(y, 0.5 * h, k2)
-    k3 = _rhs(P, y3, g1, c1, s1)
-    u3 = _jv(P, y3, g1, _axpy(u, 0.5 * h, u2))
-    v3 = _jv(P, y3, g1, _axpy(v, 0.5 * h, v2))
-    m3 = _jv_mesh(P, y3, g1, (mv[0] + 0.5 * h * m2[0], mv[1] + 0.5 * h * m2[1]))
-    y4 = _axpy(y, h, k3)
-    k4 = _rhs(P, y4, g2, c2, s2)
-    u4 = _jv(P, y4, g2, _axpy(u, h, u3))
-    v4 = _jv(P, y4, g2, _axpy(v, h, v3))
-    m4 = _jv_mesh(P, y4, g2, (mv[0] + h * m3[0], mv[1] + h * m3[1]))
+    u1 = _jv(P, md, g0, u)
+    v1 = _jv(P, md, g0, v)
+    m1 = _jv_mesh(P, md, g0, mv)
+    u2 = _jv(P, md, g1, _axpy(u, 0.5 * h, u1))
+    v2 = _jv(P, md, g1, _axpy(v, 0.5 * h, v1))
+    m2 = _jv_mesh(P, md, g1, (mv[0] + 0.5 * h * m1[0], mv[1] + 0.5 * h * m1[1]))
+    u3 = _jv(P, md, g1, _axpy(u, 0.5 * h, u2))
+    v3 = _jv(P, md, g1, _axpy(v, 0.5 * h, v2))
+    m3 = _jv_mesh(P, md, g1, (mv[0] + 0.5 * h * m2[0], mv[1] + 0.5 * h * m2[1]))
+    u4 = _jv(P, md, g2, _axpy(u, h, u3))
+    v4 = _jv(P, md, g2, _axpy(v, h, v3))
+    m4 = _jv_mesh(P, md, g2, (mv[0] + h * m3[0], mv[1] + h * m3[1]))
     w = h / 6.0
-    return (_rk4_sum(y, w, k1, k2, k3, k4), _rk4_sum(u, w, u1, u2, u3, u4),
-            _rk4_sum(v, w, v1, v2, v3, v4),
+    return (_rk4_sum(u, w, u1, u2, u3, u4), _rk4_sum(v, w, v1, v2, v3, v4),
             (mv[0] + w * (m1[0] + 2.0 * (m2[0] + m3[0]) + m4[0]),
              mv[1] + w * (m1[1] + 2.0 * (m2[1] + m3[1]) + m4[1])))
 
 
-@nb.njit(inline='always', fastmath=FASTMATH)
+@nb.njit(inline='always')
+def _modes(P, y):
+    """Return the branches (m1, m3, m5) of z1, z3, z5 at state y."""
+    return branch(y[0], P[P_B1]), branch(y[2], P[P_B2]), branch(y[4], P[P_B])
+
+
+@nb.njit(inline='always')
+def _slopes(P, m):
+    """Return (d1, o1, d3, o3, d5, o5): slope |m| and offset m b of each branch."""
+    return (float(abs(m[0])), m[0] * P[P_B1], float(abs(m[1])), m[1] * P[P_B2],
+            float(abs(m[2])), m[2] * P[P_B])
+
+
+@nb.njit(inline='always')
+def _forcing(harm, phase):
+    """Return (g, cos, sin) at a forcing phase (radians): the table's values, computed."""
+    g = 1.0
+    for r in range(harm.shape[0]):
+        g += harm[r, 0] * math.cos((r + 1) * phase + harm[r, 1])
+    return g, math.cos(phase), math.sin(phase)
+
+
+@nb.njit(inline='always')
+def _hermite_root(s0, d0, s1, d1, length):
+    """
+    Return the root in [0, length] of the cubic Hermite interpolant of the switching variable.
+
+    Through (0, s0, d0) and (length, s1, d1), s = x - boundary, d its time derivative (the
+    velocity component, O(h^4) accurate in the root from the step's end). Returns 0 when s0 and s1
+    do not bracket a root (the start already on the boundary to rounding). Safeguarded Newton on
+    the normalised cubic, bisection when a step leaves the bracket.
+    """
+    if s0 == 0.0 or (s0 > 0.0) == (s1 > 0.0):
+        return 0.0
+    a0, a1 = d0 * length, d1 * length
+    # p(t) = c0 + c1 t + c2 t^2 + c3 t^3 on t in [0, 1]
+    c0, c1 = s0, a0
+    c2 = 3.0 * (s1 - s0) - 2.0 * a0 - a1
+    c3 = 2.0 * (s0 - s1) + a0 + a1
+    lo, hi = 0.0, 1.0
+    neg_lo = s0 < 0.0
+    t = s0 / (s0 - s1)
+    for _ in range(60):
+        p = c0 + t * (c1 + t * (c2 + t * c3))
+        if p == 0.0:
+            break
+        if (p < 0.0) == neg_lo:
+            lo = t
+        else:
+            hi = t
+        dp = c1 + t * (2.0 * c2 + t * 3.0 * c3)
+        t_new = t - p / dp if dp != 0.0 else 0.5 * (lo + hi)
+        if not (lo < t_new < hi):
+            t_new = 0.5 * (lo + hi)
+        if abs(t_new - t) <= 1e-15 or hi - lo <= 1e-15:
+            t = t_new
+            break
+        t = t_new
+    return t * length
+
+
+@nb.njit(inline='always')
+def _crossing(P, y, trial, m, rem):
+    """
+    Return (theta, which, new_branch) of the earliest branch change between y and trial.
+
+    which = -1 when trial is in the branches m: no crossing. theta in [0, rem].
+    """
+    best, which, new = rem, -1, 0
+    bounds = (P[P_B1], P[P_B2], P[P_B])
+    for j in range(3):
+        idx = 2 * j
+        b = bounds[j]
+        mj = m[j]
+        end = branch(trial[idx], b)
+        if end != mj:
+            bnd = b if (mj == 1 or (mj == 0 and end == 1)) else -b
+            theta = _hermite_root(y[idx] - bnd, y[idx + 1], trial[idx] - bnd, trial[idx + 1],
+                                  rem)
+            if which < 0 or theta < best:
+                best, which = theta, j
+                new = 0 if mj != 0 else end
+    return best, which, new
+
+
+@nb.njit(inline='always')
+def _set_branch(m, j, value):
+    if j == 0:
+        return (value, m[1], m[2])
+    if j == 1:
+        return (m[0], value, m[2])
+    return (m[0], m[1], value)
+
+
+@nb.njit(inline='always')
+def _step(P, harm, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2):
+    """
+    Advance the state (and with ``tangent`` the tangent vectors) by one step of size h.
+
+    kp: the step's index within the forcing period; f0, f1, f2: (g, cos, sin) from the table at
+    its start, middle and end. Event location at the dead-zone boundaries (module docstring).
+    """
+    m = _modes(P, y)
+    md = _slopes(P, m)
+    trial = _rk4(P, md, y, h, f0, f1, f2)
+    theta, which, new = _crossing(P, y, trial, m, h)
+    if which < 0:                                   # the common case: no branch change
+        if tangent:
+            u, v, mv = _rk4_tangent(P, md, u, v, mv, h, f0[0], f1[0], f2[0])
+        return trial, u, v, mv
+    tau, rem = 0.0, h
+    a, b, c = f0, f1, f2
+    dphase = 2.0 * np.pi / (n_per * h)              # = omega
+    phase0 = 2.0 * np.pi * kp / n_per
+    for _ in range(MAX_CROSSINGS):
+        if theta > 0.0:
+            a = _forcing(harm, phase0 + dphase * tau)
+            b = _forcing(harm, phase0 + dphase * (tau + 0.5 * theta))
+            c = _forcing(harm, phase0 + dphase * (tau + theta))
+            y = _rk4(P, md, y, theta, a, b, c)
+            if tangent:
+                u, v, mv = _rk4_tangent(P, md, u, v, mv, theta, a[0], b[0], c[0])
+            tau += theta
+            rem = h - tau
+        m = _set_branch(m, which, new)
+        md = _slopes(P, m)
+        if rem <= 0.0:
+            return y, u, v, mv
+        a = _forcing(harm, phase0 + dphase * tau)
+        b = _forcing(harm, phase0 + dphase * (tau + 0.5 * rem))
+        c = f2
+        trial = _rk4(P, md, y, rem, a, b, c)
+        theta, which, new = _crossing(P, y, trial, m, rem)
+        if which < 0:
+            break
+    if tangent:
+        u, v, mv = _rk4_tangent(P, md, u, v, mv, rem, a[0], b[0], c[0])
+    return trial, u, v, mv
+
+
+@nb.njit(inline='always')
 def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5]
 
 
-@nb.njit(inline='always', fastmath=FASTMATH)
+@nb.njit(inline='always')
 def _orthonormalise(u, v, mv):
     """Gram-Schmidt on (u, v), normalise mv; return them with the logs of the three norms."""
     n0 = np.sqrt(_dot(u, u))
@@ -179,12 +345,14 @@ def _orthonormalise(u, v, mv):
     return u, v, (mv[0] / n2, mv[1] / n2), np.log(n0), np.log(n1), np.log(n2)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
-def _advance_lane(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
+@nb.njit(cache=True)
+def _advance_lane(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth,
                   rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed, lane):
     """Advance one lane (see ``advance``); state and tangents stay in registers."""
     m = Q.shape[0]
+    tangent = m > 0
     tab = tabs[lane]
+    harm = harms[lane]
     two_n = tab.shape[0]
     n_per = two_n // 2
     want_peaks = peaks.shape[0] > 0
@@ -195,7 +363,7 @@ def _advance_lane(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
     y = (Z[0, lane], Z[1, lane], Z[2, lane], Z[3, lane], Z[4, lane], Z[5, lane])
     zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     u, v, mv = zero, zero, (0.0, 0.0)
-    if m > 0:
+    if tangent:
         u = (Q[0, 0, lane], Q[0, 1, lane], Q[0, 2, lane], Q[0, 3, lane], Q[0, 4, lane],
              Q[0, 5, lane])
         v = (Q[1, 0, lane], Q[1, 1, lane], Q[1, 2, lane], Q[1, 3, lane], Q[1, 4, lane],
@@ -214,22 +382,19 @@ def _advance_lane(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
             j = step // n_per
             y = (reseed[j, 0, lane], reseed[j, 1, lane], reseed[j, 2, lane],
                  reseed[j, 3, lane], reseed[j, 4, lane], reseed[j, 5, lane])
-        i0 = 2 * (k % n_per)
+        kp = k % n_per
+        i0 = 2 * kp
         i2 = (i0 + 2) % two_n
-        g0, c0, s0 = tab[i0, TAB_G], tab[i0, TAB_COS], tab[i0, TAB_SIN]
-        g1, c1, s1 = tab[i0 + 1, TAB_G], tab[i0 + 1, TAB_COS], tab[i0 + 1, TAB_SIN]
-        g2, c2, s2 = tab[i2, TAB_G], tab[i2, TAB_COS], tab[i2, TAB_SIN]
-        if m == 0:
-            y = _rk4(pr, y, hl, g0, c0, s0, g1, c1, s1, g2, c2, s2)
-        else:
-            y, u, v, mv = _rk4_tangent(pr, y, u, v, mv, hl, g0, c0, s0, g1, c1, s1,
-                                       g2, c2, s2)
-            if (k + 1) % renorm_every == 0:
-                u, v, mv, l0, l1, l2 = _orthonormalise(u, v, mv)
-                log_growth[n_renorm, 0, lane] = l0
-                log_growth[n_renorm, 1, lane] = l1
-                log_growth[n_renorm, 2, lane] = l2
-                n_renorm += 1
+        f0 = (tab[i0, TAB_G], tab[i0, TAB_COS], tab[i0, TAB_SIN])
+        f1 = (tab[i0 + 1, TAB_G], tab[i0 + 1, TAB_COS], tab[i0 + 1, TAB_SIN])
+        f2 = (tab[i2, TAB_G], tab[i2, TAB_COS], tab[i2, TAB_SIN])
+        y, u, v, mv = _step(pr, harm, y, u, v, mv, tangent, hl, kp, n_per, f0, f1, f2)
+        if tangent and (k + 1) % renorm_every == 0:
+            u, v, mv, l0, l1, l2 = _orthonormalise(u, v, mv)
+            log_growth[n_renorm, 0, lane] = l0
+            log_growth[n_renorm, 1, lane] = l1
+            log_growth[n_renorm, 2, lane] = l2
+            n_renorm += 1
         if want_peaks:
             z5 = y[4]
             if prev1 > prev2 and prev1 >= z5:
@@ -248,7 +413,7 @@ def _advance_lane(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
             n_rec += 1
     for d in range(6):
         Z[d, lane] = y[d]
-    if m > 0:
+    if tangent:
         for d in range(6):
             Q[0, d, lane] = u[d]
             Q[1, d, lane] = v[d]
@@ -261,37 +426,39 @@ def _advance_lane(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
         z5_range[0, lane], z5_range[1, lane] = lo, hi
 
 
-@nb.njit(parallel=True, cache=True, fastmath=FASTMATH)
-def advance(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
+@nb.njit(parallel=True, cache=True)
+def advance(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth,
             rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed):
     """
     Advance every lane by ``n_steps`` RK4 steps starting at global step index ``k0``.
 
     Z (6, L) state, in/out.  Q (m, 6, L) tangent vectors, m = 0 (none) or N_TANGENT, in/out.
     P (N_PARAMS, L) parameters; h (L,) step sizes 2 pi / (omega N);
-    tabs (L, 2N, 3) each lane's forcing table (``forcing_table``).
+    tabs (L, 2N, 3) each lane's forcing table (``forcing_table``); harms (L, H, 2) each lane's
+    stiffness harmonics (``harmonics_table``) for the forcing between table phases.
     Tangent vectors are orthonormalised after every global step k with (k + 1) % renorm_every == 0,
     the log norms stored in log_growth (n_renorm, m, L) in order.
     The state after step k is stored in rec (n_rec, 6, L) when (k + 1) % rec_every == 0.
     Local maxima of z5 (parabolic interpolation) go to peaks (max_peaks, L), counted in
     peak_count (L,) (capacity-capped; the count keeps growing); peak_memory (2, L) carries the last
     two z5 values across calls (NaN = none yet); z5_range (2, L) running min/max of z5. Arrays with
-    a zero-length first axis switch the corresponding output off.
+    a zero-length first axis switch the corresponding output off. reseed (n, 6, L): states that
+    replace the state at the start of each of the first n forcing periods of the call.
     """
     for lane in nb.prange(Z.shape[1]):
-        _advance_lane(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth, rec_every, rec,
-                      peaks, peak_count, peak_memory, z5_range, reseed, lane)
+        _advance_lane(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth,
+                      rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed, lane)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
-def advance_serial(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth,
+@nb.njit(cache=True)
+def advance_serial(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth,
                    rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed):
     """
-    Run ``advance`` on the calling thread, lane after lane.
+    Run ``advance`` on the calling thread, lane after lane (bit-identical results).
 
     For one or a few lanes: a parallel region costs more than it gains there, and its idle
     OpenMP threads keep spinning for a while after it, slowing the caller's next numpy calls.
     """
     for lane in range(Z.shape[1]):
-        _advance_lane(Z, Q, P, h, tabs, k0, n_steps, renorm_every, log_growth, rec_every, rec,
-                      peaks, peak_count, peak_memory, z5_range, reseed, lane)
+        _advance_lane(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth,
+                      rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed, lane)

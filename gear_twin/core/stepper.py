@@ -16,7 +16,8 @@ from . import kernels
 from .params import N_PARAMS
 
 SERIAL_BELOW = 4
-"""Batches with fewer lanes run on the calling thread (``kernels.advance_serial``)."""
+"""Batches with fewer lanes run on the calling thread (``kernels.advance_serial``); the results
+are bit-identical to the parallel kernel's (``kernels`` module docstring): this sets speed only."""
 DIVERGENCE_LIMIT = 1e6
 """|z_i| above this (or a non-finite value) counts as numerical divergence."""
 
@@ -89,6 +90,7 @@ class GearStepper:
                         p, self.steps_per_period)
             self.tabs = np.ascontiguousarray(np.stack([tables[h] for h in harmonics]))
             self._tab_harmonics = harmonics
+            self.harms = np.ascontiguousarray(kernels.harmonics_table(self.lane_params))
 
     @property
     def params(self):
@@ -214,7 +216,7 @@ class GearStepper:
                 reseed = np.repeat(reseed[:, :, None], L, axis=2)
             reseed = np.ascontiguousarray(reseed)
         kernel = kernels.advance if self.n_lanes >= SERIAL_BELOW else kernels.advance_serial
-        kernel(self.Z, self.Q, self.P, self.h, self.tabs, k0, n_steps, renorm_every,
+        kernel(self.Z, self.Q, self.P, self.h, self.tabs, self.harms, k0, n_steps, renorm_every,
                log_growth, max(int(record_every), 1), rec,
                peak_values, peak_count, self.peak_memory, rng, reseed)
         self.step_index += n_steps

@@ -32,7 +32,7 @@ setup(
             'monitor = gear_twin.nodes.monitor:main',
             'record = gear_twin.nodes.record:main',
             'viz = gear_twin.nodes.viz:main',
-            'replay = gear_twin.nodes.replay:main',
+            'replay = gear_twin.nodes.play:main',
         ],
     },
 )

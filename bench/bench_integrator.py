@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'test'))
 from reference_model import rhs  # noqa: E402
 
-from gear_twin.core.params import preset  # noqa: E402
+from gear_twin.core.presets import preset  # noqa: E402
 from gear_twin.core.stepper import GearStepper  # noqa: E402
 
 

@@ -11,7 +11,7 @@ import glob
 import os
 import sys
 
-from gear_twin.replay import replay
+from gear_twin.offline.reanalyse import replay
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

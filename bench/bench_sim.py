@@ -26,7 +26,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 from gear_twin.nodes.monitor import STATUS_NAME  # noqa: E402
-from gear_twin.nodes.probe import TwinProbe, wait_until as wait_for  # noqa: E402
+from gear_twin.nodes.sim import STATUS_NAME as SIM_STATUS  # noqa: E402
+from gear_twin.testing.probe import TwinProbe, wait_until as wait_for  # noqa: E402
 
 DOMAIN_ID = 1 + os.getpid() % 100
 TICKS = os.sysconf('SC_CLK_TCK')
@@ -77,7 +78,7 @@ def bench_realtime(client, seconds, spp, steps, rate):
         t0, c0 = time.monotonic(), cpu_s(sim)
         time.sleep(seconds)
         t1, c1 = time.monotonic(), cpu_s(sim)
-        diags = [kv(s) for _, s in client.statuses('gear_sim: simulation', t0 + 1.0)]
+        diags = [kv(s) for _, s in client.statuses(SIM_STATUS, t0 + 1.0)]
     finally:
         stop(sim)
     busy = [float(d['busy_s_per_sim_s']) for d in diags]

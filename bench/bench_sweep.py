@@ -13,7 +13,7 @@ import time
 import numba
 import numpy as np
 
-from gear_twin.core.params import preset
+from gear_twin.core.presets import preset
 from gear_twin.core.study import StudySettings, sweep
 
 

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from gear_twin.core.params import preset
+from gear_twin.core.presets import preset
 from gear_twin.core.stepper import GearStepper
 
 

@@ -1,21 +1,31 @@
 """
-The ``gear-twin`` command: the source's study (point, sweep) and the ROS executables.
+The gear-twin command: the source's study, calibration, replay, and the ROS nodes.
 
-Bad arguments give one line on stderr and exit status 2, never a traceback.
+Subcommands: the study (point, sweep, map), calibration, reproduction, replay of recordings,
+and the ROS executables (sim, monitor, record, viz).
+
+Parse and dispatch only: the work is done by ``gear_twin.offline`` (study outputs, campaigns,
+re-analysis) and ``gear_twin.nodes`` (``gear-twin sim|monitor|record|viz ARGS`` hands every
+argument, ``--ros-args`` and ``--help`` included, to the node's own ``main``). Bad arguments give
+one line on stderr and exit status 2, never a traceback.
 """
 
 import argparse
-import csv
+import importlib
 import json
 import math
 import os
 import sys
 
-import numpy as np
-
 from .core.calibration import HYPOTHESES, SPACES
-from .core.params import PRESET_NAMES, preset
+from .core.presets import PRESET_NAMES, preset
 from .core.study import SWEEP_MODES, StudySettings, analyse_points, sweep, sweep_values
+
+ROS_COMMANDS = {'sim': 'run the simulation node (ros2 run gear_twin sim)',
+                'monitor': 'run the regime monitor node (ros2 run gear_twin monitor)',
+                'record': 'record the twin\'s topics to MCAP (ros2 run gear_twin record)',
+                'viz': 'stream the twin to a Rerun viewer (ros2 run gear_twin viz)'}
+"""Subcommands that run a ROS node: every argument after the name goes to the node."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -53,16 +63,15 @@ def _add_distributed_options(p, default_local):
                    help='LocalCluster worker processes (default: one per CPU)')
 
 
-def build_parser():
-    parser = _Parser(prog='gear-twin', description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
-
+def _point_parser(sub):
     pt = sub.add_parser('point', help='analyse one (omega, backlash) point: regime, LLE, figure')
     pt.add_argument('--omega', type=_finite, default=None, help='nondimensional mesh frequency')
     pt.add_argument('--backlash', type=_finite, default=None,
                     help='half backlash b (units of b_c)')
     _add_study_options(pt)
 
+
+def _sweep_parser(sub):
     sw = sub.add_parser('sweep', help='bifurcation diagram and LLE spectrum over a parameter')
     sw.add_argument('parameter', choices=('omega', 'backlash'))
     sw.add_argument('start', type=_finite)
@@ -78,6 +87,8 @@ def build_parser():
     _add_distributed_options(sw, default_local=False)
     _add_study_options(sw)
 
+
+def _map_parser(sub):
     mp = sub.add_parser('map', help='2-D regime map over (omega, backlash) on a dask cluster')
     mp.add_argument('--omega', type=_finite, nargs=2, default=(2.2, 3.1), metavar=('LO', 'HI'))
     mp.add_argument('--backlash', type=_finite, nargs=2, default=(0.04, 1.2),
@@ -87,6 +98,8 @@ def build_parser():
     _add_distributed_options(mp, default_local=True)
     _add_study_options(mp)
 
+
+def _calibrate_parser(sub):
     cal = sub.add_parser('calibrate', help="search the source's omitted constants against its "
                                            'published tables')
     cal.add_argument('--hypothesis', nargs='+', default=list(HYPOTHESES), choices=HYPOTHESES)
@@ -104,6 +117,8 @@ def build_parser():
     cal.add_argument('--json', action='store_true', help='print the ranking as JSON')
     _add_distributed_options(cal, default_local=True)
 
+
+def _reproduce_parser(sub):
     rep = sub.add_parser('reproduce', help="the source's whole study, published vs gear_twin, "
                                            'into one folder')
     rep.add_argument('--out', default='docs/reproduction', help='output folder')
@@ -113,6 +128,8 @@ def build_parser():
                      metavar=('N_OMEGA', 'N_B'))
     _add_distributed_options(rep, default_local=True)
 
+
+def _replay_parser(sub):
     rp = sub.add_parser('replay', help='re-analyse a recording (.mcap or rosbag2 directory)')
     rp.add_argument('log', help='bare .mcap file or rosbag2 directory')
     rp.add_argument('--window-periods', type=int, default=64)
@@ -128,10 +145,16 @@ def build_parser():
                     help='republish to the original topics with /clock (like ros2 bag play)')
     rp.add_argument('--rate', type=_finite, default=1.0, help='playback rate for --publish')
 
-    for name in ('sim', 'monitor', 'record', 'viz'):
-        ros = sub.add_parser(name, help=f'run the ROS 2 {name} node (same as ros2 run gear_twin '
-                                        f'{name})', add_help=False)
-        ros.add_argument('ros_args', nargs=argparse.REMAINDER)
+
+def build_parser():
+    """Return the ``gear-twin`` argument parser (the ROS subcommands are listed for --help)."""
+    parser = _Parser(prog='gear-twin', description=__doc__.splitlines()[1].rstrip('.'))
+    sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
+    for add in (_point_parser, _sweep_parser, _map_parser, _calibrate_parser,
+                _reproduce_parser, _replay_parser):
+        add(sub)
+    for name, text in ROS_COMMANDS.items():
+        sub.add_parser(name, help=f'{text}; every further argument goes to the node')
     return parser
 
 
@@ -157,18 +180,21 @@ def _out_dir(args):
     return args.out
 
 
+def _progress(args, total, unit, desc):
+    if args.no_progress:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, unit=unit, desc=desc, file=sys.stderr)
+
+
 def run_point(args):
-    from .plots import point_figure
     params = _base_params(args)
     settings = _settings(args, samples_per_period=64)
     (res,) = analyse_points([params], settings)
     out = _out_dir(args)
     if out:
-        name = f'point_omega{params.omega:g}_b{params.backlash:g}'
-        point_figure(res, settings.samples_per_period, os.path.join(out, name + '.png'))
-        np.savez_compressed(os.path.join(out, name + '.npz'), history=res.history,
-                            section=res.section, peaks=res.peaks, local_lle=res.local_lle,
-                            **{k: v for k, v in res.summary().items() if v is not None})
+        from .offline.outputs import point_files
+        point_files(out, res, settings.samples_per_period)
     summary = res.summary()
     if args.json:
         print(json.dumps({k: summary[k] for k in ('omega', 'backlash', 'regime', 'period', 'lle',
@@ -181,60 +207,58 @@ def run_point(args):
     return 0
 
 
-def _write_sweep(out, name, values, results):
-    period = np.array([r.period or 0 for r in results])
-    np.savez_compressed(
-        os.path.join(out, f'sweep_{name}.npz'), parameter=values,
-        lle=[r.lle for r in results], lle2=[r.lle2 for r in results],
-        lle_mesh=[r.lle_mesh for r in results], period=period,
-        regime=np.array([r.regime for r in results]),
-        poincare_z5z6=np.stack([r.section[:, 4:6] for r in results]),
-        peaks=np.concatenate([r.peaks for r in results]),
-        peak_offsets=np.cumsum([0] + [r.peaks.size for r in results]))
-    with open(os.path.join(out, f'sweep_{name}.csv'), 'w', newline='') as f:
-        w = csv.writer(f)
-        w.writerow([name, 'regime', 'period', 'lle', 'lle2', 'lle_mesh', 'confidence',
-                    'z5_maxima'])
-        for v, r in zip(values, results):
-            maxima = ';'.join(f'{x:.6g}' for x in np.unique(np.round(r.peaks, 6)))
-            w.writerow([f'{v:.8g}', r.regime, r.period or '', f'{r.lle:.6g}', f'{r.lle2:.6g}',
-                        f'{r.lle_mesh:.6g}', r.confidence, maxima])
-
-
-def _progress(args, total, unit, desc):
-    if args.no_progress:
-        return None
-    from tqdm import tqdm
-    return tqdm(total=total, unit=unit, desc=desc, file=sys.stderr)
-
-
-def _distributed_sweep(args, base, values, settings, bar):
-    from functools import partial
-    from .distributed import chunked, run_chunks
-    if args.mode != 'fresh':
-        raise ValueError('continuation sweeps are sequential: use --mode fresh with --scheduler')
-    params = [base.with_changes(**{args.parameter: float(v)}) for v in values]
-    chunks = chunked(params, max(len(params) // (4 * (args.workers or os.cpu_count())), 1))
-    parts = [None] * len(chunks)
-    for i, res in run_chunks(partial(analyse_points, settings=settings), chunks,
-                             args.scheduler, args.workers):
-        parts[i] = res
+def run_sweep(args):
+    values = sweep_values(args.parameter, args.start, args.stop, args.points)
+    base = _base_params(args)
+    settings = _settings(args)
+    total = (settings.transient_periods + settings.record_periods) * (
+        1 if args.mode == 'fresh' else len(values))
+    bar = _progress(args, total, 'period', f'sweep {args.parameter}')
+    try:
+        if args.scheduler or args.workers:
+            if args.mode != 'fresh':
+                raise ValueError('continuation sweeps are sequential: use --mode fresh with '
+                                 '--scheduler or --workers')
+            from .offline.distributed import distributed_sweep
+            results = distributed_sweep(base, args.parameter, values, settings, args.scheduler,
+                                        args.workers,
+                                        progress=(lambda f: bar.update(f * bar.total))
+                                        if bar else None)
+        else:
+            results = sweep(base, args.parameter, values, settings, args.mode,
+                            progress=bar.update if bar else None)
+    finally:
         if bar:
-            bar.update(bar.total * len(res) / len(params))
-    return [r for part in parts for r in part]
+            bar.close()
+    out = _out_dir(args)
+    if out:
+        from .offline.outputs import sweep_files
+        sweep_files(out, args.parameter, values, results)
+    if args.rerun:
+        from .io.rerun_log import log_sweep
+        log_sweep(args.parameter, values, results, args.rerun)
+    if args.json:
+        print(json.dumps([{'parameter': float(v), 'regime': r.regime, 'period': r.period,
+                           'lle': r.lle} for v, r in zip(values, results)]))
+    else:
+        for v, r in zip(values, results):
+            print(f'{args.parameter} = {v:.6g}: {r.regime}'
+                  f'{f" (period {r.period})" if r.period else ""}, lambda1 = {r.lle:.5f}')
+    return 0
 
 
 def run_map(args):
+    import numpy as np
     from .core.published import STUDIES
-    from . import regime_map
+    from .offline import regime_map
     base = preset(args.preset).with_changes(bearing_clearances=bool(args.bearing_clearances))
     for lo, hi, name in ((*args.omega, 'omega'), (*args.backlash, 'backlash')):
         sweep_values(name, lo, hi, 2)
     if min(args.points) < 2:
         raise ValueError('--points must be >= 2 in both directions')
-    omegas = np.linspace(*args.omega, args.points[0])
     if args.backlash[0] <= 0:
         raise ValueError('--backlash range must be > 0 (log-spaced)')
+    omegas = np.linspace(*args.omega, args.points[0])
     backlashes = np.geomspace(*args.backlash, args.points[1])
     bar = _progress(args, omegas.size * backlashes.size, 'point', 'regime map')
     try:
@@ -245,40 +269,32 @@ def run_map(args):
         if bar:
             bar.close()
     out = _out_dir(args) or '.'
-    np.savez_compressed(os.path.join(out, 'regime_map.npz'), omega=omegas, backlash=backlashes,
-                        regime=codes, period=periods, lle=lle)
-    regime_map.figure(omegas, backlashes, codes, periods, os.path.join(out, 'regime_map.png'),
-                      STUDIES)
-    from .io.rerun_log import log_regime_map
-    log_regime_map(omegas, backlashes, codes, periods, lle, os.path.join(out, 'regime_map.rrd'))
+    regime_map.write(out, omegas, backlashes, codes, periods, lle, STUDIES)
     print(f'regime map {codes.shape[1]} x {codes.shape[0]} written to {out}/regime_map.'
           '{npz,png,rrd}')
     return 0
 
 
 def run_calibrate(args):
-    from . import calibrate
     from .core.calibration import search_space
+    from .offline import campaign
     os.makedirs(os.path.dirname(os.path.abspath(args.results)), exist_ok=True)
     total = sum(len(search_space(h, sp)) for h in args.hypothesis for sp in args.space)
     bar = _progress(args, total, 'candidate', 'calibrate')
     if bar:
-        bar.update(len({r['key'] for r in calibrate.load(args.results)}))
+        bar.update(len({r['key'] for r in campaign.load(args.results)}))
     try:
-        records = calibrate.run(args.hypothesis, args.results, args.scheduler, args.workers,
-                                args.chunk, progress=bar.update if bar else None,
-                                limit=args.limit, spaces=args.space)
+        records = campaign.run(args.hypothesis, args.results, args.scheduler, args.workers,
+                               args.chunk, progress=bar.update if bar else None,
+                               limit=args.limit, spaces=args.space)
     finally:
         if bar:
             bar.close()
     if args.rescore:
-        best = [calibrate.candidate_of(r) for h in args.hypothesis
-                for r in calibrate.ranking(records, h)[:args.rescore]]
-        path = args.results.replace('.jsonl', '') + '.rescored.jsonl'
-        records = calibrate.run([], path, args.scheduler, args.workers, 1,
-                                settings=StudySettings(), candidates=best)
+        records, path = campaign.rescore(records, args.hypothesis, args.rescore, args.results,
+                                         args.scheduler, args.workers)
         print(f'rescored with the full settings: {path}')
-    ranking = {h: calibrate.ranking(records, h)[:args.top] for h in args.hypothesis}
+    ranking = {h: campaign.ranking(records, h)[:args.top] for h in args.hypothesis}
     if args.json:
         keys = ('key', 'score', 's_samples', 's_grid', 'boundary_distance')
         print(json.dumps({h: [{k: r[k] for k in keys} for r in rs]
@@ -295,7 +311,7 @@ def run_calibrate(args):
 
 
 def run_reproduce(args):
-    from .reproduce import run
+    from .offline.reproduce import run
     if min(args.map_points) < 2:
         raise ValueError('--map-points must be >= 2 in both directions')
     preset(args.preset)
@@ -307,7 +323,7 @@ def run_reproduce(args):
 
 
 def run_replay(args):
-    from .replay import format_table, replay, write_outputs
+    from .offline.reanalyse import format_table, replay, write_outputs
     remap = {}
     for item in args.remap:
         if ':=' not in item:
@@ -315,7 +331,7 @@ def run_replay(args):
         src, dst = item.split(':=', 1)
         remap[src] = dst
     if args.publish:
-        from .nodes.replay import main as publish_main
+        from .nodes.play import main as publish_main
         return publish_main(args.log, args.rate, remap)
     result = replay(args.log, args.window_periods, args.hop_periods, args.hysteresis_windows,
                     remap=remap)
@@ -336,56 +352,24 @@ def run_replay(args):
     return 0 if result.report.messages else 2
 
 
-def run_sweep(args):
-    from .plots import sweep_figure
-    values = sweep_values(args.parameter, args.start, args.stop, args.points)
-    base = _base_params(args)
-    settings = _settings(args)
-    total = (settings.transient_periods + settings.record_periods) * (
-        1 if args.mode == 'fresh' else len(values))
-    bar = _progress(args, total, 'period', f'sweep {args.parameter}')
-    try:
-        if args.scheduler or args.workers:
-            results = _distributed_sweep(args, base, values, settings, bar)
-        else:
-            results = sweep(base, args.parameter, values, settings, args.mode,
-                            progress=bar.update if bar else None)
-    finally:
-        if bar:
-            bar.close()
-    out = _out_dir(args)
-    if out:
-        _write_sweep(out, args.parameter, values, results)
-        sweep_figure(args.parameter, values, results,
-                     os.path.join(out, f'sweep_{args.parameter}.png'))
-    if args.rerun:
-        from .io.rerun_log import log_sweep
-        log_sweep(args.parameter, values, results, args.rerun)
-    if args.json:
-        print(json.dumps([{'parameter': float(v), 'regime': r.regime, 'period': r.period,
-                           'lle': r.lle} for v, r in zip(values, results)]))
-    else:
-        for v, r in zip(values, results):
-            print(f'{args.parameter} = {v:.6g}: {r.regime}'
-                  f'{f" (period {r.period})" if r.period else ""}, lambda1 = {r.lle:.5f}')
-    return 0
+HANDLERS = {'point': run_point, 'sweep': run_sweep, 'map': run_map, 'calibrate': run_calibrate,
+            'reproduce': run_reproduce, 'replay': run_replay}
 
 
-def run_ros(args):
-    import importlib
-    node = importlib.import_module(f'.nodes.{args.command}', __package__)
-    return node.main([sys.argv[0]] + args.ros_args)
+def run_node(name, node_args):
+    """Run the ROS node ``name`` with ``node_args`` exactly as ``ros2 run gear_twin name``."""
+    node = importlib.import_module(f'.nodes.{name}', __package__)
+    return node.main([f'gear-twin {name}'] + list(node_args))
 
 
 def main(argv=None):
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    handlers = {'point': run_point, 'sweep': run_sweep, 'map': run_map,
-                'calibrate': run_calibrate, 'reproduce': run_reproduce, 'replay': run_replay,
-                'sim': run_ros,
-                'monitor': run_ros, 'record': run_ros, 'viz': run_ros}
+    """Entry point of ``gear-twin``; returns the exit status."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in ROS_COMMANDS:
+        return run_node(argv[0], argv[1:])
+    args = build_parser().parse_args(argv)
     try:
-        return handlers[args.command](args)
+        return HANDLERS[args.command](args)
     except ValueError as exc:
         print(f'gear-twin {args.command}: error: {exc}', file=sys.stderr)
         return 2

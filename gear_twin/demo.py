@@ -20,7 +20,9 @@ import subprocess
 import sys
 import time
 
-STATUS_NAME = 'gear_monitor: regime'
+from .core import streams
+
+STATUS_NAME = streams.status_name('gear_monitor', streams.REGIME_TASK)
 RAMP = (3.0, 2.3)
 """omega from period-1 into chaos in the seed preset."""
 TIME_SCALE = 0.01
@@ -28,7 +30,7 @@ TIME_SCALE = 0.01
 
 def _warm_kernels():
     """Compile (or load from numba's cache) the kernels once, before three processes need them."""
-    from .core.params import preset
+    from .core.presets import preset
     from .core.stepper import GearStepper
     s = GearStepper(preset(), 256)
     s.enable_tangent()
@@ -92,7 +94,8 @@ def _watch(duration, domain, warmup, ramp):
             elif st.name.startswith('gear_sim') and st.level == DiagnosticStatus.ERROR:
                 print(f'{stamp()} SIM {st.message}', flush=True)
 
-    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, DIAGNOSTICS_QOS)
+    node.create_subscription(DiagnosticArray, streams.DIAGNOSTICS_TOPIC, on_diag,
+                             DIAGNOSTICS_QOS)
     try:
         while time.monotonic() - start < duration:
             rclpy.spin_once(node, timeout_sec=0.1)
@@ -166,7 +169,7 @@ def main(argv=None):
         for log in logs:
             log.close()
     print(f'exit codes: {codes}')
-    from .replay import format_table, replay
+    from .offline.reanalyse import format_table, replay
     result = replay(bag)
     print(f'\nrecording: {bag} ({result.report.messages} messages)')
     print(f'offline re-analysis ({result.windows} windows, {result.wall_seconds:.2f} s for '

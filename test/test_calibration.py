@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from gear_twin import calibrate, regime_map
+from gear_twin.offline import campaign, regime_map
 from gear_twin.core import calibration
-from gear_twin.core.params import preset
+from gear_twin.core.presets import preset
 from gear_twin.core.published import BACKLASH_STUDY, FREQUENCY_STUDY, STUDIES, agreement, label
 from gear_twin.core.study import PointResult, StudySettings, analyse_points
 
@@ -58,7 +58,7 @@ def test_score_is_one_for_the_published_table_and_drops_when_shifted():
 
 def test_unstable_linearisation_is_rejected():
     assert calibration.implausibility(
-        calibration.Candidate('as-printed', 4.0, 1.0, 0.2).params()) is not None
+        calibration.Candidate('as-printed', 4.0, 1.0, 0.2).params(preset())) is not None
     assert calibration.implausibility(preset()) is None
 
 
@@ -67,19 +67,19 @@ def test_calibration_run_on_a_local_cluster_is_resumable(tmp_path):
     cands = [calibration.Candidate('as-printed', 4.0, 2.0, 0.2),
              calibration.Candidate('as-printed', 4.0, 1.0, 0.2),    # rejected
              calibration.Candidate('forcing-scale', 1.0, 2.0, 0.1, 4.0)]
-    records = calibrate.run([], path, workers=1, chunk=2, settings=TINY, candidates=cands)
+    records = campaign.run([], path, workers=1, chunk=2, settings=TINY, candidates=cands)
     assert [r['key'] for r in records] == [c.key for c in cands] or \
         sorted(r['key'] for r in records) == sorted(c.key for c in cands)
     assert sum(1 for r in records if r['rejected']) == 1
-    ranked = calibrate.ranking(records)
+    ranked = campaign.ranking(records)
     assert len(ranked) == 2 and all(0.0 <= r['score'] <= 1.0 for r in ranked)
     # The same candidate evaluated in-process gives the same record.
     (direct,) = calibration.evaluate([cands[0]], TINY)
     saved = next(r for r in records if r['key'] == cands[0].key)
     assert direct['score'] == saved['score'] and direct['sweeps'] == saved['sweeps']
-    again = calibrate.run([], path, workers=1, settings=TINY, candidates=cands)
+    again = campaign.run([], path, workers=1, settings=TINY, candidates=cands)
     assert len(again) == 3                              # nothing was evaluated twice
-    assert calibrate.candidate_of(saved) == cands[0]
+    assert campaign.candidate_of(saved) == cands[0]
 
 
 def test_regime_map_on_a_local_cluster_matches_in_process(tmp_path):

@@ -8,7 +8,8 @@ from scipy.linalg import expm
 
 from gear_twin.core import geometry
 from gear_twin.core.kernels import dead_zone, dead_zone_slope
-from gear_twin.core.params import GearParams, preset
+from gear_twin.core.params import GearParams
+from gear_twin.core.presets import preset
 from gear_twin.core.stepper import GearStepper, static_equilibrium
 
 

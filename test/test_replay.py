@@ -80,7 +80,7 @@ def test_publish_replays_the_topics_with_clock():
     pytest.importorskip('rclpy')
     from rosgraph_msgs.msg import Clock
 
-    from gear_twin.nodes.probe import TwinProbe, wait_until
+    from gear_twin.testing.probe import TwinProbe, wait_until
     domain = 131 + os.getpid() % 60
     probe = TwinProbe(domain, 'gear_twin_replay_probe')
     clocks = []

@@ -24,7 +24,8 @@ from std_srvs.srv import Trigger  # noqa: E402
 
 from gear_twin.nodes import common  # noqa: E402
 from gear_twin.nodes.monitor import STATUS_NAME  # noqa: E402
-from gear_twin.nodes.probe import TwinProbe, wait_until  # noqa: E402
+from gear_twin.nodes.sim import STATUS_NAME as SIM_STATUS  # noqa: E402
+from gear_twin.testing.probe import TwinProbe, wait_until  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -250,7 +251,7 @@ def test_monitor_exits_cleanly_on_sigterm(twin):
 def test_other_signal_exits_cleanly(twin, tmp_path, module, sig):
     client, procs = twin
     assert all(p.poll() is not None for p in procs.values())   # the earlier tests stopped them
-    name = 'gear_sim: simulation' if module.endswith('sim') else STATUS_NAME
+    name = SIM_STATUS if module.endswith('sim') else STATUS_NAME
     t0 = time.monotonic()
     with running(module, [], str(tmp_path)) as proc:
         wait_for(lambda: client.statuses(name, t0) or proc.poll() is not None, STARTUP_S,
@@ -266,13 +267,13 @@ def test_divergence_is_reported_and_reset_and_the_node_lives_on(twin, tmp_path):
     with running('gear_twin.nodes.sim', ['-p', 'steps_per_period:=16', '-p', 'k11:=900.0',
                                          '-p', 'k22:=900.0', '-p', 'time_scale:=0.05'],
                  str(tmp_path)) as proc:
-        status = wait_for(lambda: [s for _, s in client.statuses('gear_sim: simulation', t0)
+        status = wait_for(lambda: [s for _, s in client.statuses(SIM_STATUS, t0)
                                    if s.level == DiagnosticStatus.ERROR], STARTUP_S,
                           'an ERROR status')[-1]
         assert 'diverged' in status.message, status.message
         assert int(values(status)['divergences']) >= 1
         t1 = time.monotonic()
-        wait_for(lambda: client.statuses('gear_sim: simulation', t1), 5, 'the node alive')
+        wait_for(lambda: client.statuses(SIM_STATUS, t1), 5, 'the node alive')
         assert proc.poll() is None
         assert stop(proc, signal.SIGINT) == 0
 

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from gear_twin.core.params import preset
+from gear_twin.core.presets import preset
 from gear_twin.core.study import StudySettings, analyse_points, sweep
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -1,1 +1,10 @@
-"""Pure numerical core of gear_twin: model, stepping, analysis. No ROS or I/O imports."""
+"""
+Pure numerical core of gear_twin, ROS-free and I/O-free.
+
+Leaf modules first:
+
+``params`` (GearParams, the leaf) <- ``geometry`` <- ``presets``; ``streams`` (the stream
+schema); ``kernels`` <- ``stepper`` (the one stepping interface); ``analysis``, ``lyapunov``,
+``regime``, ``observables`` <- ``window`` (the monitor's logic) and ``study`` (points, sweeps)
+<- ``calibration``; ``published`` (the source's results).
+"""

@@ -22,8 +22,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .geometry import seed_design
-from .params import preset
+from .presets import calibrated, preset
 from .published import STUDIES, agreement, label
 from .study import StudySettings, analyse_points
 
@@ -51,16 +50,9 @@ class Candidate:
         return (f'{self.hypothesis}:k33={self.k33:g}:r={self.bearing_ratio:g}:'
                 f'kappa={self.kappa:g}:s={self.forcing_scale:g}')
 
-    def params(self, base=None):
-        """Return the GearParams of this candidate (geometry ratios for k13, k23)."""
-        base = base or preset('seed')
-        d = seed_design()
-        k11 = self.bearing_ratio * self.k33
-        return base.with_changes(
-            k33=self.k33, k13=self.k33 * d.equivalent_mass_kg / d.mass_1_kg,
-            k23=self.k33 * d.equivalent_mass_kg / d.mass_2_kg, k11=k11, k22=k11,
-            stiffness_harmonics=((self.kappa, 0.0),) if self.kappa else (),
-            f_at=base.f_at * self.forcing_scale, epsilon=base.epsilon * self.forcing_scale)
+    def params(self, base):
+        """Return ``base`` with this candidate's constants (``presets.calibrated``)."""
+        return calibrated(base, self.k33, self.bearing_ratio, self.kappa, self.forcing_scale)
 
 
 def implausibility(params):
@@ -139,11 +131,16 @@ def score(results):
             'samples': samples, 'sweeps': sweeps}
 
 
-def evaluate(candidates, settings=SEARCH_SETTINGS):
-    """Evaluate candidates as one batch of lanes; return one record (dict) per candidate."""
+def evaluate(candidates, settings=SEARCH_SETTINGS, base=None):
+    """
+    Evaluate candidates as one batch of lanes; return one record (dict) per candidate.
+
+    ``base``: the GearParams the candidates' constants are applied to (default: the seed preset).
+    """
+    base = preset('seed') if base is None else base
     records, batch, owners = [], [], []
     for c in candidates:
-        p = c.params()
+        p = c.params(base)
         why = implausibility(p)
         records.append({'key': c.key, 'candidate': asdict(c), 'rejected': why})
         if why is None:

@@ -132,6 +132,9 @@ class Scales:
         return 2.0 * zeta * mass_kg * self.omega_n_rad_s
 
 
+SEED_K33 = 5.026
+"""k33 of the seed preset (calibrated, README "Reproduction"); with the seed design it sets
+omega_n = sqrt(k_hm / (k33 m_c))."""
 B_C_SEED_M = 10e-6
 """
 b_c = 10 um: the project's choice (the source gives none); epsilon = 0.1 is then a 1 um
@@ -140,7 +143,6 @@ transmission error and b = 1 a 10 um half backlash, both usual for a precision-g
 
 def seed_scales(design=None, k33=None, b_c_m=B_C_SEED_M):
     """Return the scales for k33 (default: the seed's): omega_n = sqrt(k_hm / (k33 m_c))."""
-    from .params import SEED_K33
     k33 = SEED_K33 if k33 is None else k33
     design = design or seed_design()
     m_c = design.equivalent_mass_kg

@@ -1,5 +1,7 @@
 """
-Nondimensional parameters of the 3-DOF spur-gear model, and the named presets.
+Nondimensional parameters of the 3-DOF spur-gear model: the leaf of the core (imports numpy only).
+
+The named presets are in ``presets``.
 
 All values here are nondimensional (see ``seed-model.md``): lengths are in units of the
 characteristic length ``b_c``, time ``t = omega_n * tau``. The state is
@@ -33,8 +35,46 @@ N_PARAMS = 19
 
 STATE_NAMES = ('z1', 'z2', 'z3', 'z4', 'z5', 'z6')
 """z1 = y_g1/b_c, z2 = z1', z3 = y_g2/b_c, z4 = z3', z5 = p/b_c, z6 = z5'."""
+Z1, Z2, Z3, Z4, Z5, Z6 = range(6)
+"""Indices of the state components (``STATE_NAMES``) in a state vector."""
 
 MAX_HARMONICS = 16
+
+STUDY_PARAMETERS = ('omega', 'backlash')
+"""The parameters the source's study varies: swept by ``study``, ramped live by the sim and
+carried per sample on /gear/state (``streams.STATE``)."""
+
+FIELD_INFO = {
+    'omega': ('forcing (mesh) frequency / omega_n, nondimensional', (0.01, 20.0)),
+    'backlash': ('half backlash b / b_c', (0.0, 10.0)),
+    'clearance_1': ('half radial bearing clearance of gear 1, b_1 / b_c', (0.0, 10.0)),
+    'clearance_2': ('half radial bearing clearance of gear 2, b_2 / b_c', (0.0, 10.0)),
+    'bearing_clearances': ('true: bearing restoring forces with dead zones b_1, b_2; '
+                           'false: linear bearings', None),
+    'zeta11': ('damping ratio of bearing 1', (0.0, 1.0)),
+    'zeta22': ('damping ratio of bearing 2', (0.0, 1.0)),
+    'zeta13': ('mesh damping coupling into gear 1', (-1.0, 1.0)),
+    'zeta23': ('mesh damping coupling into gear 2', (-1.0, 1.0)),
+    'zeta33': ('mesh damping ratio', (0.0, 1.0)),
+    'k11': ('bearing stiffness of gear 1 (per m_1 omega_n^2)', (0.0, 1000.0)),
+    'k22': ('bearing stiffness of gear 2 (per m_2 omega_n^2)', (0.0, 1000.0)),
+    'k13': ('mesh stiffness seen by gear 1 (k33 m_c / m_1)', (0.0, 1000.0)),
+    'k23': ('mesh stiffness seen by gear 2 (k33 m_c / m_2)', (0.0, 1000.0)),
+    'k33': ('mean mesh stiffness (per m_c omega_n^2); also sets omega_n from the geometry',
+            (0.01, 1000.0)),
+    'f_m': ('mean transmitted force f_m (per m_c b_c omega_n^2)', (-100.0, 100.0)),
+    'f_b1': ('static bearing force on gear 1', (-100.0, 100.0)),
+    'f_b2': ('static bearing force on gear 2', (-100.0, 100.0)),
+    'f_at': ('load fluctuation amplitude: F(t) includes f_at omega^2 sin(omega t)',
+             (-100.0, 100.0)),
+    'epsilon': ('static transmission error amplitude e(t) = epsilon cos(omega t), / b_c',
+                (-100.0, 100.0)),
+    'stiffness_harmonics': ('mesh stiffness variation g(t) = 1 + sum a_r cos(r omega t + phi_r) '
+                            'as a flat list [a_1, phi_1, a_2, phi_2, ...] (phases in rad)', None),
+}
+"""GearParams field -> (description, inclusive (low, high) range or None). The one source of the
+fields' meaning and valid ranges: GearParams validates against it, the sim declares its ROS
+parameters from it. All nondimensional (lengths in b_c, t = omega_n tau)."""
 
 
 @dataclass(frozen=True)
@@ -85,12 +125,9 @@ class GearParams:
                 raise ValueError(f'{f.name} must be a number, got {value!r}')
             if not math.isfinite(value):
                 raise ValueError(f'{f.name} must be finite, got {value!r}')
-        if self.omega <= 0:
-            raise ValueError(f'omega must be > 0, got {self.omega!r}')
-        for name in ('backlash', 'clearance_1', 'clearance_2', 'zeta11', 'zeta22', 'zeta33',
-                     'k11', 'k22', 'k13', 'k23', 'k33'):
-            if getattr(self, name) < 0:
-                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)!r}')
+            low, high = FIELD_INFO[f.name][1]
+            if not low <= value <= high:
+                raise ValueError(f'{f.name} must be in [{low:g}, {high:g}], got {value!r}')
         harmonics = tuple(tuple(float(x) for x in pair) for pair in self.stiffness_harmonics)
         if len(harmonics) > MAX_HARMONICS or any(len(pair) != 2 for pair in harmonics):
             raise ValueError('stiffness_harmonics must be at most '
@@ -115,6 +152,27 @@ class GearParams:
         d = asdict(self)
         d['stiffness_harmonics'] = [list(p) for p in self.stiffness_harmonics]
         return d
+
+    @classmethod
+    def from_dict(cls, d):
+        """
+        Rebuild GearParams from its ``as_dict`` form (as carried in /gear/params).
+
+        Unknown or missing names and invalid values raise ValueError naming the field.
+        """
+        if not isinstance(d, dict):
+            raise ValueError(f'parameters must be a mapping, got {type(d).__name__}')
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f'unknown parameter(s): {", ".join(sorted(map(str, unknown)))}')
+        d = dict(d)
+        try:
+            d['stiffness_harmonics'] = tuple(tuple(p) for p in d.get('stiffness_harmonics', ()))
+        except TypeError:
+            raise ValueError('stiffness_harmonics must be a list of (amplitude, phase) '
+                             'pairs') from None
+        return cls(**d)
 
     def packed(self):
         """Return the parameter vector (length N_PARAMS) read by the compiled kernels."""
@@ -151,63 +209,4 @@ class GearParams:
         return K, C
 
 
-SEED_K33 = 5.026
-
-
-def _seed():
-    """
-    Build the published constants plus the project's choices for what the source omits.
-
-    Published (seed-model.md): zeta11 = zeta22 = 0.01, zeta13 = zeta23 = 0.012, zeta33 = 0.05,
-    f_m = 0.01, f_b1 = 0.1, f_b2 = 0.2, F_aT = 0.05 omega^2 sin(omega t), epsilon = 0.1, b = 1.0
-    (frequency study), bearing clearances off.
-
-    Chosen by the project (the source gives none of them), calibrated by ``gear-twin calibrate``
-    (README, "Reproduction": the best candidate of the 'as-printed' hypothesis, re-scored with
-    1000 + 200 periods; score 0.33 of 1, against 0.22 for the first, uncalibrated choice
-    k33 = 4, k11 = k22 = 8, kappa = 0.2):
-
-    - k33 = 5.026: omega_n = sqrt(k_mesh / m_c) / sqrt(k33), i.e. the in-contact mesh natural
-      frequency is sqrt(k33) = 2.24 omega_n, inside the published omega band. With k33 = 1 the
-      published forcing leaves the response far below b = 1 (period-1 everywhere).
-    - k13 = k33 m_c / m_1 and k23 = k33 m_c / m_2 from the geometry (``geometry.seed_design``):
-      the mesh force divided by each gear's mass.
-    - k11 = k22 = 1.652 k33 = 8.303: bearings stiffer than the mesh; k11 <= 1.05 k33 makes the
-      in-contact linearisation self-excite (spurious chaos; such candidates are rejected).
-    - one stiffness harmonic, relative amplitude 0.028 at phase 0 (the calibration preferred a
-      nearly constant mesh stiffness).
-    - bearing clearances b_1 = b_2 = 0.5 when switched on (half the backlash); off by default.
-    """
-    from .geometry import seed_design
-    design = seed_design()
-    k33 = SEED_K33
-    k11 = 1.652 * k33
-    return GearParams(
-        omega=2.3, backlash=1.0, clearance_1=0.5, clearance_2=0.5, bearing_clearances=False,
-        k33=k33, k13=k33 * design.equivalent_mass_kg / design.mass_1_kg,
-        k23=k33 * design.equivalent_mass_kg / design.mass_2_kg, k11=k11, k22=k11,
-        stiffness_harmonics=((0.028, 0.0),))
-
-
-def _seed_forcing_scaled():
-    """
-    Build the best candidate of the calibration's 'forcing-scale' hypothesis (README).
-
-    k33 = 5.33, k11 = k22 = 2.748 k33, kappa = 0.255 and the published f_at and epsilon scaled by
-    0.65: the hypothesis that the source's forcing is nondimensionalised differently from the
-    printed equations. Score 0.42 of 1 (the 'seed' preset: 0.33).
-    """
-    from .calibration import Candidate
-    return Candidate('forcing-scale', 5.33, 2.748, 0.255, 0.65).params(_seed())
-
-
-_PRESET_FACTORIES = {'seed': _seed, 'seed-forcing-scaled': _seed_forcing_scaled}
-PRESET_NAMES = tuple(_PRESET_FACTORIES)
-
-
-def preset(name='seed'):
-    """Return the named preset; ValueError for an unknown name."""
-    try:
-        return _PRESET_FACTORIES[name]()
-    except KeyError:
-        raise ValueError(f'unknown preset {name!r} (known: {", ".join(PRESET_NAMES)})') from None
+assert set(FIELD_INFO) == {f.name for f in fields(GearParams)}

@@ -11,11 +11,11 @@ per sample would cost a DDS sample per RK4 record, so the array with a named lay
 import array
 
 import numpy as np
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 
 def batch_message(channels, rows):
-    """Build the Float64MultiArray of ``rows`` (n, c) with the documented 2-D layout."""
+    """Build the Float64MultiArray of ``rows`` (n, c) with the 2-D layout of ``channels``."""
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # ROS only when building
     rows = np.ascontiguousarray(rows, dtype=np.float64)
     n, c = rows.shape
     if c != len(channels):

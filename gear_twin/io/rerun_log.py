@@ -23,16 +23,14 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from ..core import streams
 from ..core.analysis import spectrum
-from ..core.regime import REGIMES
+from ..core.regime import REGIME_COLORS, REGIMES
 from .batch import read_batch
 from .mcap_log import LogReader, decode
 
 TIMELINE = 'sim_time_s'
 PHASE_WINDOW_S = 2.0
-REGIME_COLORS = {'periodic': (60, 170, 80), 'quasi-periodic': (230, 170, 40),
-                 'intermittent': (230, 110, 30), 'chaotic': (220, 40, 40),
-                 'undecided': (150, 150, 150)}
 _LEVELS = {0: 'INFO', 1: 'WARN', 2: 'ERROR', 3: 'DEBUG'}    # DiagnosticStatus level -> TextLog
 _BATCH = 'std_msgs/msg/Float64MultiArray'
 
@@ -127,11 +125,11 @@ class TwinLogger:
 
     # -- dispatch
     def log(self, topic, msg):
-        """Log one decoded message of ``topic``; unknown topics are ignored."""
-        handler = {'/gear/state': self._state, '/gear/poincare': self._poincare,
-                   '/gear/force': self._force, '/gear/lle': self._lle,
-                   '/gear/params': self._params, '/gear/regime': self._regime,
-                   '/diagnostics': self._diagnostics}.get(topic)
+        """Log one decoded message of stream ``topic`` (a ``core.streams`` name); others: no-op."""
+        handler = {streams.STATE_TOPIC: self._state, streams.POINCARE_TOPIC: self._poincare,
+                   streams.FORCE_TOPIC: self._force, streams.LLE_TOPIC: self._lle,
+                   streams.PARAMS_TOPIC: self._params, streams.REGIME_TOPIC: self._regime,
+                   streams.DIAGNOSTICS_TOPIC: self._diagnostics}.get(topic)
         if handler is not None:
             handler(msg)
 
@@ -224,8 +222,8 @@ class TwinLogger:
         if lle not in (None, 'none'):
             self.rec.log(f'lle/regime/{regime}', rr.Scalars(float(lle)))
         key = ('regime', regime, values.get('period'))
-        if self._last_status.get('/gear/regime') != key:
-            self._last_status['/gear/regime'] = key
+        if self._last_status.get(streams.REGIME_TOPIC) != key:
+            self._last_status[streams.REGIME_TOPIC] = key
             period = values.get('period', 'none')
             self.rec.log('log/regime', rr.TextLog(
                 f'regime {regime}' + (f', period {period}' if period != 'none' else '')
@@ -254,11 +252,11 @@ def log_recording(path, rrd_path, *, remap=None, spectrum_periods=64,
     logger = TwinLogger(rec, spectrum_periods=spectrum_periods)
     try:
         for m in reader:
-            if m.type_name == _BATCH or m.topic in ('/gear/params', '/gear/regime',
-                                                    '/diagnostics'):
+            name = streams.stream_name(m.topic)
+            if streams.TOPIC_TYPES.get(name) == m.type_name:
                 try:
                     msg = decode(m.type_name, m.data)
-                    logger.log(m.topic, msg)
+                    logger.log(name, msg)
                 except (ValueError, TypeError, ImportError) as exc:
                     reader.report.problem(f'{m.topic} at {m.log_time_ns} ns not logged: {exc}')
     finally:

@@ -11,7 +11,6 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..core.params import GearParams
 from ..io.batch import batch_message, read_batch  # noqa: F401 (the nodes' batch API)
 
 BATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
@@ -26,37 +25,6 @@ DIAGNOSTICS_QOS = QoSProfile(depth=10)
 
 LEVEL_NAMES = {DiagnosticStatus.OK: 'OK', DiagnosticStatus.WARN: 'WARN',
                DiagnosticStatus.ERROR: 'ERROR', DiagnosticStatus.STALE: 'STALE'}
-
-# name -> (description, (from, to) or None). All nondimensional (units of b_c, t = omega_n tau).
-MODEL_PARAMETERS = {
-    'omega': ('forcing (mesh) frequency / omega_n, nondimensional', (0.01, 20.0)),
-    'backlash': ('half backlash b / b_c', (0.0, 10.0)),
-    'clearance_1': ('half radial bearing clearance of gear 1, b_1 / b_c', (0.0, 10.0)),
-    'clearance_2': ('half radial bearing clearance of gear 2, b_2 / b_c', (0.0, 10.0)),
-    'bearing_clearances': ('true: bearing restoring forces with dead zones b_1, b_2; '
-                           'false: linear bearings', None),
-    'zeta11': ('damping ratio of bearing 1', (0.0, 1.0)),
-    'zeta22': ('damping ratio of bearing 2', (0.0, 1.0)),
-    'zeta13': ('mesh damping coupling into gear 1', (-1.0, 1.0)),
-    'zeta23': ('mesh damping coupling into gear 2', (-1.0, 1.0)),
-    'zeta33': ('mesh damping ratio', (0.0, 1.0)),
-    'k11': ('bearing stiffness of gear 1 (per m_1 omega_n^2)', (0.0, 1000.0)),
-    'k22': ('bearing stiffness of gear 2 (per m_2 omega_n^2)', (0.0, 1000.0)),
-    'k13': ('mesh stiffness seen by gear 1 (k33 m_c / m_1)', (0.0, 1000.0)),
-    'k23': ('mesh stiffness seen by gear 2 (k33 m_c / m_2)', (0.0, 1000.0)),
-    'k33': ('mean mesh stiffness (per m_c omega_n^2); also sets omega_n from the geometry',
-            (0.01, 1000.0)),
-    'f_m': ('mean transmitted force f_m (per m_c b_c omega_n^2)', (-100.0, 100.0)),
-    'f_b1': ('static bearing force on gear 1', (-100.0, 100.0)),
-    'f_b2': ('static bearing force on gear 2', (-100.0, 100.0)),
-    'f_at': ('load fluctuation amplitude: F(t) includes f_at omega^2 sin(omega t)',
-             (-100.0, 100.0)),
-    'epsilon': ('static transmission error amplitude e(t) = epsilon cos(omega t), / b_c',
-                (-100.0, 100.0)),
-    'stiffness_harmonics': ('mesh stiffness variation g(t) = 1 + sum a_r cos(r omega t + phi_r) '
-                            'as a flat list [a_1, phi_1, a_2, phi_2, ...] (phases in rad)', None),
-}
-assert set(MODEL_PARAMETERS) == set(GearParams.__dataclass_fields__)
 
 
 def descriptor(description, value_range=None, integer_range=None, read_only=False):
@@ -90,13 +58,6 @@ def model_value(name, value):
                              f'an even number of values, got {len(flat)}')
         return tuple(zip(flat[0::2], flat[1::2]))
     return value
-
-
-def params_from_dict(d):
-    """Rebuild GearParams from its ``as_dict`` form (as carried in /gear/params)."""
-    d = dict(d)
-    d['stiffness_harmonics'] = tuple(tuple(p) for p in d.get('stiffness_harmonics', ()))
-    return GearParams(**d)
 
 
 def key_values(values):

@@ -41,21 +41,27 @@ import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, String
 
+from ..core import streams
 from ..core.analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD
-from ..core.params import preset
+from ..core.params import GearParams
+from ..core.presets import preset
 from ..core.stepper import GearStepper
-from ..core.window import CYCLE_TOL, MIN_WINDOW_PERIODS, STATE_COLUMNS, WindowTracker
+from ..core.window import CYCLE_TOL, MIN_WINDOW_PERIODS, WindowTracker
 from . import common
 
 LEVELS = {'periodic': DiagnosticStatus.OK, 'quasi-periodic': DiagnosticStatus.WARN,
           'intermittent': DiagnosticStatus.WARN, 'chaotic': DiagnosticStatus.ERROR}
-STATUS_NAME = 'gear_monitor: regime'
+NODE_NAME = 'gear_monitor'
+STATUS_NAME = streams.status_name(NODE_NAME, streams.REGIME_TASK)
+"""The regime status of a monitor under its default name, in the root namespace."""
 
 
 class GearMonitor(Node):
 
     def __init__(self):
-        super().__init__('gear_monitor')
+        super().__init__(NODE_NAME)
+        self._status_name = streams.status_name(self.get_fully_qualified_name(),
+                                                streams.REGIME_TASK)
         d = common.descriptor
         self.declare_parameter('mode', 'twin', d(
             "'twin': exponents from the model along /gear/state; 'data': from z5 of "
@@ -94,18 +100,20 @@ class GearMonitor(Node):
         self._stale = False
 
         if self._mode == 'twin':
-            self.create_subscription(Float64MultiArray, '/gear/state', self._on_state,
+            self.create_subscription(Float64MultiArray, streams.STATE_TOPIC, self._on_state,
                                      common.BATCH_QOS)
         else:
-            self.create_subscription(Float64MultiArray, '/gear/displacement',
+            self.create_subscription(Float64MultiArray, streams.DISPLACEMENT_TOPIC,
                                      self._on_displacement, common.BATCH_QOS)
-        self.create_subscription(String, '/gear/params', self._on_params, common.LATCHED_QOS)
-        self._lle_pub = self.create_publisher(Float64MultiArray, '/gear/lle', common.BATCH_QOS)
-        self._residual_pub = self.create_publisher(Float64MultiArray, '/gear/residual',
+        self.create_subscription(String, streams.PARAMS_TOPIC, self._on_params,
+                                 common.LATCHED_QOS)
+        self._lle_pub = self.create_publisher(Float64MultiArray, streams.LLE_TOPIC,
+                                              common.BATCH_QOS)
+        self._residual_pub = self.create_publisher(Float64MultiArray, streams.RESIDUAL_TOPIC,
                                                    common.BATCH_QOS)
-        self._regime_pub = self.create_publisher(DiagnosticStatus, '/gear/regime',
+        self._regime_pub = self.create_publisher(DiagnosticStatus, streams.REGIME_TOPIC,
                                                  common.LATCHED_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
+        self._diag_pub = self.create_publisher(DiagnosticArray, streams.DIAGNOSTICS_TOPIC,
                                                common.DIAGNOSTICS_QOS)
         self.create_timer(0.1, self._check_stale)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -119,7 +127,7 @@ class GearMonitor(Node):
     def _on_params(self, msg):
         try:
             info = json.loads(msg.data)
-            self._tracker.set_params(common.params_from_dict(info['params']),
+            self._tracker.set_params(GearParams.from_dict(info['params']),
                                      info['steps_per_period'], info['samples_per_period'],
                                      info.get('epoch'), info.get('since_cycle', 0.0))
         except (ValueError, KeyError, TypeError) as exc:
@@ -131,7 +139,7 @@ class GearMonitor(Node):
     def _on_state(self, msg):
         try:
             channels, rows = common.read_batch(msg)
-            rows = rows[:, [channels.index(c) for c in STATE_COLUMNS]]
+            rows = streams.STATE.take(channels, rows)
         except ValueError as exc:
             self.get_logger().error(f'unreadable /gear/state batch: {exc}', once=True)
             return
@@ -185,7 +193,7 @@ class GearMonitor(Node):
         if self._mode == 'twin':
             self._publish_residual(event)
         level = LEVELS.get(event.alert, DiagnosticStatus.STALE)
-        self._regime_pub.publish(common.status('gear_twin/regime', level,
+        self._regime_pub.publish(common.status(self._status_name, level,
                                                event.alert or 'undecided', self._values()))
 
     def _publish_residual(self, event):
@@ -229,7 +237,7 @@ class GearMonitor(Node):
             level, message = LEVELS[self._tracker.alert], self._tracker.alert
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [common.status(STATUS_NAME, level, message, self._values())]
+        arr.status = [common.status(self._status_name, level, message, self._values())]
         self._diag_pub.publish(arr)
 
 

@@ -35,11 +35,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from ..core import streams
 from ..io.mcap_log import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S, McapLogWriter, \
     message_class
 
 DEFAULT_PREFIXES = ('/gear/',)
-DEFAULT_TOPICS = ('/diagnostics',)
+DEFAULT_TOPICS = (streams.DIAGNOSTICS_TOPIC,)
 
 
 def default_selection(topic):

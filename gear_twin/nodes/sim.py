@@ -33,18 +33,18 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
+from ..core import streams
 from ..core.geometry import seed_design, seed_scales
-from ..core.params import PRESET_NAMES, preset
-from ..core.stepper import GearStepper, static_equilibrium
 from ..core.observables import forces_n
-from ..core.window import STATE_COLUMNS
+from ..core.params import FIELD_INFO, STUDY_PARAMETERS, Z1, Z3, Z5
+from ..core.presets import PRESET_NAMES, preset
+from ..core.stepper import GearStepper, static_equilibrium
 from . import common
 
-STATE_CHANNELS = STATE_COLUMNS
-DISPLACEMENT_CHANNELS = ('time_s', 'y_g1_m', 'y_g2_m', 'p_m', 'cycle')
-FORCE_CHANNELS = ('time_s', 'mesh_force_n', 'bearing_force_1_n', 'bearing_force_2_n',
-                  'load_factor')
-RAMPABLE = ('omega', 'backlash')
+NODE_NAME = 'gear_sim'
+STATUS_NAME = streams.status_name(NODE_NAME, streams.SIM_TASK)
+"""The sim's status under its default name, in the root namespace."""
+RAMPABLE = STUDY_PARAMETERS
 DEFAULT_TIME_SCALE = 0.004
 MAX_CHUNK_TICKS = 3
 """
@@ -56,12 +56,14 @@ RAMP_PUBLISH_INTERVAL_S = 1.0
 class GearSim(Node):
 
     def __init__(self):
-        super().__init__('gear_sim')
+        super().__init__(NODE_NAME)
+        self._status_name = streams.status_name(self.get_fully_qualified_name(),
+                                                streams.SIM_TASK)
         self._declare()
         g = self.get_parameter
         self._model = preset(g('preset').value)
         overrides = {name: common.model_value(name, g(name).value)
-                     for name in common.MODEL_PARAMETERS}
+                     for name in FIELD_INFO}
         self._model = self._model.with_changes(**overrides)
         self._design = seed_design()
         self._scales = seed_scales(self._design, self._model.k33)
@@ -85,11 +87,12 @@ class GearSim(Node):
         self._dirty = self._layout_changed = self._reset_requested = False
         self._last_params_pub = -math.inf
 
-        self._pub = {name: self.create_publisher(Float64MultiArray, f'/gear/{name}',
-                                                 common.BATCH_QOS)
-                     for name in ('state', 'displacement', 'force', 'poincare')}
-        self._params_pub = self.create_publisher(String, '/gear/params', common.LATCHED_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
+        self._pub = {topic: self.create_publisher(Float64MultiArray, topic, common.BATCH_QOS)
+                     for topic in (streams.STATE_TOPIC, streams.DISPLACEMENT_TOPIC,
+                                   streams.FORCE_TOPIC, streams.POINCARE_TOPIC)}
+        self._params_pub = self.create_publisher(String, streams.PARAMS_TOPIC,
+                                                 common.LATCHED_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, streams.DIAGNOSTICS_TOPIC,
                                                common.DIAGNOSTICS_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -118,7 +121,7 @@ class GearSim(Node):
             f'named base parameter set ({", ".join(PRESET_NAMES)}); the model parameters '
             'below override it; read-only after start', read_only=True))
         base = preset(self.get_parameter('preset').value)
-        for name, (text, rng) in common.MODEL_PARAMETERS.items():
+        for name, (text, rng) in FIELD_INFO.items():
             self.declare_parameter(name, common.ros_value(base, name), d(text, rng))
         self.declare_parameter('time_scale', DEFAULT_TIME_SCALE, d(
             'simulated physical seconds per wall-clock second (1.0 = real time, mesh ~4.4 kHz; '
@@ -177,7 +180,7 @@ class GearSim(Node):
                 if isinstance(v, float) and not math.isfinite(v):
                     raise ValueError(f'{name} must be finite, got {v!r}')
             model_changes = {name: common.model_value(name, v) for name, v in changes.items()
-                             if name in common.MODEL_PARAMETERS}
+                             if name in FIELD_INFO}
             model = self._model.with_changes(**model_changes) if model_changes else self._model
             spp = changes.get('samples_per_period', self._spp)
             if self._stepper.steps_per_period % spp:
@@ -297,24 +300,26 @@ class GearSim(Node):
         offset = (res.record_steps - k0) * h
         cycle = res.record_steps / N
         pub = {name: p for name, p in self._pub.items() if p.get_subscription_count() > 0}
-        if 'state' in pub or 'poincare' in pub:
+        if streams.STATE_TOPIC in pub or streams.POINCARE_TOPIC in pub:
             e = self._effective
             state = np.column_stack([t0 + offset, z, cycle, np.full_like(cycle, e.omega),
                                      np.full_like(cycle, e.backlash)])
-            if 'state' in pub:
-                pub['state'].publish(common.batch_message(STATE_CHANNELS, state))
+            if streams.STATE_TOPIC in pub:
+                pub[streams.STATE_TOPIC].publish(common.batch_message(streams.STATE, state))
             on_section = res.record_steps % N == 0
-            if 'poincare' in pub and on_section.any():
-                pub['poincare'].publish(common.batch_message(STATE_CHANNELS, state[on_section]))
+            if streams.POINCARE_TOPIC in pub and on_section.any():
+                pub[streams.POINCARE_TOPIC].publish(
+                    common.batch_message(streams.STATE, state[on_section]))
         time_s = s0 + offset / self._scales.omega_n_rad_s
-        if 'displacement' in pub:
+        if streams.DISPLACEMENT_TOPIC in pub:
             b_c = self._scales.b_c_m
-            disp = np.column_stack([time_s, z[:, 0] * b_c, z[:, 2] * b_c, z[:, 4] * b_c, cycle])
-            pub['displacement'].publish(common.batch_message(DISPLACEMENT_CHANNELS, disp))
-        if 'force' in pub:
+            disp = np.column_stack([time_s, z[:, Z1] * b_c, z[:, Z3] * b_c, z[:, Z5] * b_c, cycle])
+            pub[streams.DISPLACEMENT_TOPIC].publish(
+                common.batch_message(streams.DISPLACEMENT, disp))
+        if streams.FORCE_TOPIC in pub:
             f = forces_n(self._effective, z, cycle, self._scales, self._design)
-            pub['force'].publish(common.batch_message(FORCE_CHANNELS,
-                                                      np.column_stack([time_s, f])))
+            pub[streams.FORCE_TOPIC].publish(
+                common.batch_message(streams.FORCE, np.column_stack([time_s, f])))
         self._stats['samples'] += z.shape[0]
 
     def _on_divergence(self):
@@ -376,7 +381,7 @@ class GearSim(Node):
         }
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [common.status('gear_sim: simulation', level, message, values)]
+        arr.status = [common.status(self._status_name, level, message, values)]
         self._diag_pub.publish(arr)
         self._stats = {'busy_s': 0.0, 'cpu_s': 0.0, 'sim_s': 0.0, 'samples': 0}
         self._interval_overruns, self._interval_divergence = 0, None

@@ -10,10 +10,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, String
 
+from ..core import streams
 from ..io import rerun_log
 from . import common
 
-BATCH_TOPICS = ('/gear/state', '/gear/poincare', '/gear/force', '/gear/lle')
+BATCH_TOPICS = (streams.STATE_TOPIC, streams.POINCARE_TOPIC, streams.FORCE_TOPIC,
+                streams.LLE_TOPIC)
 
 
 class GearViz(Node):
@@ -40,12 +42,12 @@ class GearViz(Node):
         self._logger = rerun_log.TwinLogger(self._rec, g('spectrum_periods'))
         for topic in BATCH_TOPICS:
             self.create_subscription(Float64MultiArray, topic, self._on(topic), common.BATCH_QOS)
-        self.create_subscription(String, '/gear/params', self._on('/gear/params'),
+        self.create_subscription(String, streams.PARAMS_TOPIC, self._on(streams.PARAMS_TOPIC),
                                  common.LATCHED_QOS)
-        self.create_subscription(DiagnosticStatus, '/gear/regime', self._on('/gear/regime'),
-                                 common.LATCHED_QOS)
-        self.create_subscription(DiagnosticArray, '/diagnostics', self._on('/diagnostics'),
-                                 common.DIAGNOSTICS_QOS)
+        self.create_subscription(DiagnosticStatus, streams.REGIME_TOPIC,
+                                 self._on(streams.REGIME_TOPIC), common.LATCHED_QOS)
+        self.create_subscription(DiagnosticArray, streams.DIAGNOSTICS_TOPIC,
+                                 self._on(streams.DIAGNOSTICS_TOPIC), common.DIAGNOSTICS_QOS)
 
     def _on(self, topic):
         def log(msg):

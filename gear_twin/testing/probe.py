@@ -19,7 +19,8 @@ from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
-from . import common
+from ..core import streams
+from ..nodes import common
 
 BATCH_TOPICS = ('state', 'displacement', 'force', 'poincare')
 
@@ -61,13 +62,13 @@ class TwinProbe:
         self.batches = {topic: [] for topic in BATCH_TOPICS}
         self.params, self.diagnostics, self.regimes = [], [], []
         for topic in self.batches:
-            self.node.create_subscription(Float64MultiArray, f'/gear/{topic}',
+            self.node.create_subscription(Float64MultiArray, streams.TOPIC_PREFIX + topic,
                                           self._recorder(self.batches[topic]), common.BATCH_QOS)
-        self.node.create_subscription(String, '/gear/params', self._recorder(self.params),
+        self.node.create_subscription(String, streams.PARAMS_TOPIC, self._recorder(self.params),
                                       common.LATCHED_QOS)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics',
+        self.node.create_subscription(DiagnosticArray, streams.DIAGNOSTICS_TOPIC,
                                       self._recorder(self.diagnostics), 50)
-        self.node.create_subscription(DiagnosticStatus, '/gear/regime',
+        self.node.create_subscription(DiagnosticStatus, streams.REGIME_TOPIC,
                                       self._recorder(self.regimes), common.LATCHED_QOS)
         self.set_client = self.node.create_client(SetParameters, '/gear_sim/set_parameters')
         self.reset_client = self.node.create_client(Trigger, '/gear_sim/reset')

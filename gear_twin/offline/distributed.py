@@ -7,6 +7,7 @@ numba thread (the cluster provides the parallelism). On a real cluster gear_twin
 installed on the workers (same version).
 """
 
+from functools import partial
 import os
 
 
@@ -46,3 +47,23 @@ def run_chunks(fn, chunks, scheduler=None, workers=None):
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def distributed_sweep(base, name, values, settings, scheduler=None, workers=None,
+                      progress=None):
+    """
+    Analyse a fresh-start sweep of ``name`` over ``values`` in chunks on a dask cluster.
+
+    Returns the results in the order of ``values``; ``progress(fraction)`` after each chunk.
+    Continuation sweeps are sequential and stay in ``core.study.sweep``.
+    """
+    from ..core.study import analyse_points
+    params = [base.with_changes(**{name: float(v)}) for v in values]
+    chunks = chunked(params, max(len(params) // (4 * (workers or os.cpu_count())), 1))
+    parts = [None] * len(chunks)
+    for i, res in run_chunks(partial(analyse_points, settings=settings), chunks, scheduler,
+                             workers):
+        parts[i] = res
+        if progress:
+            progress(len(res) / len(params))
+    return [r for part in parts for r in part]

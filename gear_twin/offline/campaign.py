@@ -10,7 +10,7 @@ from functools import partial
 import json
 import os
 
-from .core.calibration import SEARCH_SETTINGS, Candidate, evaluate, search_space
+from ..core.calibration import SEARCH_SETTINGS, Candidate, evaluate, search_space
 from .distributed import chunked, run_chunks
 
 
@@ -64,3 +64,16 @@ def ranking(records, hypothesis=None):
 def candidate_of(record):
     """Rebuild the Candidate of a record."""
     return Candidate(**record['candidate'])
+
+
+def rescore(records, hypotheses, best, path, scheduler=None, workers=None):
+    """
+    Re-run the ``best`` candidates of each hypothesis with the full ``StudySettings``.
+
+    The records go to ``<path>.rescored.jsonl`` (resumed like ``run``); return (records, file).
+    """
+    from ..core.study import StudySettings
+    candidates = [candidate_of(r) for h in hypotheses for r in ranking(records, h)[:best]]
+    out = path.replace('.jsonl', '') + '.rescored.jsonl'
+    return run([], out, scheduler, workers, 1, settings=StudySettings(),
+               candidates=candidates), out

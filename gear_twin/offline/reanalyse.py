@@ -13,8 +13,10 @@ from dataclasses import asdict, dataclass, field
 import json
 import time
 
-from .core.window import STATE_COLUMNS, WindowTracker
-from .io.mcap_log import LogReader, decode, decode_batch
+from ..core import streams
+from ..core.params import GearParams
+from ..core.window import WindowTracker
+from ..io.mcap_log import LogReader, decode, decode_batch
 
 
 @dataclass
@@ -58,15 +60,13 @@ class ReplayResult:
                 for s in self.timeline]
 
 
-def _params_from(info):
-    from .nodes.common import params_from_dict
-    return params_from_dict(info['params'])
-
-
 def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=None,
-           state_topic='/gear/state', params_topic='/gear/params', regime_topic='/gear/regime'):
+           namespace='/'):
     """Re-analyse the log at ``path`` (bare .mcap or rosbag2 directory); see the module doc."""
     t0 = time.perf_counter()
+    state_topic, params_topic, regime_topic = (
+        streams.resolve(name, namespace)
+        for name in (streams.STATE_TOPIC, streams.PARAMS_TOPIC, streams.REGIME_TOPIC))
     reader = LogReader(path, topics={state_topic, params_topic, regime_topic}, remap=remap)
     tracker = WindowTracker(window_periods, hop_periods, hysteresis_windows)
     omega_n = None
@@ -79,13 +79,13 @@ def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=
         try:
             if msg.topic == params_topic:
                 info = json.loads(decode(msg.type_name, msg.data).data)
-                tracker.set_params(_params_from(info), info['steps_per_period'],
+                tracker.set_params(GearParams.from_dict(info['params']), info['steps_per_period'],
                                    info['samples_per_period'], info.get('epoch'),
                                    info.get('since_cycle', 0.0))
                 omega_n = info.get('omega_n_rad_s', omega_n)
             elif msg.topic == state_topic:
                 channels, rows = decode_batch(msg.data)
-                rows = rows[:, [channels.index(c) for c in STATE_COLUMNS]]
+                rows = streams.STATE.take(channels, rows)
                 if rows.shape[0]:
                     t_first = rows[0, 0] if t_first is None else t_first
                     t_last = rows[-1, 0]

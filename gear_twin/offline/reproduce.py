@@ -15,11 +15,11 @@ import time
 import numpy as np
 
 from . import regime_map
-from .core.calibration import predicted_boundaries
-from .core.params import preset
-from .core.published import STUDIES, agreement, label
-from .core.study import SWEEP_MODES, StudySettings, analyse_points, sweep
-from .plots import point_figure, sweep_figure
+from ..core.calibration import predicted_boundaries
+from ..core.presets import preset
+from ..core.published import STUDIES, agreement, label
+from ..core.study import SWEEP_MODES, StudySettings, analyse_points, sweep
+from .figures import point_figure, sweep_figure
 
 SWEEP_POINTS = {'frequency': 901, 'backlash': 301}
 
@@ -75,12 +75,7 @@ def run(out, preset_name='seed', settings=StudySettings(), map_points=(46, 41),
     backlashes = np.geomspace(0.04, 1.2, map_points[1])
     codes, periods, lle = regime_map.compute(base, omegas, backlashes, settings, scheduler,
                                              workers)
-    regime_map.figure(omegas, backlashes, codes, periods, os.path.join(out, 'regime_map.png'),
-                      STUDIES)
-    np.savez_compressed(os.path.join(out, 'regime_map.npz'), omega=omegas, backlash=backlashes,
-                        regime=codes, period=periods, lle=lle)
-    from .io.rerun_log import log_regime_map
-    log_regime_map(omegas, backlashes, codes, periods, lle, os.path.join(out, 'regime_map.rrd'))
+    regime_map.write(out, omegas, backlashes, codes, periods, lle, STUDIES)
     matched = sum(row[-1] for row in sample_rows)
     lines += ['## Sample points', '',
               f'Agreement {matched:g} of {len(sample_rows)} (1 per same label, 0.5 for chaos vs '

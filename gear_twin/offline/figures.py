@@ -10,16 +10,17 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .core.analysis import spectrum  # noqa: E402
-from .core.regime import REGIMES  # noqa: E402
+from ..core.analysis import spectrum  # noqa: E402
+from ..core.published import label  # noqa: E402
+from ..core.regime import REGIME_COLORS, REGIMES  # noqa: E402
 
-REGIME_COLOURS = {'periodic': '#d9f0d3', 'quasi-periodic': '#fee8c8', 'chaotic': '#fcbba1',
-                  'intermittent': '#dadaeb'}
+SHADE_ALPHA = 0.25
+"""Regime shading behind curves: the common palette (``regime.REGIME_COLORS``), lightened."""
 
 
-def regime_label(regime, period):
-    """'period-4', 'chaotic', ...: the label used in figures and tables."""
-    return f'period-{period}' if regime == 'periodic' and period else regime
+def regime_color(regime, alpha=1.0):
+    """Return the matplotlib RGBA of ``regime`` in the common palette."""
+    return tuple(c / 255.0 for c in REGIME_COLORS[regime]) + (alpha,)
 
 
 def point_figure(result, samples_per_period, path, show_periods=30):
@@ -38,8 +39,8 @@ def point_figure(result, samples_per_period, path, show_periods=30):
     freq, amp = spectrum(hist[:, 4], spp)
     ax[1, 1].semilogy(freq, np.maximum(amp, 1e-12), lw=0.8)
     ax[1, 1].set(xlim=(0, 4), xlabel='frequency / omega', ylabel='|Z5|', title='Spectrum of z5')
-    label = regime_label(result.regime, result.period)
-    fig.suptitle(f'omega = {result.omega:g}, b = {result.backlash:g}: {label}, '
+    fig.suptitle(f'omega = {result.omega:g}, b = {result.backlash:g}: '
+                 f'{label(result.regime, result.period)}, '
                  f'lambda1 = {result.lle:.4f}, lambda_mesh = {result.lle_mesh:.4f}')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -49,7 +50,7 @@ def point_figure(result, samples_per_period, path, show_periods=30):
 def _shade_regimes(ax, values, results):
     edges = np.concatenate([[values[0]], 0.5 * (values[1:] + values[:-1]), [values[-1]]])
     for i, r in enumerate(results):
-        ax.axvspan(edges[i], edges[i + 1], color=REGIME_COLOURS[r.regime], lw=0)
+        ax.axvspan(edges[i], edges[i + 1], color=regime_color(r.regime, SHADE_ALPHA), lw=0)
 
 
 def sweep_figure(name, values, results, path):
@@ -66,7 +67,8 @@ def sweep_figure(name, values, results, path):
     bottom.plot(values, [r.lle_mesh for r in results], lw=0.6, label='lambda (mesh block)')
     bottom.axhline(0, color='k', lw=0.5)
     bottom.set(xlabel=name, ylabel='largest Lyapunov exponent')
-    handles = [plt.Rectangle((0, 0), 1, 1, color=REGIME_COLOURS[r]) for r in REGIMES]
+    handles = [plt.Rectangle((0, 0), 1, 1, color=regime_color(r, SHADE_ALPHA))
+               for r in REGIMES]
     bottom.legend(handles + bottom.get_legend_handles_labels()[0],
                   list(REGIMES) + bottom.get_legend_handles_labels()[1], fontsize=8, ncol=3)
     fig.tight_layout()

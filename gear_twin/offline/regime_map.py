@@ -6,11 +6,12 @@ regime code (index in ``core.regime.REGIMES``), the period (0 = none) and lambda
 """
 
 from functools import partial
+import os
 
 import numpy as np
 
-from .core.regime import REGIMES
-from .core.study import analyse_points
+from ..core.regime import REGIMES
+from ..core.study import analyse_points
 from .distributed import chunked, run_chunks
 
 
@@ -42,12 +43,12 @@ def figure(omegas, backlashes, codes, periods, path, studies=()):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
-    from .plots import REGIME_COLOURS
+    from .figures import regime_color
     # Categories: periodic split by period 1, 2, 4, other; then the non-periodic regimes.
     cat = np.where(codes == 0, np.select([periods == 1, periods == 2, periods == 4], [0, 1, 2], 3),
                    codes + 3)
     colours = (['#a1d99b', '#41ab5d', '#006d2c', '#c7e9c0']
-               + [REGIME_COLOURS[r] for r in REGIMES[1:]])
+               + [regime_color(r) for r in REGIMES[1:]])
     names = ['period-1', 'period-2', 'period-4', 'other periodic'] + list(REGIMES[1:])
     fig, ax = plt.subplots(figsize=(10, 7))
     ax.pcolormesh(omegas, backlashes, cat, shading='nearest', cmap=ListedColormap(colours),
@@ -64,3 +65,12 @@ def figure(omegas, backlashes, codes, periods, path, studies=()):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def write(out, omegas, backlashes, codes, periods, lle, studies=()):
+    """Write ``regime_map.npz``, ``.png`` (with the ``studies``' lines) and ``.rrd`` to ``out``."""
+    from ..io.rerun_log import log_regime_map
+    np.savez_compressed(os.path.join(out, 'regime_map.npz'), omega=omegas, backlash=backlashes,
+                        regime=codes, period=periods, lle=lle)
+    figure(omegas, backlashes, codes, periods, os.path.join(out, 'regime_map.png'), studies)
+    log_regime_map(omegas, backlashes, codes, periods, lle, os.path.join(out, 'regime_map.rrd'))

@@ -2,15 +2,17 @@
 The calibration campaign: every candidate of the chosen hypotheses, chunked over a dask cluster.
 
 Results are appended to a JSON-lines file as they arrive (one record per candidate, see
-``core.calibration.evaluate``), so an interrupted run resumes where it stopped: candidates whose
-key is already in the file are skipped.
+``core.calibration.evaluate``, or ``evaluate_robust`` with ``robustness``), so an interrupted run
+resumes where it stopped: candidates whose key is already in the file are skipped (a robust
+record's key carries its ``Robustness`` tag, so other robust settings are evaluated anew).
 """
 
 from functools import partial
 import json
 import os
 
-from ..core.calibration import SEARCH_SETTINGS, Candidate, evaluate, search_space
+from ..core.calibration import (SEARCH_SETTINGS, Candidate, evaluate, evaluate_robust, rank,
+                                robust_key, search_space)
 from .distributed import chunked, run_chunks
 
 
@@ -28,23 +30,27 @@ def load(path):
 
 
 def run(hypotheses, path, scheduler=None, workers=None, chunk=2, settings=SEARCH_SETTINGS,
-        progress=None, limit=None, candidates=None, spaces=('grid',)):
+        progress=None, limit=None, candidates=None, spaces=('grid',), robustness=None):
     """
     Evaluate the candidates not yet in ``path``; return all records.
 
     The candidates are the ``spaces`` of the ``hypotheses``, or ``candidates`` when given.
+    ``robustness``: a ``calibration.Robustness`` for the robust score (``evaluate_robust``),
+    None for the single fresh-branch score (``evaluate``).
     """
     records = load(path)
     done = {r['key'] for r in records}
     pool = candidates if candidates is not None else [c for h in hypotheses for sp in spaces
                                                       for c in search_space(h, sp)]
-    todo = [c for c in pool if c.key not in done]
+    key = (lambda c: c.key) if robustness is None else (lambda c: robust_key(c, robustness))
+    todo = [c for c in pool if key(c) not in done]
     if limit is not None:
         todo = todo[:limit]
+    fn = partial(evaluate, settings=settings) if robustness is None else \
+        partial(evaluate_robust, settings=settings, robustness=robustness)
     if todo:
         with open(path, 'a') as f:
-            for _, recs in run_chunks(partial(evaluate, settings=settings),
-                                      chunked(todo, chunk), scheduler, workers):
+            for _, recs in run_chunks(fn, chunked(todo, chunk), scheduler, workers):
                 for rec in recs:
                     f.write(json.dumps(rec) + '\n')
                     records.append(rec)
@@ -54,11 +60,23 @@ def run(hypotheses, path, scheduler=None, workers=None, chunk=2, settings=SEARCH
     return records
 
 
-def ranking(records, hypothesis=None):
-    """Return the scored records, best first (optionally of one hypothesis)."""
-    scored = [r for r in records if r.get('rejected') is None and 'score' in r
-              and (hypothesis is None or r['candidate']['hypothesis'] == hypothesis)]
-    return sorted(scored, key=lambda r: -r['score'])
+def ranking(records, hypothesis=None, z=2.0):
+    """
+    Return the scored records, best first (optionally of one hypothesis): ``calibration.rank``.
+
+    Robust records rank by mean - z standard errors, with tiers of indistinguishable
+    candidates ('tier', 'tier_size'); plain records (no standard error) by their score, all in
+    one tier.
+    """
+    chosen = [r for r in records
+              if hypothesis is None or r['candidate']['hypothesis'] == hypothesis]
+    if all('score_stderr' not in r for r in chosen):
+        ranked = sorted((dict(r) for r in chosen if r.get('rejected') is None and 'score' in r),
+                        key=lambda r: -r['score'])
+        for i, r in enumerate(ranked, start=1):
+            r.update(rank=i, tier=1, tier_size=len(ranked))
+        return ranked
+    return rank(chosen, z)
 
 
 def candidate_of(record):
@@ -66,14 +84,17 @@ def candidate_of(record):
     return Candidate(**record['candidate'])
 
 
-def rescore(records, hypotheses, best, path, scheduler=None, workers=None):
+def rescore(records, hypotheses, best, path, scheduler=None, workers=None, robustness=None,
+            settings=None):
     """
-    Re-run the ``best`` candidates of each hypothesis with the full ``StudySettings``.
+    Re-run the ``best`` candidates of each hypothesis with longer settings.
+
+    ``settings``: default the full ``StudySettings``; robustly when ``robustness`` is given.
 
     The records go to ``<path>.rescored.jsonl`` (resumed like ``run``); return (records, file).
     """
     from ..core.study import StudySettings
     candidates = [candidate_of(r) for h in hypotheses for r in ranking(records, h)[:best]]
     out = path.replace('.jsonl', '') + '.rescored.jsonl'
-    return run([], out, scheduler, workers, 1, settings=StudySettings(),
-               candidates=candidates), out
+    return run([], out, scheduler, workers, 1, settings=settings or StudySettings(),
+               candidates=candidates, robustness=robustness), out

@@ -1,0 +1,179 @@
+"""
+The robust score on a small grid: branches, nudges, spread, ranking with ties (issue 11).
+
+No published number is asserted: the tests check the machinery against its own definitions
+(``study.sweep`` for the branches, the documented nudge and summary formulas, the tie rule).
+"""
+
+import numpy as np
+import pytest
+
+from gear_twin.core import calibration
+from gear_twin.core.presets import preset
+from gear_twin.core.stepper import static_equilibrium
+from gear_twin.core.study import StudySettings, sweep
+from gear_twin.offline import campaign
+
+TINY = StudySettings(transient_periods=20, record_periods=20, steps_per_period=64)
+CAND = calibration.Candidate('as-printed', 5.0, 1.7, 0.05)
+
+
+@pytest.fixture
+def small_grid(monkeypatch):
+    """Shrink the evaluation grids to 4 frequency and 3 backlash points."""
+    monkeypatch.setitem(calibration.GRID_POINTS, 'frequency', 4)
+    monkeypatch.setitem(calibration.GRID_POINTS, 'backlash', 3)
+
+
+def _same_results(a, b):
+    assert [(r.regime, r.period) for r in a] == [(r.regime, r.period) for r in b]
+    assert np.array_equal([r.lle for r in a], [r.lle for r in b], equal_nan=True)
+    assert np.array_equal(np.stack([r.final_state for r in a]),
+                          np.stack([r.final_state for r in b]), equal_nan=True)
+
+
+@pytest.mark.parametrize('direction', calibration.CONTINUATION)
+def test_lockstep_continuation_is_the_sweep_of_each_line(direction):
+    base = CAND.params(preset())
+    omegas, backlashes = [2.3, 2.5, 2.7], [0.06, 0.07]
+    lines = [[base.with_changes(omega=w) for w in omegas],
+             [base.with_changes(omega=2.3, backlash=b) for b in backlashes]]
+    got = calibration.continuation(lines, TINY, direction)
+    assert [len(g) for g in got] == [3, 2]
+    _same_results(got[0], sweep(base, 'omega', omegas, TINY, direction))
+    _same_results(got[1], sweep(base.with_changes(omega=2.3), 'backlash', backlashes, TINY,
+                                direction))
+    # Continuation is not the fresh start: the states handed on differ from the equilibrium.
+    fresh = sweep(base, 'omega', omegas, TINY, 'fresh')
+    start = 1 if direction == 'up' else 0
+    assert not np.array_equal(got[0][start].final_state, fresh[start].final_state)
+    with pytest.raises(ValueError, match='direction'):
+        calibration.continuation(lines, TINY, 'sideways')
+
+
+def test_nudges_are_seeded_small_and_common_to_all_candidates():
+    rb = calibration.Robustness(nudges=3, nudge_size=1e-3, seed=7)
+    other = calibration.Candidate('shared-bc', 3.0, 2.5, 0.2, 1.5)
+    fields = ('k33', 'bearing_ratio', 'kappa', 'forcing_scale')
+    factors = []
+    for j in range(rb.nudges):
+        a, b = calibration.nudged(CAND, j, rb), calibration.nudged(other, j, rb)
+        assert a == calibration.nudged(CAND, j, rb)                     # reproducible
+        assert a.hypothesis == CAND.hypothesis and b.hypothesis == 'shared-bc'
+        fa = np.array([getattr(a, f) / getattr(CAND, f) for f in fields])
+        fb = np.array([getattr(b, f) / getattr(other, f) for f in fields])
+        assert np.all(np.abs(fa - 1.0) <= 1e-3) and np.any(fa != 1.0)
+        assert np.allclose(fa, fb, rtol=1e-12, atol=0)                 # common random numbers
+        factors.append(fa)
+    assert len({tuple(f) for f in factors}) == rb.nudges
+    assert calibration.nudged(CAND, 0, calibration.Robustness(seed=8)) != \
+        calibration.nudged(CAND, 0, rb)
+    assert calibration.nudged(CAND, 1, calibration.Robustness(nudge_size=0.0)) == CAND
+
+
+def test_initial_states_are_seeded_and_span_the_gap():
+    p = preset().with_changes(backlash=0.8, omega=2.5)
+    assert np.array_equal(calibration.initial_state(p, 0, 1), static_equilibrium(p))
+    starts = [calibration.initial_state(p, k, 1) for k in (1, 2, 3)]
+    for k, z in enumerate(starts, start=1):
+        assert np.array_equal(z, calibration.initial_state(p, k, 1))
+        assert np.array_equal(z[:4], static_equilibrium(p)[:4])      # bearings at equilibrium
+        assert abs(z[4]) <= calibration.IC_SPAN * 0.8
+        assert abs(z[5]) <= calibration.IC_SPAN * 0.8 * 2.5
+    assert len({tuple(z) for z in starts}) == 3
+    assert not np.array_equal(calibration.initial_state(p, 1, 2), starts[0])
+
+
+def test_summary_statistics():
+    s = calibration.summarise([0.2, 0.4, 0.6, 0.8])
+    assert s['score'] == pytest.approx(0.5)
+    assert s['score_stderr'] == pytest.approx(np.std([0.2, 0.4, 0.6, 0.8], ddof=1) / 2)
+    assert (s['score_q25'], s['score_q75']) == (pytest.approx(0.35), pytest.approx(0.65))
+    assert (s['score_min'], s['score_max']) == (0.2, 0.8)
+    assert np.isnan(calibration.summarise([0.3])['score_stderr'])
+
+
+def test_robust_record_on_a_small_grid(small_grid):
+    rb = calibration.Robustness(nudges=2, nudge_size=1e-3, initial_conditions=1)
+    (rec,) = calibration.evaluate_robust([CAND], TINY, rb)
+    assert rec['rejected'] is None and rec['key'] == calibration.robust_key(CAND, rb)
+    assert set(rec['branch_scores']) == set(rb.branches) == {'fresh', 'ic1', 'up', 'down'}
+    assert len(rec['nudge_scores']) == 2
+    assert rec['score'] == pytest.approx(np.mean(rec['nudge_scores']))
+    assert rec['score'] == pytest.approx(np.mean(list(rec['branch_scores'].values())))
+    assert rec['score_stderr'] == pytest.approx(np.std(rec['nudge_scores'], ddof=1)
+                                                / np.sqrt(2))
+    assert [len(rec['sweeps']['up'][s]) for s in ('frequency', 'backlash')] == [4, 3]
+    # The fresh branch of nudge 0 is the plain evaluation of the nudged candidate.
+    (plain,) = calibration.evaluate([calibration.nudged(CAND, 0, rb)], TINY)
+    assert rec['sweeps']['fresh'] == plain['sweeps']
+    assert rec['samples']['fresh'] == [s['predicted'] for s in plain['samples']]
+    # Its continuation branch is study.sweep along the line of grid and sample points.
+    study = calibration.STUDIES[1]
+    p = calibration.nudged(CAND, 0, rb).params(preset())
+    values = [v for v, _ in calibration._line_order(study)]
+    up = sweep(p.with_changes(**study.fixed), study.parameter, values, TINY, 'up')
+    slots = [s for _, s in calibration._line_order(study)]
+    grid_labels = [calibration.label(r.regime, r.period)
+                   for r, s in sorted(zip(up, slots), key=lambda t: t[1][1])
+                   if s[0] == 'grid']
+    assert rec['sweeps']['up']['backlash'] == grid_labels
+
+
+def test_identical_copies_have_no_spread_and_implausible_nudges_reject(small_grid):
+    rb = calibration.Robustness(nudges=2, nudge_size=0.0, initial_conditions=0,
+                                continuation=False)
+    unstable = calibration.Candidate('as-printed', 4.0, 1.0, 0.2)
+    rec, bad = calibration.evaluate_robust([CAND, unstable], TINY, rb)
+    assert rec['nudge_scores'][0] == rec['nudge_scores'][1] and rec['score_stderr'] == 0.0
+    assert list(rec['branch_scores']) == ['fresh']
+    assert bad['rejected'] and 'score' not in bad
+
+
+def _rec(key, mean, se, rejected=None):
+    return {'key': key, 'score': mean, 'score_stderr': se, 'rejected': rejected}
+
+
+def test_ranking_by_lower_bound_with_ties():
+    recs = [_rec('noisy', 0.60, 0.20), _rec('a', 0.50, 0.01), _rec('b', 0.49, 0.01),
+            _rec('c', 0.30, 0.01), _rec('gone', 0.9, 0.0, rejected='unstable')]
+    ranked = calibration.rank(recs)
+    assert [r['key'] for r in ranked] == ['a', 'b', 'c', 'noisy']
+    tiers = {r['key']: r['tier'] for r in ranked}
+    # a and b are within their spread; the noisy one cannot be told from a; c can.
+    assert tiers == {'a': 1, 'b': 1, 'noisy': 1, 'c': 2}
+    assert calibration.robust_winner(ranked) is None
+    assert not calibration.distinguishable(recs[1], recs[2])
+    assert calibration.distinguishable(recs[1], recs[3])
+    # Without the tie the leader wins robustly.
+    clear = calibration.rank([_rec('a', 0.50, 0.01), _rec('c', 0.30, 0.01)])
+    assert calibration.robust_winner(clear)['key'] == 'a'
+    assert [r['tier_size'] for r in clear] == [1, 1]
+    # A tighter confidence multiple splits a and b.
+    assert {r['key']: r['tier'] for r in calibration.rank(recs[1:3], z=0.5)} == {'a': 1, 'b': 2}
+
+
+def test_records_without_spread_are_never_distinguishable():
+    one = {'key': 'x', 'score': 0.9, 'rejected': None}
+    assert not calibration.distinguishable(one, _rec('y', 0.1, 0.0))
+    ranked = calibration.rank([one, _rec('y', 0.1, 0.0)])
+    assert ranked[0]['key'] == 'y' and {r['tier'] for r in ranked} == {1}
+
+
+def test_robust_campaign_on_a_local_cluster_is_resumable(tmp_path):
+    # Full grids: the workers are other processes, a monkeypatched grid would not reach them.
+    rb = calibration.Robustness(nudges=2, initial_conditions=1, continuation=False)
+    path = str(tmp_path / 'robust.jsonl')
+    cands = [CAND, calibration.Candidate('fat-whole', 5.0, 1.7, 0.05)]
+    records = campaign.run([], path, workers=1, chunk=1, settings=TINY, candidates=cands,
+                           robustness=rb)
+    assert sorted(r['key'] for r in records) == sorted(calibration.robust_key(c, rb)
+                                                       for c in cands)
+    direct = calibration.evaluate_robust([cands[1]], TINY, rb)[0]
+    saved = next(r for r in records if r['key'] == direct['key'])
+    assert saved['nudge_scores'] == direct['nudge_scores']
+    assert len(campaign.run([], path, workers=1, settings=TINY, candidates=cands,
+                            robustness=rb)) == 2
+    ranked = campaign.ranking(records)
+    assert {r['tier'] for r in ranked} >= {1} and [r['rank'] for r in ranked] == [1, 2]
+    assert len(campaign.ranking(records, 'fat-whole')) == 1

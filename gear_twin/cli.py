@@ -113,6 +113,14 @@ def _calibrate_parser(sub):
     cal.add_argument('--rescore', type=int, default=0, metavar='K',
                      help='re-run the best K of each hypothesis with the full 1000 + 200 '
                           'periods into RESULTS with suffix .rescored.jsonl')
+    cal.add_argument('--robust', action='store_true',
+                     help='robust score: nudged copies x branches (fresh, seeded starts, up, '
+                          'down), ranked by mean - 2 standard errors with tiers of ties')
+    cal.add_argument('--nudges', type=int, default=4, help='robust: nudged copies')
+    cal.add_argument('--nudge-size', type=float, default=1e-3,
+                     help='robust: relative nudge half-width (1e-3 = 0.1 %%)')
+    cal.add_argument('--initial-conditions', type=int, default=2,
+                     help='robust: seeded starts besides the static equilibrium')
     cal.add_argument('--no-progress', action='store_true', help='no progress bar')
     cal.add_argument('--json', action='store_true', help='print the ranking as JSON')
     _add_distributed_options(cal, default_local=True)
@@ -276,8 +284,10 @@ def run_map(args):
 
 
 def run_calibrate(args):
-    from .core.calibration import search_space
+    from .core.calibration import Robustness, search_space
     from .offline import campaign
+    robust = Robustness(args.nudges, args.nudge_size, args.initial_conditions) \
+        if args.robust else None
     os.makedirs(os.path.dirname(os.path.abspath(args.results)), exist_ok=True)
     total = sum(len(search_space(h, sp)) for h in args.hypothesis for sp in args.space)
     bar = _progress(args, total, 'candidate', 'calibrate')
@@ -286,18 +296,19 @@ def run_calibrate(args):
     try:
         records = campaign.run(args.hypothesis, args.results, args.scheduler, args.workers,
                                args.chunk, progress=bar.update if bar else None,
-                               limit=args.limit, spaces=args.space)
+                               limit=args.limit, spaces=args.space, robustness=robust)
     finally:
         if bar:
             bar.close()
     if args.rescore:
         records, path = campaign.rescore(records, args.hypothesis, args.rescore, args.results,
-                                         args.scheduler, args.workers)
+                                         args.scheduler, args.workers, robust)
         print(f'rescored with the full settings: {path}')
     ranking = {h: campaign.ranking(records, h)[:args.top] for h in args.hypothesis}
     if args.json:
-        keys = ('key', 'score', 's_samples', 's_grid', 'boundary_distance')
-        print(json.dumps({h: [{k: r[k] for k in keys} for r in rs]
+        keys = ('key', 'score', 'score_stderr', 'score_q25', 'score_q75', 'tier', 'tier_size',
+                'branch_scores', 's_samples', 's_grid', 'boundary_distance')
+        print(json.dumps({h: [{k: r[k] for k in keys if k in r} for r in rs]
                           for h, rs in ranking.items()}))
         return 0
     rejected = sum(1 for r in records if r.get('rejected'))
@@ -305,8 +316,13 @@ def run_calibrate(args):
     for h, rs in ranking.items():
         print(f'hypothesis {h}: best {len(rs)}')
         for r in rs:
-            print(f"  {r['score']:.3f}  samples {r['s_samples']:.2f}  grid {r['s_grid']:.2f}  "
-                  f"boundaries {r['boundary_distance']:.2f}  {r['key']}")
+            if 'score_stderr' in r:
+                print(f"  {r['score']:.3f} +- {r['score_stderr']:.3f}  IQR "
+                      f"{r['score_q25']:.3f}-{r['score_q75']:.3f}  tier {r['tier']} "
+                      f"({r['tier_size']})  {r['key']}")
+            else:
+                print(f"  {r['score']:.3f}  samples {r['s_samples']:.2f}  grid "
+                      f"{r['s_grid']:.2f}  boundaries {r['boundary_distance']:.2f}  {r['key']}")
     return 0
 
 

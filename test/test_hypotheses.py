@@ -149,3 +149,20 @@ def test_hypothesis_names():
         calibration.hypothesis('printed-upside-down')
     with pytest.raises(ValueError, match='unknown hypothesis'):
         calibration.search_space('printed-upside-down')
+
+
+def test_composite_applies_both_transformations_in_order():
+    name = 'fat-whole+shared-bc'
+    assert name in calibration.HYPOTHESES
+    q = _lane(name, FREQUENCY_STUDY, 2.4)
+    assert q.epsilon == 0.0 and q.backlash == pytest.approx(calibration.BACKLASH_REFERENCE)
+    assert _lane(name, BACKLASH_STUDY, 0.07) == _lane('fat-whole', BACKLASH_STUDY, 0.07)
+    assert 'then' in calibration.hypothesis(name).summary
+    with pytest.raises(ValueError, match='unknown hypothesis'):
+        calibration.hypothesis('fat-whole+nonsense')
+
+
+def test_label_runs():
+    runs = calibration.label_runs([1.0, 2.0, 3.0, 4.0], ['a', 'a', 'b', 'a'])
+    assert runs == [(1.0, 2.0, 'a'), (3.0, 3.0, 'b'), (4.0, 4.0, 'a')]
+    assert calibration.label_runs([], []) == []

@@ -177,3 +177,5 @@ def test_robust_campaign_on_a_local_cluster_is_resumable(tmp_path):
     ranked = campaign.ranking(records)
     assert {r['tier'] for r in ranked} >= {1} and [r['rank'] for r in ranked] == [1, 2]
     assert len(campaign.ranking(records, 'fat-whole')) == 1
+    core = campaign.core_version()
+    assert all(r['core'] == core for r in records) and len(core['commit']) == 40

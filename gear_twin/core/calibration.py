@@ -127,16 +127,52 @@ printed forcing gives a free swing of z5 of about 0.11, of the order of the back
 in the printed units; a source that normalised the frequency study by its own backlash would
 print b = 1 there. Its omega = 2.3 point then coincides with the backlash study's first point,
 and both are published period-1."""
-HYPOTHESES = tuple(HYPOTHESIS_INFO)
+COMPOSITES = ('fat-whole+shared-bc',)
+"""Combinations searched as hypotheses of their own. 'fat-whole+shared-bc': the backlash study
+shows chaos inside the published window only without the epsilon term (issue 11), and
+'shared-bc' makes the frequency study's omega = 2.3 the same point as the backlash study's
+b = 0.06; together both published lines are read in one consistent model."""
+HYPOTHESES = tuple(HYPOTHESIS_INFO) + COMPOSITES
+
+
+def _compose(parts):
+    def lane(study, params):
+        for part in parts:
+            params = part.lane(study, params)
+        return params
+    return lane
 
 
 def hypothesis(name):
-    """Return the named Hypothesis; ValueError for an unknown name."""
+    """
+    Return the named Hypothesis; ValueError for an unknown name.
+
+    'a+b' composes named options: a's transformation first, then b's.
+    """
     try:
-        return HYPOTHESIS_INFO[name]
-    except KeyError:
+        parts = [HYPOTHESIS_INFO[n] for n in name.split('+')]
+    except (KeyError, AttributeError):
         raise ValueError(f'unknown hypothesis {name!r} (known: {", ".join(HYPOTHESES)})') \
             from None
+    if len(parts) == 1:
+        return parts[0]
+    return Hypothesis(name, '; then '.join(p.summary for p in parts),
+                      _compose(parts))
+
+
+def label_runs(values, labels):
+    """
+    Compress a label sequence into runs: [(first value, last value, label), ...].
+
+    For the README's regime sequences: ``values`` the grid, ``labels`` the labels at them.
+    """
+    runs = []
+    for v, lab in zip(values, labels):
+        if runs and runs[-1][2] == lab:
+            runs[-1] = (runs[-1][0], float(v), lab)
+        else:
+            runs.append((float(v), float(v), lab))
+    return runs
 
 
 @dataclass(frozen=True)

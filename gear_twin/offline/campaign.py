@@ -8,8 +8,10 @@ record's key carries its ``Robustness`` tag, so other robust settings are evalua
 """
 
 from functools import partial
+import hashlib
 import json
 import os
+import subprocess
 
 from ..core.calibration import (SEARCH_SETTINGS, Candidate, evaluate, evaluate_robust, rank,
                                 robust_key, search_space)
@@ -27,6 +29,27 @@ def load(path):
                 except json.JSONDecodeError:
                     break
     return records
+
+
+def core_version():
+    """
+    Return the core the records come from: {'commit', 'core_diff_sha1'}.
+
+    'commit': the git HEAD of the checkout gear_twin runs from (None outside git);
+    'core_diff_sha1': SHA-1 of ``git diff HEAD -- gear_twin/core`` when the core has uncommitted
+    changes (None when clean), so numbers from a core being edited are marked as such.
+    """
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+    def git(*args):
+        return subprocess.run(['git', '-C', root, *args], capture_output=True,
+                              check=True).stdout
+    try:
+        commit = git('rev-parse', 'HEAD').decode().strip()
+        diff = git('diff', 'HEAD', '--', 'gear_twin/core')
+    except (OSError, subprocess.CalledProcessError):
+        return {'commit': None, 'core_diff_sha1': None}
+    return {'commit': commit, 'core_diff_sha1': hashlib.sha1(diff).hexdigest() if diff else None}
 
 
 def run(hypotheses, path, scheduler=None, workers=None, chunk=2, settings=SEARCH_SETTINGS,
@@ -49,9 +72,11 @@ def run(hypotheses, path, scheduler=None, workers=None, chunk=2, settings=SEARCH
     fn = partial(evaluate, settings=settings) if robustness is None else \
         partial(evaluate_robust, settings=settings, robustness=robustness)
     if todo:
+        core = core_version()
         with open(path, 'a') as f:
             for _, recs in run_chunks(fn, chunked(todo, chunk), scheduler, workers):
                 for rec in recs:
+                    rec['core'] = core
                     f.write(json.dumps(rec) + '\n')
                     records.append(rec)
                 f.flush()

@@ -179,3 +179,16 @@ def test_robust_campaign_on_a_local_cluster_is_resumable(tmp_path):
     assert len(campaign.ranking(records, 'fat-whole')) == 1
     core = campaign.core_version()
     assert all(r['core'] == core for r in records) and len(core['commit']) == 40
+
+
+def test_verdict_markdown_lists_each_hypothesis_beside_the_published(small_grid):
+    rb = calibration.Robustness(nudges=2, initial_conditions=0, continuation=False)
+    recs = calibration.evaluate_robust([CAND, calibration.Candidate('shared-bc', 5.0, 1.7, 0.05)],
+                                       TINY, rb)
+    text = campaign.verdict_markdown(recs, ['as-printed', 'shared-bc', 'fat-whole'])
+    assert text.count('| published |') == 2
+    assert '| as-printed | k33 = 5' in text and '| shared-bc | k33 = 5' in text
+    assert '| fat-whole |' not in text                              # no record: no row
+    assert campaign.published_sequence(calibration.STUDIES[0]).startswith('P1 2.2-2.35 | chaos')
+    assert campaign.sequence([1.0, 2.0, 3.0], ['period-2', 'period-2', 'chaos']) == \
+        'P2 1-2 | chaos 3'

@@ -13,8 +13,9 @@ import json
 import os
 import subprocess
 
-from ..core.calibration import (SEARCH_SETTINGS, Candidate, evaluate, evaluate_robust, rank,
-                                robust_key, search_space)
+from ..core.calibration import (SEARCH_SETTINGS, Candidate, evaluate, evaluate_robust, grid,
+                                label_runs, rank, robust_key, search_space)
+from ..core.published import STUDIES
 from .distributed import chunked, run_chunks
 
 
@@ -123,3 +124,59 @@ def rescore(records, hypotheses, best, path, scheduler=None, workers=None, robus
     out = path.replace('.jsonl', '') + '.rescored.jsonl'
     return run([], out, scheduler, workers, 1, settings=settings or StudySettings(),
                candidates=candidates, robustness=robustness), out
+
+
+def _short(lab):
+    if lab.startswith('period-'):
+        return 'P' + lab.split('-')[1]
+    return {'periodic (long)': 'P?', 'quasi-periodic': 'QP', 'intermittent': 'int'}.get(lab, lab)
+
+
+def sequence(values, labels):
+    """Return a label sequence as text runs, e.g. 'P1 2.2-2.34 | chaos 2.36-2.52'."""
+    return ' | '.join(f'{_short(lab)} {a:g}' + (f'-{b:g}' if b != a else '')
+                      for a, b, lab in label_runs(values, labels))
+
+
+def published_sequence(study):
+    """Return a published study's intervals in the form of ``sequence``."""
+    return ' | '.join(f'{_short(lab)} {lo:g}-{hi:g}' for lo, hi, lab in study.intervals)
+
+
+def verdict_markdown(records, hypotheses, branch='fresh', z=2.0):
+    """
+    Return README-ready markdown: per hypothesis its best robust record and regime sequences.
+
+    One table row per hypothesis (best by ``ranking``: score mean +- standard error, quartiles,
+    tier, the candidate's constants, the branch scores), then the sequences of nudge 0 on
+    ``branch`` along both published lines beside the published ones.
+    """
+    lines = ['| hypothesis | best candidate | score (mean +- SE) | IQR | tier of all | '
+             'fresh / ic / up / down |', '|---|---|---|---|---|---|']
+    overall = {r['key']: r for r in ranking(records, z=z)}
+    best = {}
+    for h in hypotheses:
+        ranked = ranking(records, h, z)
+        if not ranked:
+            continue
+        r = best[h] = overall[ranked[0]['key']]
+        c = r['candidate']
+        bs = r.get('branch_scores', {})
+        ic = [v for k, v in bs.items() if k.startswith('ic')]
+        branches = ' / '.join('-' if v is None else f'{v:.2f}' for v in (
+            bs.get('fresh'), sum(ic) / len(ic) if ic else None, bs.get('up'), bs.get('down')))
+        lines.append(f"| {h} | k33 = {c['k33']:g}, r = {c['bearing_ratio']:g}, kappa = "
+                     f"{c['kappa']:g}, s = {c['forcing_scale']:g} | {r['score']:.3f} +- "
+                     f"{r.get('score_stderr', float('nan')):.3f} | "
+                     f"{r.get('score_q25', float('nan')):.3f}-"
+                     f"{r.get('score_q75', float('nan')):.3f} | {r['tier']} | {branches} |")
+    for study in STUDIES:
+        lines += ['', f'Along {study.parameter} ({study.name} study, {branch} branch of nudge 0):',
+                  '', '| | sequence |', '|---|---|',
+                  f'| published | {published_sequence(study)} |']
+        values = grid(study)
+        for h, r in best.items():
+            sweeps = r['sweeps'][branch] if branch in r['sweeps'] else r['sweeps']
+            if study.name in sweeps:
+                lines.append(f'| {h} | {sequence(values, sweeps[study.name])} |')
+    return '\n'.join(lines)

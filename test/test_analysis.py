@@ -92,7 +92,7 @@ def test_rosenstein_on_the_henon_map():
 
     The estimator reads low on short fits (0.34-0.375 here for embeddings 2-4): the bar is 20 %.
     """
-    from gear_twin.core.analysis import rosenstein_lle
+    from gear_twin.core.lyapunov import rosenstein_lle
     x, y, xs = 0.1, 0.1, []
     for i in range(2100):
         x, y = 1 - 1.4 * x * x + y, 0.3 * x

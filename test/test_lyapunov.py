@@ -1,12 +1,15 @@
 """Lyapunov exponents against published values of classic systems, and the gear's two estimates."""
 
+from dataclasses import replace
+
 import numba as nb
 import numpy as np
 import pytest
+import reference_model
 
-from gear_twin.core.lyapunov import flow_spectrum, map_spectrum
-from gear_twin.core.params import preset
-from gear_twin.core.study import StudySettings, analyse_points, wolf_lle
+from gear_twin.core.lyapunov import block_exponents, flow_spectrum, map_spectrum
+from gear_twin.core.presets import preset
+from gear_twin.core.study import CONVERGED, StudySettings, analyse_points, wolf_lle
 
 
 @nb.njit
@@ -52,14 +55,101 @@ def test_henon_largest_exponent():
 @pytest.mark.parametrize('omega', [2.22, 3.0])
 def test_gear_tangent_and_two_trajectory_estimates_agree(omega):
     """
-    Agree to 1e-3 from the same start over 1000 periods.
+    Agree to 1.5e-3 from the same start over 1000 periods (no tangent transient for either).
 
-    The two differ by O(1/T) (their vectors start in different directions; about 0.5 / periods
-    was measured at the chaotic point).
+    The two differ by O(1/T): their vectors start in different directions and the tangent
+    system measures growth in the energy norm, Wolf's pair in the Euclidean one.
     """
     p = preset().with_changes(omega=omega)
     warm = analyse_points([p], StudySettings(transient_periods=600, record_periods=20))[0]
-    (res,) = analyse_points([p], StudySettings(transient_periods=0, record_periods=1000),
+    (res,) = analyse_points([p], StudySettings(transient_periods=0, record_periods=1000,
+                                               tangent_transient_periods=0),
                             state=warm.final_state)
     wolf = wolf_lle(p, warm.final_state, 1000)
-    assert abs(res.lle - wolf) < 1e-3
+    assert abs(res.lle - wolf) < 1.5e-3
+
+
+def _henon_growths(n, x=(0.1, 0.1), transient=1000):
+    """Return the per-iteration log growth of one tangent vector of the Henon map (1.4, 0.3)."""
+    x0, x1 = x
+    v = np.array([1.0, 0.0])
+    out = np.empty(n)
+    for i in range(transient + n):
+        v = np.array([-2.8 * x0 * v[0] + v[1], 0.3 * v[0]])
+        x0, x1 = 1.0 - 1.4 * x0 * x0 + x1, 0.3 * x0
+        norm = np.hypot(v[0], v[1])
+        v /= norm
+        if i >= transient:
+            out[i - transient] = np.log(norm)
+    return out
+
+
+def test_block_standard_error_is_calibrated_on_the_henon_map():
+    """
+    The standard error says how far a finite-time exponent lies from the true one.
+
+    40 independent 5000-iteration runs of the Henon map, each with its block standard error
+    (blocks of 100): their errors against lambda_1 = 0.41922 (Sprott 2003) divided by their
+    own standard errors must scatter with a spread near 1 (measured 0.90), and the exponent of
+    all 200 000 iterations lies within 3 of its standard errors (measured 0.4209 +- 0.0008).
+    """
+    g = _henon_growths(200_000)
+    whole = block_exponents(g, 1.0, 100)
+    assert abs(whole.exponents[0] - 0.41922) < 3 * whole.stderr[0]
+    assert whole.stderr[0] < 0.005
+    z = []
+    for seg in g.reshape(40, 5000):
+        est = block_exponents(seg, 1.0, 100)
+        z.append((est.exponents[0] - 0.41922) / est.stderr[0])
+    assert 0.6 < np.std(z) < 1.6, np.std(z)
+    assert block_exponents(g[:300], 1.0, 100).n_blocks == 3
+    assert np.isnan(block_exponents(g[:300], 1.0, 100).stderr[0])   # too few blocks
+
+
+def _floquet_exponent(p, z, eps=1e-6):
+    """Return the largest Floquet exponent of the period-1 orbit near z from DOP853."""
+    T = 2 * np.pi / p.omega
+    for _ in range(6):
+        Z = np.concatenate([z[:, None], z[:, None] + eps * np.eye(6),
+                            z[:, None] - eps * np.eye(6)], axis=1)
+        out = np.stack([reference_model.solve(p, Z[:, j], [T])[0] for j in range(13)], axis=1)
+        monodromy = (out[:, 1:7] - out[:, 7:13]) / (2 * eps)
+        dz = np.linalg.solve(monodromy - np.eye(6), z - out[:, 0])
+        z = z + dz
+        if np.max(np.abs(dz)) < 1e-11:
+            break
+    return np.log(np.max(np.abs(np.linalg.eigvals(monodromy)))) / T
+
+
+@pytest.mark.parametrize('omega', [2.74, 3.0])
+def test_default_exponent_matches_the_floquet_exponent_of_a_periodic_orbit(omega):
+    """
+    lambda_1 with the default settings against the Floquet exponent (DOP853 monodromy matrix).
+
+    The issue's bar is 3 %; measured 0.2 % (-0.01002 against -0.0100). Without the tangent
+    transient and with the Euclidean norm the same 200 periods read -0.0093 .. -0.0117.
+    """
+    p = preset().with_changes(omega=omega)
+    (res,) = analyse_points([p])
+    assert (res.regime, res.period, res.settled) == ('periodic', 1, True)
+    floquet = _floquet_exponent(p, res.final_state)
+    assert res.lle == pytest.approx(floquet, rel=0.03)
+    assert res.lle_stderr < 0.03 * abs(floquet)
+    assert floquet == pytest.approx(-p.zeta11, rel=0.05)   # the bearing modes
+
+
+def test_converged_settings_reach_the_long_run_exponent_at_a_chaotic_point():
+    """
+    At omega 2.52 CONVERGED lands within 3 % of a 100 000-period run, inside 3 sigma.
+
+    Measured: 0.1306 +- 0.0015 (20 000 periods) against 0.1326 +- 0.0007 (100 000 periods);
+    the default 200-period record read 0.142 +- 0.013 (its standard error says so).
+    """
+    p = preset().with_changes(omega=2.52)
+    (conv,) = analyse_points([p], CONVERGED)
+    (long,) = analyse_points([p], replace(CONVERGED, max_record_periods=100_000,
+                                          lle_rel_stderr=1e-9))
+    assert long.exponent_periods == 100_000 and conv.exponent_periods <= 20_000
+    assert conv.regime == 'chaotic'
+    assert conv.lle == pytest.approx(long.lle, rel=0.03)
+    assert abs(conv.lle - long.lle) < 3 * np.hypot(conv.lle_stderr, long.lle_stderr)

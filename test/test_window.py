@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gear_twin.core.params import preset
+from gear_twin.core.presets import preset
 from gear_twin.core.stepper import GearStepper
 from gear_twin.core.study import StudySettings, analyse_points
 from gear_twin.core.window import analyse_window, section_indices
@@ -25,8 +25,9 @@ def test_window_matches_the_batch_analysis(omega, regime):
     p = preset().with_changes(omega=omega)
     states, cycles, start = _received(p, 64)
     win = analyse_window(p, 256, states, cycles)
-    (batch,) = analyse_points([p], StudySettings(transient_periods=0, record_periods=64),
-                              state=start)
+    (batch,) = analyse_points([p], StudySettings(transient_periods=0, record_periods=64,
+                                                 tangent_transient_periods=0,
+                                                 steps_per_period=256), state=start)
     assert win.regime == regime == batch.regime
     # Same trajectory, same tangent vectors: the exponents agree to rounding.
     assert win.lle == pytest.approx(batch.lle, abs=1e-9)
@@ -95,22 +96,30 @@ def test_data_mode_from_z5_alone(omega, regime):
     if regime == 'chaotic':
         # The 64-period time-series estimate against the attractor's tangent lambda_1 (1000
         # periods; finite 64-period tangent estimates themselves range 0.12-0.19 here).
-        (batch,) = analyse_points([p], StudySettings(transient_periods=0, record_periods=1000),
-                                  state=start)
+        (batch,) = analyse_points([p], StudySettings(transient_periods=0, record_periods=1000,
+                                                     steps_per_period=256), state=start)
         assert res.lle == pytest.approx(batch.lle, rel=0.35)
     else:
         assert res.period == 1
 
 
 def test_data_mode_tracker_gives_the_same_windows_as_the_twin_grid():
+    """
+    Both modes end their windows on the same cycles; the data mode detects the chaos.
+
+    At the data mode's documented operating point (``window.DATA_LLE_ZERO_BAND``: 64-period
+    windows, 32 samples per period); with 30-period windows of 8 samples Rosenstein's estimate
+    read 0.0003-0.13 on this chaotic stretch.
+    """
     from gear_twin.core.window import WindowTracker
     p = preset().with_changes(omega=2.21)
-    rows = _rows(p, 60)
-    twin = WindowTracker(window_periods=30, hop_periods=10)
-    data = WindowTracker(window_periods=30, hop_periods=10, mode='data')
+    rows = _rows(p, 112, samples_per_period=32, transient=1000)
+    twin = WindowTracker(window_periods=64, hop_periods=16)
+    data = WindowTracker(window_periods=64, hop_periods=16, mode='data')
     for tr in (twin, data):
-        tr.set_params(p, 256, 8, epoch=0)
+        tr.set_params(p, 256, 32, epoch=0)
     ev_twin = twin.add(rows)
     ev_data = data.add(rows[:, [0, 5, 7]])
+    assert len(ev_twin) == 3
     assert [e.t_end for e in ev_twin] == [e.t_end for e in ev_data]
     assert all(e.result.regime in ('chaotic', 'intermittent') for e in ev_data)

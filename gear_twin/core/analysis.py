@@ -114,34 +114,67 @@ def zero_one_test(phi, n_c=100, seed=0):
     return float(np.median(K))
 
 
-def rosenstein_lle(x, dt, emb_dim=6, lag=1, min_tsep=1, fit_len=16):
-    """
-    Largest Lyapunov exponent of a scalar series by Rosenstein, Collins & De Luca (1993).
+SETTLE_DRIFT = 0.1
+"""The two halves of a non-periodic span agree when the section's mean and spread differ by at
+most this fraction of each coordinate's range over the span."""
+SETTLE_CONVERGING = 0.5
+"""A span still converges onto a periodic orbit when its second half repeats itself (best
+period <= max_period) at least twice as closely as its first half."""
 
-    Delay embedding (``emb_dim``, ``lag`` samples), each point's nearest neighbour at least
-    ``min_tsep`` samples away in time, mean log divergence of the pairs over ``fit_len`` steps,
-    slope fitted by least squares; per unit of the time ``dt`` between samples. A time-series
-    estimate: on periodic orbits it reads small positive values, so its sign must be decided by
-    other evidence (the period test). scipy computes the distances.
+
+def _recurrence(x, scale, max_period):
+    """Return min over n of median |x_{j+n} - x_j| (inf-norm) / scale: 0 on a period-n orbit."""
+    best = np.inf
+    for n in range(1, min(max_period, x.shape[0] // 2) + 1):
+        best = min(best, float(np.median(np.max(np.abs(x[n:] - x[:-n]), axis=1))))
+    return best / max(scale, 1e-12)
+
+
+def settle_test(section, scale, chunk, stationary_span, rtol=DEFAULT_PERIOD_RTOL,
+                max_period=MAX_PERIOD):
     """
-    from scipy.spatial.distance import cdist
-    x = np.asarray(x, dtype=float)
-    n = x.size - (emb_dim - 1) * lag
-    if n <= min_tsep + fit_len:
-        raise ValueError(f'series too short for emb_dim {emb_dim}, lag {lag}, min_tsep '
-                         f'{min_tsep}, fit_len {fit_len}')
-    Y = np.stack([x[i * lag:i * lag + n] for i in range(emb_dim)], axis=1)
-    D = cdist(Y, Y)
-    idx = np.arange(n)
-    D[np.abs(idx[:, None] - idx[None, :]) < min_tsep] = np.inf
-    nn = np.argmin(D, axis=1)
-    mean_log = np.empty(fit_len)
-    for k in range(fit_len):
-        ok = (idx + k < n) & (nn + k < n)
-        d = np.linalg.norm(Y[idx[ok] + k] - Y[nn[ok] + k], axis=1)
-        d = d[d > 0]
-        mean_log[k] = np.mean(np.log(d)) if d.size else np.nan
-    good = np.isfinite(mean_log)
-    if good.sum() < 2:
-        return float('nan')
-    return float(np.polyfit(np.arange(fit_len)[good] * dt, mean_log[good], 1)[0])
+    Decide whether a trajectory has settled on its attractor from its recent Poincare section.
+
+    Parameters: ``section`` (n, d) the most recent Poincare samples (e.g. (z5, z6), one per
+    forcing period, oldest first); ``scale`` the z5 extent over the last ``chunk`` periods;
+    ``stationary_span`` how many periods a non-periodic section must have been watched;
+    ``rtol``, ``max_period`` those of ``detect_period``.
+
+    Returns (settled, why). The test, in order:
+
+    1. the last ``chunk`` samples repeat with a period n <= max_period (``detect_period``):
+       settled, periodic.
+    2. fewer than ``stationary_span`` samples: not settled yet (a non-periodic attractor is
+       accepted only after that long: the seed's chaotic transients last up to ~2400 periods
+       and look like chaos meanwhile).
+    3. over the last ``stationary_span`` samples the second half recurs (best n <= max_period,
+       median gap) at most SETTLE_CONVERGING times as far as the first half: still converging
+       onto a periodic orbit (e.g. at the bearing modes' slow decay), not settled.
+    4. the two halves agree in distribution (mean and standard deviation of each coordinate
+       within SETTLE_DRIFT of its range): settled, a non-periodic attractor; else drifting.
+
+    A chaotic transient longer than the span that resembles an attractor cannot be told from it:
+    the test is a necessary condition, reported with the number of periods it took.
+    """
+    x = np.asarray(section, dtype=float)
+    if x.ndim == 1:
+        x = x[:, None]
+    if not np.all(np.isfinite(x)):
+        return False, 'non-finite state'
+    period = detect_period(x[-chunk:], scale, rtol, max_period)
+    if period is not None:
+        return True, f'period {period}'
+    if x.shape[0] < stationary_span:
+        return False, f'non-periodic for {x.shape[0]} periods (< {stationary_span})'
+    x = x[-stationary_span:]
+    half = x.shape[0] // 2
+    first, second = x[:half], x[half:]
+    r1, r2 = _recurrence(first, scale, max_period), _recurrence(second, scale, max_period)
+    if r2 <= SETTLE_CONVERGING * r1:
+        return False, f'converging (recurrence {r1:.2g} -> {r2:.2g})'
+    span = np.maximum(np.ptp(x, axis=0), 1e-12)
+    drift = np.max(np.maximum(np.abs(first.mean(axis=0) - second.mean(axis=0)),
+                              np.abs(first.std(axis=0) - second.std(axis=0))) / span)
+    if drift <= SETTLE_DRIFT:
+        return True, f'non-periodic and stationary over {x.shape[0]} periods'
+    return False, f'drifting ({drift:.2g} of the range)'

@@ -1,11 +1,17 @@
 """
-Lyapunov exponents for any system: flows (tangent equations + QR), maps, and Wolf's method.
+Lyapunov exponents: flows (tangent equations + QR), maps, two trajectories, time series.
 
 Generic: a flow is given by numba-compiled ``rhs(t, x, p) -> dx`` and ``jac(t, x, p) -> J``, a map
 by ``f(x, p) -> x_next`` and ``jac(x, p)``. Exponents are per unit of the system's own time (per
 iteration for maps). The gear model has its own fast kernel (``kernels.advance`` with tangent
-vectors) and uses ``two_trajectory_lle`` through the stepper for the Wolf estimate.
+vectors, consumed by ``study.analyse_points``) and uses ``two_trajectory_lle`` through the
+stepper for the Wolf estimate; ``block_exponents`` turns per-interval log growths into exponents
+with a standard error; ``rosenstein_lle`` estimates the largest exponent from a scalar series
+(the monitor's data mode), as ChaosTools' ``lyapunov_from_data`` does beside its flow exponents.
 """
+
+from dataclasses import dataclass
+import math
 
 import numba as nb
 import numpy as np
@@ -50,10 +56,21 @@ def _flow_spectrum(rhs, jac, x0, p, dt, n_transient, n_steps, renorm_every, n_ex
 def flow_spectrum(rhs, jac, x0, params, dt, n_steps, n_exponents=1, n_transient=0,
                   renorm_every=10, seed=0):
     """
-    Return the top ``n_exponents`` Lyapunov exponents of x' = rhs(t, x, p) and the final state.
+    Return the top Lyapunov exponents of the flow x' = rhs(t, x, p) and the final state.
 
-    Benettin's method: tangent equations integrated with RK4 (step ``dt``) beside the state, QR
-    every ``renorm_every`` steps.
+    Benettin's method (the tangent equations integrated with RK4 beside the state, QR
+    re-orthonormalisation).
+
+    Parameters: ``rhs``, ``jac`` numba-compiled functions of (t, x, p); ``x0`` the initial
+    state; ``params`` the parameter vector p; ``dt`` the RK4 step; ``n_steps`` steps averaged
+    over after ``n_transient`` steps whose growth is discarded (the tangent transient: the
+    vectors first align with the leading directions); ``n_exponents`` how many; QR every
+    ``renorm_every`` steps; ``seed`` for the random initial tangent vectors.
+
+    Returns ``(exponents, x)``: (n_exponents,) per unit time, largest first, and the final state.
+
+    Reference: G. Benettin, L. Galgani, A. Giorgilli, J.-M. Strelcyn, Meccanica 15 (1980) 9-30;
+    ChaosTools.jl ``lyapunovspectrum``.
     """
     x0 = np.asarray(x0, dtype=float)
     q0, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((x0.size, n_exponents)))
@@ -79,7 +96,17 @@ def _map_spectrum(f, jac, x0, p, n_transient, n_iter, n_exp, q0):
 
 
 def map_spectrum(f, jac, x0, params, n_iter, n_exponents=1, n_transient=100, seed=0):
-    """Return the top Lyapunov exponents (per iteration) of the map x -> f(x, p)."""
+    """
+    Return the top Lyapunov exponents (per iteration) of the map x -> f(x, p) and the last x.
+
+    Parameters: ``f``, ``jac`` numba-compiled functions of (x, p); ``x0`` the initial point;
+    ``params`` p; ``n_iter`` iterations averaged over after ``n_transient`` discarded ones
+    (state and tangent transient); ``n_exponents`` how many; ``seed`` for the initial vectors.
+
+    Returns ``(exponents, x)``: (n_exponents,) largest first, and the final point.
+
+    Reference: Benettin et al. (1980); ChaosTools.jl ``lyapunovspectrum`` for discrete systems.
+    """
     x0 = np.asarray(x0, dtype=float)
     q0, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((x0.size, n_exponents)))
     return _map_spectrum(f, jac, x0, np.asarray(params, dtype=float), int(n_transient),
@@ -88,11 +115,17 @@ def map_spectrum(f, jac, x0, params, n_iter, n_exponents=1, n_transient=100, see
 
 def two_trajectory_lle(advance, x0, interval, n_renorm, d0=1e-8, seed=0):
     """
-    Wolf's two-trajectory estimate of the largest exponent.
+    Return Wolf's two-trajectory estimate of the largest exponent and the log growths.
 
-    ``advance(X)`` advances the pair X (dim, 2) by ``interval`` units of time in place (column 0
-    the reference, column 1 the neighbour). After each interval the neighbour is pulled back to
-    distance ``d0`` along the current separation. Returns (lle, per-interval log growths).
+    Parameters: ``advance(X)`` advances the pair X (dim, 2) by ``interval`` units of time in place
+    (column 0 the reference, column 1 the neighbour); ``x0`` the reference's start (on the
+    attractor); ``n_renorm`` intervals; ``d0`` the separation the neighbour is pulled back to
+    along the current separation after each interval; ``seed`` for the first direction.
+
+    Returns ``(lle, growth)``: lambda_1 per unit time and the (n_renorm,) log growths.
+
+    Reference: A. Wolf, J. B. Swift, H. L. Swinney, J. A. Vastano, Physica D 16 (1985) 285-317;
+    ChaosTools.jl ``lyapunov``.
     """
     x0 = np.asarray(x0, dtype=float)
     direction = np.random.default_rng(seed).standard_normal(x0.size)
@@ -105,3 +138,85 @@ def two_trajectory_lle(advance, x0, interval, n_renorm, d0=1e-8, seed=0):
         growth[i] = np.log(d / d0)
         X[:, 1] = X[:, 0] + sep * (d0 / d)
     return growth.mean() / interval, growth
+
+
+@dataclass(frozen=True)
+class BlockEstimate:
+    """Exponents from log growths with their block-statistics standard errors (per unit time)."""
+
+    exponents: np.ndarray     # (m,) total growth / total time
+    stderr: np.ndarray        # (m,) NaN with fewer than MIN_BLOCKS blocks
+    n_blocks: int
+
+
+MIN_BLOCKS = 4
+"""Fewest blocks for a standard error (three degrees of freedom)."""
+
+
+def block_exponents(log_growth, interval, block_len):
+    """
+    Return exponents of per-interval log growths with a standard error from block statistics.
+
+    Parameters: ``log_growth`` (n, m): the log norm growth of m tangent vectors over each of n
+    consecutive renormalisation intervals (after the tangent transient); ``interval`` the
+    interval's duration; ``block_len`` intervals per block (longer than the growths' correlation
+    time: successive blocks are then nearly independent).
+
+    Returns a BlockEstimate: the exponents sum(growth) / (n interval), and the standard error
+    std(block exponents) / sqrt(n_blocks) over the complete blocks (a trailing partial block
+    counts in the exponent only; NaN with fewer than MIN_BLOCKS blocks).
+
+    Reference: H. Flyvbjerg, H. G. Petersen, J. Chem. Phys. 91 (1989) 461 (blocking);
+    the finite-time exponent variance of chaotic flows decays as 1/T, so the error shrinks as
+    1/sqrt(n) there and faster on periodic orbits.
+    """
+    g = np.asarray(log_growth, dtype=float)
+    if g.ndim == 1:
+        g = g[:, None]
+    n = g.shape[0]
+    exps = g.sum(axis=0) / (n * interval) if n else np.full(g.shape[1], np.nan)
+    n_blocks = n // int(block_len)
+    if n_blocks < MIN_BLOCKS:
+        return BlockEstimate(exps, np.full(g.shape[1], np.nan), n_blocks)
+    blocks = g[:n_blocks * block_len].reshape(n_blocks, block_len, -1).sum(axis=1)
+    blocks /= block_len * interval
+    return BlockEstimate(exps, blocks.std(axis=0, ddof=1) / math.sqrt(n_blocks), n_blocks)
+
+
+def rosenstein_lle(x, dt, emb_dim=6, lag=1, min_tsep=1, fit_len=16):
+    """
+    Return the largest Lyapunov exponent of a scalar series (Rosenstein's method).
+
+    Parameters: ``x`` the series, ``dt`` the time between samples; delay embedding of ``emb_dim``
+    coordinates ``lag`` samples apart; each point's nearest neighbour at least ``min_tsep``
+    samples away in time; the mean log divergence of the pairs followed over ``fit_len`` steps.
+
+    Returns lambda_1 per unit of the time ``dt`` is in: the least-squares slope of the mean log
+    divergence (NaN when fewer than two steps have pairs). A time-series estimate: on periodic
+    orbits it reads small positive values, so its sign must be decided by other evidence (the
+    period test). scipy computes the distances. Raises ValueError for a series too short.
+
+    Reference: M. T. Rosenstein, J. J. Collins, C. J. De Luca, Physica D 65 (1993) 117-134;
+    ChaosTools.jl ``lyapunov_from_data``.
+    """
+    from scipy.spatial.distance import cdist
+    x = np.asarray(x, dtype=float)
+    n = x.size - (emb_dim - 1) * lag
+    if n <= min_tsep + fit_len:
+        raise ValueError(f'series too short for emb_dim {emb_dim}, lag {lag}, min_tsep '
+                         f'{min_tsep}, fit_len {fit_len}')
+    Y = np.stack([x[i * lag:i * lag + n] for i in range(emb_dim)], axis=1)
+    D = cdist(Y, Y)
+    idx = np.arange(n)
+    D[np.abs(idx[:, None] - idx[None, :]) < min_tsep] = np.inf
+    nn = np.argmin(D, axis=1)
+    mean_log = np.empty(fit_len)
+    for k in range(fit_len):
+        ok = (idx + k < n) & (nn + k < n)
+        d = np.linalg.norm(Y[idx[ok] + k] - Y[nn[ok] + k], axis=1)
+        d = d[d > 0]
+        mean_log[k] = np.mean(np.log(d)) if d.size else np.nan
+    good = np.isfinite(mean_log)
+    if good.sum() < 2:
+        return float('nan')
+    return float(np.polyfit(np.arange(fit_len)[good] * dt, mean_log[good], 1)[0])

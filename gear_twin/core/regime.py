@@ -6,18 +6,26 @@ Regime classification from the indicators: the project's one regime vocabulary.
 The rule (exponents per unit of nondimensional time):
 
 1. A Poincare period n <= 32 was found  -> periodic, period n.
-2. else lambda_1 > LLE_ZERO_BAND:
+2. else lambda_1 > band_1 (positive beyond its zero band, below):
    - the laminar (near-periodic) fraction of the section lies in [0.25, 0.95] and its near-periodic
      runs last >= MIN_LAMINAR_RUN periods on average -> intermittent (chaotic bursts between
      near-periodic stretches);
    - else -> chaotic.
-3. else |lambda_1| <= LLE_ZERO_BAND and lambda_2 < -LLE_ZERO_BAND (or not measured) ->
+3. else |lambda_1| <= band_1 and lambda_2 < -band_2 (or not measured) ->
    quasi-periodic (a torus: one zero exponent, the rest negative).
 4. else (lambda_1 < 0 but no period <= 32: a long transient or a longer period) -> periodic with
    period None and low confidence.
 
-The zero band must sit inside the bearing modes' decay rate (about -zeta11 = -0.01): every
-periodic orbit of the gear shows lambda_1 near -0.01, so the band is 0.003.
+The zero rule. An exponent counts as zero when it lies within its zero band,
+band_i = max(ZERO_SIGMAS * stderr_i, zero_floor): three block-statistics standard errors (a
+finite-time exponent is only known to its uncertainty), but never narrower than the floor. The
+floor comes from the model's Floquet structure: the bearing modes decay at about -zeta11 (every
+periodic orbit of the seed shows lambda_1 = -0.0100 = -zeta11, Floquet exponent of its
+monodromy matrix), and on a torus lambda_1 = 0 with lambda_2 near -zeta11; the floor is
+ZERO_FLOOR_FRACTION of the bearing decay rate (0.001 for the seed), so that an exponent at the
+bearing decay is never zero, and a zero one with a tiny standard error (a long record) is not
+called chaotic for 1e-4. Without a standard error (too short a record for MIN_BLOCKS blocks) the
+band is LLE_ZERO_BAND (0.003). A time-series estimate passes its own fixed band.
 The 0-1 test K (~0 regular, ~1 chaotic; computed from >= ZERO_ONE_MIN_SAMPLES section samples,
 else unknown) and the margins of lambda_1 from the band set the confidence; where K contradicts
 the exponent, confidence drops.
@@ -29,10 +37,18 @@ import math
 from .analysis import detect_period, laminar_mask, run_lengths, zero_one_test
 
 REGIMES = ('periodic', 'quasi-periodic', 'chaotic', 'intermittent')
+REGIME_COLORS = {'periodic': (60, 170, 80), 'quasi-periodic': (230, 170, 40),
+                 'intermittent': (230, 110, 30), 'chaotic': (220, 40, 40),
+                 'undecided': (150, 150, 150)}
+"""One palette (RGB, 0-255) for every figure and Rerun view; 'undecided' for no regime yet."""
 ZERO_ONE_MIN_SAMPLES = 500
 """Fewer Poincare samples leave the 0-1 test undecided (NaN): on the seed's chaotic attractor
 (lambda_1 ~ 0.13) K measured 0.32 from 200 samples, 0.85-0.89 from 500, 0.98 from 1000."""
 LLE_ZERO_BAND = 3e-3
+"""The zero band when an exponent has no standard error (and the floor's upper end)."""
+ZERO_SIGMAS = 3.0
+ZERO_FLOOR_FRACTION = 0.1
+"""The zero band's floor as a fraction of the bearing modes' decay rate min(zeta11, zeta22)."""
 MIN_LAMINAR_RUN = 4.0
 
 
@@ -46,6 +62,20 @@ class Indicators:
     zero_one: float         # 0-1 test K on Poincare z5 (NaN when too few samples)
     laminar_fraction: float
     mean_laminar_run: float
+    lle_stderr: float = float('nan')    # block-statistics standard errors (NaN: unknown)
+    lle2_stderr: float = float('nan')
+    zero_floor: float = ZERO_FLOOR_FRACTION * 0.01
+
+    def zero_bands(self):
+        """Return (band_1, band_2): the zero bands of lambda_1 and lambda_2 (module docstring)."""
+        return tuple(max(ZERO_SIGMAS * e, self.zero_floor) if math.isfinite(e)
+                     else LLE_ZERO_BAND for e in (self.lle_stderr, self.lle2_stderr))
+
+
+def zero_floor(params):
+    """Return the zero band's floor for a GearParams: ZERO_FLOOR_FRACTION min(zeta11, zeta22)."""
+    rate = min(params.zeta11, params.zeta22)
+    return ZERO_FLOOR_FRACTION * rate if rate > 0 else ZERO_FLOOR_FRACTION * 0.01
 
 
 @dataclass(frozen=True)
@@ -64,14 +94,17 @@ def _agreement(k, chaotic):
     return k if chaotic else 1.0 - k
 
 
-def classify(ind, zero_band=LLE_ZERO_BAND):
+def classify(ind, zero_band=None):
     """
     Classify one set of indicators (rule in the module docstring).
 
-    ``zero_band``: the exponents' zero band (the twin's 0.003; a time-series estimate needs a
-    wider one). A NaN lambda_2 (not measured) does not rule out quasi-periodicity.
+    ``zero_band``: None for the zero rule from the exponents' standard errors
+    (``Indicators.zero_bands``), or a fixed band for both exponents (a time-series estimate
+    without an uncertainty passes a wider one). A NaN lambda_2 (not measured) does not rule out
+    quasi-periodicity.
     """
-    band = zero_band
+    band, band2 = ind.zero_bands() if zero_band is None else (zero_band, zero_band)
+    pm = f' +- {ind.lle_stderr:.2g}' if math.isfinite(ind.lle_stderr) else ''
     if not math.isfinite(ind.lle):
         return Regime('chaotic', None, 0.0, 'non-finite exponent (diverged)')
     if ind.period is not None:
@@ -79,28 +112,36 @@ def classify(ind, zero_band=LLE_ZERO_BAND):
         conf = 0.5 + 0.5 * margin
         return Regime('periodic', int(ind.period), round(conf, 3),
                       f'Poincare section repeats every {ind.period} periods, '
-                      f'lambda1 = {ind.lle:.4g}')
+                      f'lambda1 = {ind.lle:.4g}{pm}')
     if ind.lle > band:
         strength = min(1.0, ind.lle / (3 * band))
         conf = round(0.5 * strength + 0.5 * _agreement(ind.zero_one, True), 3)
         if 0.25 <= ind.laminar_fraction <= 0.95 and ind.mean_laminar_run >= MIN_LAMINAR_RUN:
             return Regime('intermittent', None, conf,
-                          f'lambda1 = {ind.lle:.4g} > 0 with {ind.laminar_fraction:.0%} '
+                          f'lambda1 = {ind.lle:.4g}{pm} > 0 with {ind.laminar_fraction:.0%} '
                           f'near-periodic stretches (mean run {ind.mean_laminar_run:.1f} periods)')
         return Regime('chaotic', None, conf,
-                      f'lambda1 = {ind.lle:.4g} > 0, K = {ind.zero_one:.2f}')
-    if ind.lle >= -band and not ind.lle2 >= -band:
+                      f'lambda1 = {ind.lle:.4g}{pm} > {band:.2g}, K = {ind.zero_one:.2f}')
+    if ind.lle >= -band and not ind.lle2 >= -band2:
         conf = round(0.5 + 0.5 * _agreement(ind.zero_one, False), 3)
         return Regime('quasi-periodic', None, conf,
-                      f'lambda1 = {ind.lle:.4g} ~ 0, lambda2 = {ind.lle2:.4g} < 0, '
+                      f'lambda1 = {ind.lle:.4g}{pm} ~ 0 (band {band:.2g}), '
+                      f'lambda2 = {ind.lle2:.4g} < 0, '
                       'no period <= 32')
     return Regime('periodic', None, 0.3,
-                  f'lambda1 = {ind.lle:.4g} < 0 but no period <= 32 '
+                  f'lambda1 = {ind.lle:.4g}{pm} < 0 but no period <= 32 '
                   '(long transient or period > 32)')
 
 
-def indicators_from_section(section_z5z6, scale, lle, lle2, period_rtol, max_period):
-    """Compute the indicators from a Poincare section (n, 2) of (z5, z6) and the exponents."""
+def indicators_from_section(section_z5z6, scale, lle, lle2, period_rtol, max_period,
+                            lle_stderr=float('nan'), lle2_stderr=float('nan'),
+                            floor=ZERO_FLOOR_FRACTION * 0.01):
+    """
+    Compute the indicators from a Poincare section (n, 2) of (z5, z6) and the exponents.
+
+    ``lle_stderr``, ``lle2_stderr``: the exponents' standard errors; ``floor``: the zero band's
+    floor (``zero_floor(params)``).
+    """
     period = detect_period(section_z5z6, scale, period_rtol, max_period)
     mask = laminar_mask(section_z5z6, scale)
     runs = run_lengths(mask)
@@ -112,9 +153,6 @@ def indicators_from_section(section_z5z6, scale, lle, lle2, period_rtol, max_per
         k = float('nan')
     return Indicators(period=period, lle=float(lle), lle2=float(lle2), zero_one=k,
                       laminar_fraction=float(mask.mean()) if mask.size else 0.0,
-                      mean_laminar_run=float(runs.mean()) if runs.size else 0.0)
-
-
-def regime_code(regime):
-    """Integer code of a regime name (index in REGIMES) for arrays and CSV."""
-    return REGIMES.index(regime)
+                      mean_laminar_run=float(runs.mean()) if runs.size else 0.0,
+                      lle_stderr=float(lle_stderr), lle2_stderr=float(lle2_stderr),
+                      zero_floor=float(floor))

@@ -15,6 +15,11 @@ import numpy as np
 from . import kernels
 from .params import N_PARAMS
 
+DEFAULT_STEPS_PER_PERIOD = 64
+"""With the kinks located, 64 steps per period follow DOP853 (rtol 1e-12) to 5e-6 of the z5 range
+on the seed's settled period-1 orbits and put the period-doubling point near omega 2.7276 within
+2e-6 of DOP853's; the period test's tolerance is 1e-3 of the range (``test_integrator``). Each
+halving costs 2x for a 16x smaller error (128: 3e-7, 256: 2e-8)."""
 SERIAL_BELOW = 4
 """Batches with fewer lanes run on the calling thread (``kernels.advance_serial``); the results
 are bit-identical to the parallel kernel's (``kernels`` module docstring): this sets speed only."""
@@ -55,7 +60,7 @@ class GearStepper:
     defaults to ``static_equilibrium``.
     """
 
-    def __init__(self, params, steps_per_period=256, state=None):
+    def __init__(self, params, steps_per_period=DEFAULT_STEPS_PER_PERIOD, state=None):
         if int(steps_per_period) != steps_per_period or steps_per_period < 4:
             raise ValueError(f'steps_per_period must be an integer >= 4, got {steps_per_period!r}')
         self.steps_per_period = int(steps_per_period)
@@ -160,12 +165,27 @@ class GearStepper:
         Two random orthonormal vectors of the full 6-D system (lambda_1, lambda_2) and one of the
         mesh block (z5, z6) alone (lambda_mesh).
         """
-        rng = np.random.default_rng(seed)
-        q, _ = np.linalg.qr(rng.standard_normal((6, 2)))
-        Q = np.zeros((kernels.N_TANGENT, 6, self.n_lanes))
-        Q[:2] = q.T[:, :, None]
+        self.Q = np.repeat(self._initial_tangent(seed)[:, :, None], self.n_lanes, axis=2)
+
+    @staticmethod
+    def _initial_tangent(seed):
+        """Return the (N_TANGENT, 6) initial tangent vectors: the same for every lane."""
+        q, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((6, 2)))
+        Q = np.zeros((kernels.N_TANGENT, 6))
+        Q[:2] = q.T
         Q[2, 4:6] = np.sqrt(0.5)
-        self.Q = Q
+        return Q
+
+    def reset_tangent(self, lanes, seed=12345):
+        """
+        Restart the tangent vectors of ``lanes`` (indices) from ``enable_tangent``'s vectors.
+
+        A lane's tangent results then depend on its own history from that step on only, whatever
+        the other lanes do (tangent integration is switched on for all lanes if it was off).
+        """
+        if not self.Q.shape[0]:
+            self.enable_tangent(seed)
+        self.Q[:, :, np.asarray(lanes, dtype=int)] = self._initial_tangent(seed)[:, :, None]
 
     def disable_tangent(self):
         """Stop integrating the tangent vectors."""
@@ -222,6 +242,27 @@ class GearStepper:
         self.step_index += n_steps
         self.t += n_steps * self.h
         return AdvanceResult(rec, rec_steps + 1, log_growth)
+
+    def shadow(self, section, first_cycle):
+        """
+        Follow a received trajectory through its section samples in one compiled call.
+
+        ``section`` (n, 6) or (n, 6, L): states received on the Poincare section at the forcing
+        cycles ``first_cycle`` .. ``first_cycle`` + n - 1. The state is re-seeded with each
+        sample and integrated one forcing period; the tangent vectors are carried across the
+        samples (switched on first if they are off) and renormalised at each period's end.
+        Returns (predicted, log_growth): the one-period predictions of the next samples,
+        (n, 6) or (n, 6, L), and the log norm growths (n, N_TANGENT) or (n, N_TANGENT, L).
+        """
+        section = np.asarray(section, dtype=float)
+        if not self.Q.shape[0]:
+            self.enable_tangent()
+        N = self.steps_per_period
+        self.reseed(section[0], int(first_cycle) * N)
+        res = self.advance(section.shape[0] * N, record_every=N, renorm_every=N, reseed=section)
+        if section.ndim == 2:
+            return res.records[:, :, 0], res.log_growth[:, :, 0]
+        return res.records, res.log_growth
 
     def advance_periods(self, n_periods, **kwargs):
         """Advance by whole forcing periods (from the current phase)."""

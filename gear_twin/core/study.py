@@ -11,37 +11,83 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD
-from .lyapunov import two_trajectory_lle
-from .regime import classify, indicators_from_section
-from .stepper import GearStepper
+from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD, settle_test
+from .lyapunov import MIN_BLOCKS, two_trajectory_lle
+from .params import FIELD_INFO, STUDY_PARAMETERS
+from .regime import ZERO_SIGMAS, classify, indicators_from_section, zero_floor
+from .stepper import DEFAULT_STEPS_PER_PERIOD, GearStepper
 
-SWEEPABLE = ('omega', 'backlash')
+SWEEPABLE = STUDY_PARAMETERS
 SWEEP_MODES = ('fresh', 'up', 'down')
+
+
+SETTLE_CHUNK = 100
+"""Periods between settle tests (``analysis.settle_test``); its period test reads the last one."""
+MIN_SETTLE_SAMPLES = 20
+"""Fewest section samples for a settle test (shorter runs stay unsettled)."""
+TANGENT_SEED = 12345
+SETTLE, TANGENT, RECORD, EXTEND, DONE = range(5)
 
 
 @dataclass(frozen=True)
 class StudySettings:
-    """Run lengths and resolution (defaults: the issue's 1000 + 200 periods at 256 steps)."""
+    """
+    Run lengths and resolution of ``analyse_points``.
 
-    transient_periods: int = 1000
+    Settling: from ``min_transient_periods`` on, every SETTLE_CHUNK periods, the settle test
+    (``analysis.settle_test``) reads the Poincare section: settled as soon as the last chunk
+    is periodic, or, for a non-periodic section, once it has been watched for
+    ``stationary_periods`` and its two halves agree; else reported unsettled after
+    ``transient_periods`` (the most periods settling may take; 0: no settling, record from the
+    initial state). Then
+    ``tangent_transient_periods`` with the tangent vectors renormalised every period but not
+    counted (they align with the leading directions first), then ``record_periods`` recorded
+    (section, history, z5 maxima, exponents). Exponents keep accumulating (growth only) while
+    the standard error of lambda_1 exceeds ``lle_rel_stderr`` |lambda_1| (and a third of the
+    zero band's floor), up to ``max_record_periods`` in all (None: exactly ``record_periods``).
+    Standard errors from blocks of ``block_periods`` (``lyapunov.block_exponents``).
+    """
+
+    transient_periods: int = 3000
     record_periods: int = 200
-    steps_per_period: int = 256
+    steps_per_period: int = DEFAULT_STEPS_PER_PERIOD
     samples_per_period: int = 1     # time-history samples kept per period (1 = section only)
     period_rtol: float = DEFAULT_PERIOD_RTOL
     max_period: int = MAX_PERIOD
     max_peaks_per_period: int = 8
+    min_transient_periods: int = 200
+    stationary_periods: int = 1000
+    tangent_transient_periods: int = 100
+    max_record_periods: object = None
+    lle_rel_stderr: float = 0.01
+    block_periods: int = 20
 
     def __post_init__(self):
         for name in ('transient_periods', 'record_periods', 'steps_per_period',
-                     'samples_per_period', 'max_period', 'max_peaks_per_period'):
+                     'samples_per_period', 'max_period', 'max_peaks_per_period',
+                     'min_transient_periods', 'tangent_transient_periods', 'block_periods',
+                     'stationary_periods'):
             value = getattr(self, name)
-            if int(value) != value or value < (0 if name == 'transient_periods' else 1):
+            zero_ok = name in ('transient_periods', 'min_transient_periods',
+                               'tangent_transient_periods')
+            if int(value) != value or value < (0 if zero_ok else 1):
                 raise ValueError(f'{name} must be a positive integer, got {value!r}')
         if self.steps_per_period % self.samples_per_period:
             raise ValueError('samples_per_period must divide steps_per_period')
         if self.record_periods < 20:
             raise ValueError('record_periods must be >= 20 for the period and 0-1 tests')
+        if self.max_record_periods is not None and (
+                int(self.max_record_periods) != self.max_record_periods
+                or self.max_record_periods < self.record_periods):
+            raise ValueError('max_record_periods must be None or an integer >= record_periods, '
+                             f'got {self.max_record_periods!r}')
+        if not self.lle_rel_stderr > 0:
+            raise ValueError(f'lle_rel_stderr must be > 0, got {self.lle_rel_stderr!r}')
+
+
+CONVERGED = StudySettings(max_record_periods=20_000)
+"""Settings for converged exponents at single points: lambda_1 recorded until its standard error
+is 1 % of it (measured at the seed's chaotic points: 6 000 - 20 000 periods)."""
 
 
 @dataclass
@@ -62,71 +108,211 @@ class PointResult:
     peaks: np.ndarray = field(repr=False)        # local maxima of z5
     history: np.ndarray = field(repr=False)      # (record_periods * samples_per_period, 6)
     final_state: np.ndarray = field(repr=False)
-    local_lle: np.ndarray = field(repr=False)    # per-period finite-time lambda_1
+    local_lle: np.ndarray = field(repr=False)    # per-period finite-time lambda_1 (record)
+    lle_stderr: float = float('nan')             # block-statistics standard errors
+    lle2_stderr: float = float('nan')
+    settled: object = None                       # True / False; None: no settling asked for
+    settle_periods: int = 0                      # periods to settle (or the maximum)
+    exponent_periods: int = 0                    # periods the exponents average over
 
     def summary(self):
         """Return the point in the project's JSON vocabulary."""
         return {'omega': self.omega, 'backlash': self.backlash, 'regime': self.regime,
-                'period': self.period, 'lle': self.lle, 'lle2': self.lle2,
-                'lle_mesh': self.lle_mesh, 'confidence': self.confidence}
+                'period': self.period, 'lle': self.lle, 'lle_stderr': self.lle_stderr,
+                'lle2': self.lle2, 'lle2_stderr': self.lle2_stderr,
+                'lle_mesh': self.lle_mesh, 'confidence': self.confidence,
+                'settled': self.settled}
 
 
-def analyse_points(params_list, settings=StudySettings(), state=None, progress=None,
-                   chunk_periods=50):
+class _Lane:
+    """One lane's progress through settling, tangent transient, record and extension."""
+
+    def __init__(self, settings, settle_max):
+        s = settings
+        self.settle_max = settle_max
+        if settle_max:
+            self.phase, self.next_event = SETTLE, min(SETTLE_CHUNK, settle_max)
+        elif s.tangent_transient_periods:
+            self.phase, self.next_event = TANGENT, s.tangent_transient_periods
+        else:
+            self.phase, self.next_event = RECORD, s.record_periods
+        self.buffer = []                  # settling: recent (z5, z6) section chunks
+        self.settled, self.settle_periods = (None, 0)
+        self.settle_reason = ''
+        self.history, self.growth = [], []
+        self.block_sums, self.pending, self.pending_n = [], np.zeros(3), 0
+        self.total, self.total_n = np.zeros(3), 0
+        self.result = None
+
+
+def _estimate(lane, interval, block_periods):
+    """Return (exponents (3,), stderr (3,)) from a lane's growth so far."""
+    exps = lane.total / (lane.total_n * interval) if lane.total_n else np.full(3, np.nan)
+    blocks = np.array(lane.block_sums) / (block_periods * interval)
+    if blocks.shape[0] < MIN_BLOCKS:
+        return exps, np.full(3, np.nan)
+    return exps, blocks.std(axis=0, ddof=1) / np.sqrt(blocks.shape[0])
+
+
+def _add_growth(lane, g, block_periods):
+    """Count per-period log growths g (n, 3) in the totals and complete blocks."""
+    lane.total += g.sum(axis=0)
+    lane.total_n += g.shape[0]
+    fill = min(block_periods - lane.pending_n, g.shape[0])
+    lane.pending += g[:fill].sum(axis=0)
+    lane.pending_n += fill
+    rest = g[fill:]
+    if lane.pending_n == block_periods:
+        lane.block_sums.append(lane.pending.copy())
+        full = rest.shape[0] // block_periods
+        if full:
+            lane.block_sums.extend(rest[:full * block_periods].reshape(
+                full, block_periods, -1).sum(axis=1))
+        rest = rest[full * block_periods:]
+        lane.pending, lane.pending_n = rest.sum(axis=0), rest.shape[0]
+
+
+def analyse_points(params_list, settings=StudySettings(), state=None, progress=None):
     """
     Analyse every parameter set of ``params_list`` as one batch (lanes run in parallel).
 
+    Each lane settles, then goes through the tangent transient, record and extension on its own
+    schedule (``StudySettings``); its trajectory, exponents and label are bit-identical
+    whatever the other lanes of the batch (the kernel is deterministic per lane, a lane's
+    tangent vectors restart from the same vectors when its tangent transient begins, and its
+    decisions read its own data only).
     ``state``: initial state (6,) or (6, L); default the static equilibrium of each lane.
-    ``progress``: optional callable(n_periods_done) called after each chunk.
+    ``progress``: optional callable(n_periods) called after each chunk of the batch.
+    Returns a list of PointResult in the order of ``params_list``.
     """
-    stepper = GearStepper(list(params_list), settings.steps_per_period, state)
-    L, N = stepper.n_lanes, settings.steps_per_period
-    done = 0
-    while done < settings.transient_periods:
-        n = min(chunk_periods, settings.transient_periods - done)
-        stepper.advance_periods(n)
-        done += n
-        if progress:
-            progress(n)
-    stepper.enable_tangent()
-    capacity = settings.record_periods * settings.max_peaks_per_period
+    s = settings
+    stepper = GearStepper(list(params_list), s.steps_per_period, state)
+    L, N, spp = stepper.n_lanes, s.steps_per_period, s.samples_per_period
+    max_rec = s.max_record_periods or s.record_periods
+    periods_t = 2.0 * np.pi / np.array([p.omega for p in stepper.lane_params])
+    floors = [zero_floor(p) for p in stepper.lane_params]
+    lanes = [_Lane(s, s.transient_periods) for _ in range(L)]
+    capacity = s.record_periods * s.max_peaks_per_period
     peaks = (np.full((capacity, L), np.nan), np.zeros(L, np.int64))
     z5_range = np.stack([np.full(L, np.inf), np.full(L, -np.inf)])
-    records, growth = [], []
-    done = 0
-    while done < settings.record_periods:
-        n = min(chunk_periods, settings.record_periods - done)
-        res = stepper.advance_periods(n, record_every=N // settings.samples_per_period,
-                                      peaks=peaks, z5_range=z5_range)
-        records.append(res.records)
-        growth.append(res.log_growth)
-        done += n
+    starting = [i for i, lane in enumerate(lanes) if lane.phase != SETTLE]
+    if starting:
+        stepper.reset_tangent(starting, TANGENT_SEED)
+    now = 0
+    while True:
+        active = [lane for lane in lanes if lane.phase != DONE]
+        if not active:
+            break
+        n = min(lane.next_event for lane in active) - now
+        n = max(1, min(n, SETTLE_CHUNK))
+        if stepper.Q.shape[0] and not any(lane.phase in (TANGENT, RECORD, EXTEND)
+                                          for lane in active):
+            stepper.disable_tangent()
+        res = stepper.advance_periods(n, record_every=N // spp, peaks=peaks, z5_range=z5_range)
+        now += n
         if progress:
             progress(n)
-    history = np.concatenate(records)                       # (n_rec, 6, L)
-    log_growth = np.concatenate(growth)                     # (record_periods, 3, L)
-    section = history[settings.samples_per_period - 1::settings.samples_per_period]
-    periods_t = 2.0 * np.pi / np.array([p.omega for p in stepper.lane_params])
-    exps = log_growth.mean(axis=0) / periods_t              # (3, L)
-    diverged = stepper.diverged()
-    out = []
-    for lane, p in enumerate(stepper.lane_params):
-        scale = z5_range[1, lane] - z5_range[0, lane]
-        lle, lle2, lle_mesh = exps[:, lane]
-        if diverged[lane]:
-            lle = lle2 = lle_mesh = float('nan')
-        ind = indicators_from_section(section[:, 4:6, lane], scale, lle, lle2,
-                                      settings.period_rtol, settings.max_period)
-        reg = classify(ind)
-        n_peaks = min(int(peaks[1][lane]), capacity)
-        out.append(PointResult(
-            omega=p.omega, backlash=p.backlash, regime=reg.regime, period=reg.period,
-            lle=float(lle), lle2=float(lle2), lle_mesh=float(lle_mesh),
-            zero_one=float(ind.zero_one), confidence=reg.confidence, reason=reg.reason,
-            section=section[:, :, lane].copy(), peaks=peaks[0][:n_peaks, lane].copy(),
-            history=history[:, :, lane].copy(), final_state=stepper.Z[:, lane].copy(),
-            local_lle=log_growth[:, 0, lane] / periods_t[lane]))
-    return out
+        diverged = stepper.diverged()
+        section = res.records[spp - 1::spp]                  # (n, 6, L)
+        restart = []
+        for i, lane in enumerate(lanes):
+            if lane.phase == DONE:
+                continue
+            if lane.phase == SETTLE:
+                lane.buffer.append(section[:, 4:6, i].copy())
+            elif lane.phase == RECORD:
+                lane.history.append(res.records[:, :, i].copy())
+                lane.growth.append(res.log_growth[:, :, i].copy())
+                _add_growth(lane, res.log_growth[:, :, i], s.block_periods)
+            elif lane.phase == EXTEND:
+                _add_growth(lane, res.log_growth[:, :, i], s.block_periods)
+            if diverged[i]:
+                lane.phase = DONE
+                lane.result = _result(stepper, s, lane, i, peaks, z5_range, periods_t[i],
+                                      floors[i], diverged=True)
+                continue
+            if now < lane.next_event:
+                continue
+            if lane.phase == SETTLE:
+                ok, why = False, ''
+                if now >= min(s.min_transient_periods, lane.settle_max):
+                    ok, why = _settle_check(lane, z5_range[:, i], s, now >= lane.settle_max)
+                z5_range[:, i] = (np.inf, -np.inf)      # each chunk's own z5 extent
+                if ok or now >= lane.settle_max:
+                    lane.settled, lane.settle_periods, lane.settle_reason = ok, now, why
+                    lane.buffer = []
+                    lane.phase = TANGENT
+                    lane.next_event = now + s.tangent_transient_periods
+                    restart.append(i)
+                else:
+                    lane.next_event = min(now + SETTLE_CHUNK, lane.settle_max)
+            if lane.phase == TANGENT and now >= lane.next_event:
+                lane.phase = RECORD
+                lane.next_event = now + s.record_periods
+                peaks[1][i] = 0
+                peaks[0][:, i] = np.nan
+                z5_range[:, i] = (np.inf, -np.inf)
+            elif lane.phase in (RECORD, EXTEND) and now >= lane.next_event:
+                if lane.phase == RECORD:
+                    lane.record_range = z5_range[:, i].copy()
+                    lane.n_peaks = min(int(peaks[1][i]), capacity)
+                    lane.peaks = peaks[0][:lane.n_peaks, i].copy()
+                exps, err = _estimate(lane, periods_t[i], s.block_periods)
+                target = max(s.lle_rel_stderr * abs(exps[0]), floors[i] / ZERO_SIGMAS)
+                if lane.total_n < max_rec and not err[0] <= target:
+                    lane.phase = EXTEND
+                    lane.next_event = now + min(s.block_periods - lane.pending_n or
+                                                s.block_periods, max_rec - lane.total_n)
+                else:
+                    lane.phase = DONE
+                    lane.result = _result(stepper, s, lane, i, peaks, z5_range, periods_t[i],
+                                          floors[i])
+        if restart:
+            stepper.reset_tangent(restart, TANGENT_SEED)
+    return [lane.result for lane in lanes]
+
+
+def _settle_check(lane, z5_range, s, final):
+    """Run ``analysis.settle_test`` on a settling lane's recent section."""
+    samples = np.concatenate(lane.buffer) if lane.buffer else np.empty((0, 2))
+    lane.buffer = [samples[-s.stationary_periods:]]
+    if samples.shape[0] < MIN_SETTLE_SAMPLES:
+        return False, f'too short to test ({samples.shape[0]} section samples)'
+    scale = float(z5_range[1] - z5_range[0]) if np.all(np.isfinite(z5_range)) else \
+        float(np.ptp(samples[-SETTLE_CHUNK:, 0]))
+    span = min(s.stationary_periods, samples.shape[0]) if final else s.stationary_periods
+    return settle_test(samples, scale, SETTLE_CHUNK, span, s.period_rtol, s.max_period)
+
+
+def _result(stepper, s, lane, i, peaks, z5_range, interval, floor, diverged=False):
+    """Classify a finished lane and return its PointResult."""
+    p = stepper.lane_params[i]
+    spp = s.samples_per_period
+    history = np.concatenate(lane.history) if lane.history else np.full((0, 6), np.nan)
+    growth = np.concatenate(lane.growth) if lane.growth else np.full((0, 3), np.nan)
+    section = history[spp - 1::spp]
+    exps, err = _estimate(lane, interval, s.block_periods)
+    rng = getattr(lane, 'record_range', z5_range[:, i])
+    scale = float(rng[1] - rng[0])
+    if diverged or not np.all(np.isfinite(exps)):
+        exps, err = np.full(3, np.nan), np.full(3, np.nan)
+    ind = indicators_from_section(section[:, 4:6], scale, exps[0], exps[1], s.period_rtol,
+                                  s.max_period, err[0], err[1], floor)
+    reg = classify(ind)
+    confidence, reason = reg.confidence, reg.reason
+    if diverged:
+        reason = 'diverged: ' + reason
+    elif lane.settled is False:
+        confidence = min(confidence, 0.3)
+        reason = f'unsettled after {lane.settle_periods} periods ({lane.settle_reason}); ' + reason
+    return PointResult(
+        omega=p.omega, backlash=p.backlash, regime=reg.regime, period=reg.period,
+        lle=float(exps[0]), lle2=float(exps[1]), lle_mesh=float(exps[2]),
+        zero_one=float(ind.zero_one), confidence=confidence, reason=reason,
+        section=section, peaks=getattr(lane, 'peaks', np.empty(0)), history=history,
+        final_state=stepper.Z[:, i].copy(), local_lle=growth[:, 0] / interval,
+        lle_stderr=float(err[0]), lle2_stderr=float(err[1]), settled=lane.settled,
+        settle_periods=int(lane.settle_periods), exponent_periods=int(lane.total_n))
 
 
 def sweep_values(name, start, stop, points):
@@ -139,9 +325,9 @@ def sweep_values(name, start, stop, points):
         raise ValueError(f'sweep range is empty or inverted: {start} .. {stop}')
     if int(points) != points or points < 2:
         raise ValueError(f'--points must be an integer >= 2, got {points!r}')
-    lower = 0.0 if name == 'backlash' else np.nextafter(0.0, 1.0)
-    if start < lower:
-        raise ValueError(f'{name} must be {"> 0" if name == "omega" else ">= 0"}, got {start}')
+    low, high = FIELD_INFO[name][1]
+    if start < low or stop > high:
+        raise ValueError(f'{name} must be in [{low:g}, {high:g}], got {start:g} .. {stop:g}')
     return np.linspace(start, stop, int(points))
 
 
@@ -170,7 +356,8 @@ def sweep(base, name, values, settings=StudySettings(), mode='fresh', progress=N
     return results
 
 
-def wolf_lle(params, state, n_periods, steps_per_period=256, d0=1e-8, seed=0):
+def wolf_lle(params, state, n_periods, steps_per_period=DEFAULT_STEPS_PER_PERIOD, d0=1e-8,
+             seed=0):
     """
     Largest exponent of the gear by two trajectories (Wolf), renormalised once per period.
 

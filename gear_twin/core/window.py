@@ -23,8 +23,9 @@ import math
 
 import numpy as np
 
-from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD, rosenstein_lle
-from .params import STATE_NAMES
+from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD
+from .lyapunov import rosenstein_lle
+from . import streams
 from .regime import classify, indicators_from_section
 from .stepper import GearStepper
 
@@ -182,19 +183,14 @@ def analyse_series(z5, cycles, samples_per_period, omega, period_rtol=DEFAULT_PE
                         np.empty(0))
 
 
-STATE_COLUMNS = ('t',) + STATE_NAMES + ('cycle', 'omega', 'backlash')
-"""Row layout of /gear/state and of the tracker's input: nondimensional time, the state, the
-forcing cycle, and the plant's omega and backlash when the sample was computed (they change
-along a live ramp; the twin integrates each period with the plant's values)."""
-SERIES_COLUMNS = ('t', 'z5', 'cycle')
-"""Row layout of the data mode: nondimensional time, z5 = p / b_c (measured), forcing cycle."""
-MODES = {'twin': STATE_COLUMNS, 'data': SERIES_COLUMNS}
+MODES = {'twin': streams.STATE, 'data': streams.SERIES}
+"""Row layout of the tracker's input in each mode (``core.streams``)."""
 CYCLE_TOL = 1e-6
 
 
 @dataclass
 class WindowEvent:
-    """One analysed window: its result, its rows (n, 8) and the alert after hysteresis."""
+    """One analysed window: its result, its rows (n, len(layout)), the alert after hysteresis."""
 
     result: WindowResult
     rows: np.ndarray = field(repr=False)
@@ -216,7 +212,7 @@ class WindowTracker:
     Sliding-window regime tracking over a received sample stream: the monitor's logic.
 
     Feed parameter announcements (``set_params``) and sample rows (``add``; layout
-    STATE_COLUMNS in 'twin' mode, SERIES_COLUMNS in 'data' mode) in arrival order; ``add``
+    ``streams.STATE`` in 'twin' mode, ``streams.SERIES`` in 'data' mode) in arrival order; ``add``
     returns the WindowEvents that became due, one per ``hop_periods`` forcing periods once
     ``window_periods`` are held. The decision depends on the data only (not on wall-clock
     timing), so a recording replayed through a tracker gives the windows and alerts the live
@@ -231,8 +227,8 @@ class WindowTracker:
         if mode not in MODES:
             raise ValueError(f'unknown mode {mode!r} (known: {", ".join(MODES)})')
         self.mode = mode
-        self.columns = MODES[mode]
-        self._cycle = self.columns.index('cycle')
+        self.layout = MODES[mode]
+        self._cycle = self.layout['cycle']
         if window_periods < MIN_WINDOW_PERIODS:
             raise ValueError(f'window_periods must be >= {MIN_WINDOW_PERIODS}')
         if hop_periods < 1 or hysteresis_windows < 1:
@@ -254,7 +250,7 @@ class WindowTracker:
         self._clear()
 
     def _clear(self):
-        self._rows = np.empty((0, len(self.columns)))
+        self._rows = np.empty((0, len(self.layout)))
         self._last_end = None
 
     def reset(self, why, clear_alert=False):
@@ -284,15 +280,15 @@ class WindowTracker:
 
     def _params_at(self, row):
         """Return the parameters with the omega and backlash a sample row carries."""
-        key = (row[8], row[9])
+        key = (row[streams.STATE['omega']], row[streams.STATE['backlash']])
         if key not in self._variants:
-            self._variants[key] = self.params.with_changes(omega=float(row[8]),
-                                                           backlash=float(row[9]))
+            self._variants[key] = self.params.with_changes(omega=float(key[0]),
+                                                           backlash=float(key[1]))
         return self._variants[key]
 
     def add(self, rows):
-        """Append rows (n, 8) and return the WindowEvents now due (possibly none)."""
-        rows = np.asarray(rows, dtype=float).reshape(-1, len(self.columns))
+        """Append rows (n, len(layout)) and return the WindowEvents now due (possibly none)."""
+        rows = np.asarray(rows, dtype=float).reshape(-1, len(self.layout))
         if self.params is None:
             return []
         rows = rows[rows[:, self._cycle] >= self.since_cycle - CYCLE_TOL]
@@ -300,7 +296,7 @@ class WindowTracker:
             return []
         step = 1.0 / self.samples_per_period
         joined = np.concatenate([self._rows[-1:], rows])
-        dc, dt = np.diff(joined[:, self._cycle]), np.diff(joined[:, 0])
+        dc, dt = np.diff(joined[:, self._cycle]), np.diff(joined[:, self.layout['t']])
         bad = np.flatnonzero((np.abs(dc - step) > CYCLE_TOL) | ~(dt > 0))
         if bad.size:
             j, c = bad[-1], self._cycle
@@ -353,11 +349,13 @@ class WindowTracker:
         self._last_end = float(cycles[end])
         if self.mode == 'twin':
             per_period = [self._params_at(row) for row in self._rows[sec[end - W + 1:end + 1]]]
-            result = analyse_window(per_period, self.steps_per_period, window[:, 1:7],
-                                    window[:, 7], self.period_rtol, self.max_period,
+            z = window[:, streams.STATE['z1']:streams.STATE['z6'] + 1]
+            result = analyse_window(per_period, self.steps_per_period, z,
+                                    window[:, self._cycle], self.period_rtol, self.max_period,
                                     stepper=self._shadow)
         else:
-            result = analyse_series(window[:, 1], window[:, 2], self.samples_per_period,
+            result = analyse_series(window[:, streams.SERIES['z5']], window[:, self._cycle],
+                                    self.samples_per_period,
                                     self.params.omega, self.period_rtol, self.max_period)
         self.windows += 1
         self.windows_since_reset += 1

@@ -23,7 +23,7 @@ from rclpy.serialization import serialize_message
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-from gear_twin.io.mcap_log import McapLogWriter, read_log  # noqa: E402
+from gear_twin.io.bag import McapLogWriter, read_log  # noqa: E402
 from gear_twin.nodes import common  # noqa: E402
 
 MESH_HZ = 4900.0

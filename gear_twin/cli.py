@@ -1,8 +1,8 @@
 """
 The gear-twin command: the source's study, calibration, replay, and the ROS nodes.
 
-Subcommands: the study (point, sweep, map), calibration, reproduction, replay of recordings,
-and the ROS executables (sim, monitor, record, viz).
+Subcommands: the study (point, sweep, map), calibration, reproduction, replay and repair
+(reindex) of recordings, and the ROS executables (sim, monitor, record, viz).
 
 Parse and dispatch only: the work is done by ``gear_twin.offline`` (study outputs, campaigns,
 re-analysis) and ``gear_twin.nodes`` (``gear-twin sim|monitor|record|viz ARGS`` hands every
@@ -154,12 +154,20 @@ def _replay_parser(sub):
     rp.add_argument('--rate', type=_finite, default=1.0, help='playback rate for --publish')
 
 
+def _reindex_parser(sub):
+    ri = sub.add_parser('reindex', help='rewrite a damaged recording (e.g. cut by kill -9) with '
+                                        'summary, index and metadata.yaml, like ros2 bag reindex')
+    ri.add_argument('log', help='bare .mcap file or rosbag2 directory (replaced)')
+    ri.add_argument('--output', default=None,
+                    help='write the repaired log here (same layout) and leave LOG as it is')
+
+
 def build_parser():
     """Return the ``gear-twin`` argument parser (the ROS subcommands are listed for --help)."""
     parser = _Parser(prog='gear-twin', description=__doc__.splitlines()[1].rstrip('.'))
     sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
     for add in (_point_parser, _sweep_parser, _map_parser, _calibrate_parser,
-                _reproduce_parser, _replay_parser):
+                _reproduce_parser, _replay_parser, _reindex_parser):
         add(sub)
     for name, text in ROS_COMMANDS.items():
         sub.add_parser(name, help=f'{text}; every further argument goes to the node')
@@ -349,8 +357,11 @@ def run_replay(args):
     if args.publish:
         from .nodes.play import main as publish_main
         return publish_main(args.log, args.rate, remap)
-    result = replay(args.log, args.window_periods, args.hop_periods, args.hysteresis_windows,
-                    remap=remap)
+    try:
+        result = replay(args.log, args.window_periods, args.hop_periods,
+                        args.hysteresis_windows, remap=remap)
+    except OSError as exc:
+        raise ValueError(f'{exc.filename or args.log}: {exc.strerror or exc}') from None
     write_outputs(result, args.csv, args.out_json)
     if args.rerun:
         from .io.rerun_log import log_recording
@@ -363,13 +374,28 @@ def run_replay(args):
         print(f'{result.windows} windows, {len(result.resets)} window resets; '
               f'{result.log_seconds:.1f} s of recording analysed in {result.wall_seconds:.2f} s '
               f'({speed:.0f}x real time)')
+    status = 0 if result.state_rows else 2          # 2: nothing in the log to analyse
     if not result.report.ok:
-        print(f'gear-twin replay: warning: {result.report}', file=sys.stderr)
-    return 0 if result.report.messages else 2
+        print(f'gear-twin replay: {"warning" if status == 0 else "error"}: {result.report}',
+              file=sys.stderr)
+    return status
+
+
+def run_reindex(args):
+    from .io.bag.reindex import reindex
+    try:
+        report = reindex(args.log, args.output)
+    except OSError as exc:
+        raise ValueError(f'{exc.filename or args.log}: {exc.strerror or exc}') from None
+    print(f'{args.output or args.log}: {report.messages} messages rewritten with summary, index '
+          'and metadata.yaml')
+    if not report.ok:
+        print(f'gear-twin reindex: warning: what was not rewritten: {report}', file=sys.stderr)
+    return 0
 
 
 HANDLERS = {'point': run_point, 'sweep': run_sweep, 'map': run_map, 'calibrate': run_calibrate,
-            'reproduce': run_reproduce, 'replay': run_replay}
+            'reproduce': run_reproduce, 'replay': run_replay, 'reindex': run_reindex}
 
 
 def run_node(name, node_args):

@@ -24,8 +24,9 @@ from rclpy.serialization import serialize_message  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 import yaml  # noqa: E402
 
-from gear_twin.io import mcap_log  # noqa: E402
-from gear_twin.io.mcap_log import LogReader, McapLogWriter, read_log  # noqa: E402
+from gear_twin.io import bag as io_bag  # noqa: E402
+from gear_twin.io.bag import LogReader, McapLogWriter, read_log, rostypes  # noqa: E402
+from gear_twin.io.bag.reader import SHOWN_REPEATS as SHOWN  # noqa: E402
 from gear_twin.nodes import common  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -130,7 +131,7 @@ def test_bare_file_layout_like_rosbag2(bare, messages):
         assert set(schemas) == set(TOPICS.values())
         assert all(s.encoding == 'ros2msg' for s in schemas.values())
         text = schemas[BATCH].data.decode()
-        own = mcap_log._share_file('std_msgs', 'msg', 'Float64MultiArray', '.msg')
+        own = rostypes.share_file('std_msgs', 'msg', 'Float64MultiArray', '.msg')
         assert text.startswith(Path(own).read_text())
         assert '=' * 80 + '\nMSG: std_msgs/MultiArrayLayout\n' in text
         assert '\nMSG: std_msgs/MultiArrayDimension\n' in text
@@ -155,7 +156,7 @@ def test_remap_and_topic_filter(bare, messages):
     assert reader.topics_and_types()['/other/state'] == BATCH
     assert [m.data for m in got] == [d for topic, _, _, d in messages if topic == '/gear/state']
     assert {m.topic for m in got} == {'/other/state'}
-    names, rows = mcap_log.decode_batch(got[1].data)
+    names, rows = io_bag.decode_batch(got[1].data)
     assert names == list(STATE) and rows.shape == (8, 8) and rows[0, 0] == 8.0
 
 
@@ -175,7 +176,7 @@ def test_rosbags_reads_and_decodes_everything(tmp_path, bare, messages):
 
 KILL_SCRIPT = r'''
 import sys, time
-from gear_twin.io.mcap_log import McapLogWriter
+from gear_twin.io.bag import McapLogWriter
 sys.path.insert(0, sys.argv[2])
 from test_mcap_log import state_bytes, T0
 w = McapLogWriter(sys.argv[1], chunk_size=1 << 30, flush_interval_s=1e9)
@@ -214,11 +215,135 @@ def test_kill_9_keeps_every_flushed_message(tmp_path):
     # CDR alignment padding is not zeroed by rclpy: compare the decoded batches.
     assert len(got) == flushed
     for i, m in enumerate(got, 1):
-        names, rows = mcap_log.decode_batch(m.data)
+        names, rows = io_bag.decode_batch(m.data)
         np.testing.assert_array_equal(rows, state_rows(i))
     assert [m.log_time_ns for m in got] == [T0 + i for i in range(1, flushed + 1)]
     assert report.recovered_by_scan and not report.ok
     assert 'metadata.yaml' in str(report) and 'not closed cleanly' in str(report)
+    assert_reindex_makes_it_readable_by_rosbags(bag, [state_rows(i) for i in
+                                                      range(1, flushed + 1)])
+
+
+def gear_twin(*args):
+    exe = shutil.which('gear-twin') or str(Path(sys.executable).with_name('gear-twin'))
+    return subprocess.run([exe, *map(str, args)], capture_output=True, text=True, timeout=120)
+
+
+def assert_reindex_makes_it_readable_by_rosbags(log, state_batches):
+    """``gear-twin reindex LOG``: then rosbags (which needs the index) reads every message."""
+    highlevel = pytest.importorskip('rosbags.highlevel')
+    before, _ = read_log(log)
+    with pytest.raises(Exception):               # noqa: B017 - rosbags has no common base
+        with highlevel.AnyReader([log]) as reader:
+            list(reader.messages())
+    proc = gear_twin('reindex', log)
+    assert proc.returncode == 0 and 'Traceback' not in proc.stderr, proc.stderr
+    assert f'{len(before)} messages rewritten' in proc.stdout
+    after, report = read_log(log)
+    assert report.ok, str(report)
+    assert [(m.topic, m.log_time_ns, m.publish_time_ns) for m in after] == \
+        [(m.topic, m.log_time_ns, m.publish_time_ns) for m in before]
+    if log.is_dir():
+        assert (log / 'metadata.yaml').exists()
+    with highlevel.AnyReader([log]) as reader:
+        decoded = [(c.topic, t, reader.deserialize(raw, c.msgtype))
+                   for c, t, raw in reader.messages()]
+    assert [(topic, t) for topic, t, _ in decoded] == [(m.topic, m.log_time_ns) for m in before]
+    batches = [np.asarray(msg.data).reshape(msg.layout.dim[0].size, msg.layout.dim[1].size)
+               for topic, _, msg in decoded if topic == '/gear/state']
+    assert len(batches) == len(state_batches)
+    for got, want in zip(batches, state_batches):
+        np.testing.assert_array_equal(got, want)
+
+
+def test_reindex_of_a_truncated_split_bag_and_of_a_bare_file(tmp_path, messages, bare):
+    bag = tmp_path / 'bag'
+    w, _ = write(bag, messages, split_size_bytes=20_000)
+    last = w.files[-1]
+    last.write_bytes(last.read_bytes()[:last.stat().st_size // 2])
+    (bag / 'metadata.yaml').unlink()
+    _, report = read_log(bag)
+    assert not report.ok
+    kept = read_log(bag)[0]
+    want = [io_bag.decode_batch(m.data)[1] for m in kept if m.topic == '/gear/state']
+    assert_reindex_makes_it_readable_by_rosbags(bag, want)
+    assert sorted(p.name for p in bag.iterdir()) == sorted(
+        [f.name for f in w.files] + ['metadata.yaml'])
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['message_count'] == len(kept)
+    qos = yaml.safe_load(LogReader(bag).channel_metadata()['/gear/params'][
+        'offered_qos_profiles'])
+    assert qos[0]['durability'] == 'transient_local'          # the recorded QoS is kept
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(bare[0].read_bytes()[:bare[0].stat().st_size * 2 // 3])
+    kept = read_log(cut)[0]
+    assert_reindex_makes_it_readable_by_rosbags(
+        cut, [io_bag.decode_batch(m.data)[1] for m in kept if m.topic == '/gear/state'])
+    assert not list(tmp_path.glob('.*reindex*'))               # nothing left beside it
+
+
+def test_reindex_refuses_what_it_cannot_repair(tmp_path, bare):
+    text = tmp_path / 'notes.mcap'
+    text.write_text('not a recording\n' * 10)
+    proc = gear_twin('reindex', text)
+    assert proc.returncode == 2 and 'Traceback' not in proc.stderr
+    assert str(text) in proc.stderr and 'left as it is' in proc.stderr
+    assert text.read_text() == 'not a recording\n' * 10
+    proc = gear_twin('reindex', tmp_path / 'missing')
+    assert proc.returncode == 2 and 'no such file' in proc.stderr
+    proc = gear_twin('reindex', bare[0], '--output', text)
+    assert proc.returncode == 2 and 'exists' in proc.stderr and 'Traceback' not in proc.stderr
+    out = tmp_path / 'copy.mcap'
+    assert gear_twin('reindex', bare[0], '--output', out).returncode == 0
+    assert [m.data for m in read_log(out)[0]] == [m.data for m in read_log(bare[0])[0]]
+
+
+def test_recovery_scan_streams_the_file(tmp_path):
+    """A 24 MB file without summary is scanned with a few chunks in memory, not the file."""
+    tracemalloc = pytest.importorskip('tracemalloc')
+    path = tmp_path / 'big.mcap'
+    rng = np.random.default_rng(1)
+    w = McapLogWriter(path, chunk_size=256 * 1024, flush_interval_s=1e9)
+    w.add_topic('/gear/state', BATCH)
+    n = 0
+    while w.bytes_written < 24e6:
+        rows = rng.normal(size=(64, 8))                        # incompressible
+        w.write('/gear/state', serialize_message(common.batch_message(STATE, rows)), T0 + n)
+        n += 1
+    w.flush()
+    size = w.bytes_written
+    path.write_bytes(path.read_bytes()[:size])                 # as if killed: no summary
+    tracemalloc.start()
+    try:
+        reader = LogReader(path)
+        count = sum(1 for _ in reader)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert reader.report.recovered_by_scan and count == n
+    assert peak < size / 4, f'peak {peak / 1e6:.1f} MB for a {size / 1e6:.1f} MB file'
+
+
+def test_repeated_problems_are_summarised():
+    report = io_bag.ReadReport('x.mcap')
+    for i in range(1000):
+        report.problem(f'x.mcap: message {i} unreadable', kind='unreadable messages')
+    report.problem('x.mcap: something else')
+    lines = str(report).splitlines()
+    assert len(lines) == 1 + SHOWN + 2
+    assert lines[-1].endswith(f'and {1000 - SHOWN} more: unreadable messages')
+
+
+def test_qos_names_are_rclpy_short_keys():
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile
+    from rclpy.qos import ReliabilityPolicy
+    profile = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.
+                         BEST_EFFORT, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         liveliness=LivelinessPolicy.MANUAL_BY_TOPIC, depth=3)
+    got = rostypes.qos_dict(profile)
+    assert (got['history'], got['reliability'], got['durability'], got['liveliness'],
+            got['depth']) == ('keep_all', 'best_effort', 'transient_local', 'manual_by_topic', 3)
+    assert got['deadline'] == {'sec': 0, 'nsec': 0}              # rmw's 'default'
 
 
 def damaged(source, dest, cut=None, flips=(), extra=b''):
@@ -279,11 +404,11 @@ def test_damaged_rosbag2_directories(tmp_path, messages):
     got, report = read_log(bag)
     assert f'{lost.name}: listed in metadata.yaml but missing' in str(report)
     assert 0 < len(got) < len(messages) and set(as_tuples(got)) <= set(expected(messages))
-    with pytest.raises(mcap_log.LogReadError, match='no such file'):
+    with pytest.raises(io_bag.LogReadError, match='no such file'):
         LogReader(tmp_path / 'nothing')
     (tmp_path / 'sqlite').mkdir()
     (tmp_path / 'sqlite' / 'x.db3').write_bytes(b'')
-    with pytest.raises(mcap_log.LogReadError, match='sqlite3'):
+    with pytest.raises(io_bag.LogReadError, match='sqlite3'):
         LogReader(tmp_path / 'sqlite')
 
 
@@ -309,7 +434,8 @@ def rerun_cli():
 
 
 def test_rrd_exports_pass_rerun_verify(tmp_path, messages):
-    rerun_log = pytest.importorskip('gear_twin.io.rerun_log')
+    rerun_log = pytest.importorskip('gear_twin.io.rerun_log',
+                                    reason='rerun-sdk not installed: no .rrd export to check')
     from gear_twin.core.study import PointResult
     rec = tmp_path / 'rec.mcap'
     rng = np.random.default_rng(0)
@@ -350,11 +476,13 @@ def test_rrd_exports_pass_rerun_verify(tmp_path, messages):
                            history=np.zeros((0, 6)), final_state=np.zeros(6),
                            local_lle=np.zeros(0)) for v in values]
     rerun_log.log_sweep('omega', values, results, tmp_path / 'sweep.rrd')
-    exe = rerun_cli()
-    if exe is None:
-        pytest.skip('rerun CLI not installed')
     for rrd in ('rec.rrd', 'sweep.rrd'):
         assert (tmp_path / rrd).stat().st_size > 1000
+    exe = rerun_cli()
+    if exe is None:
+        pytest.skip(f'`rerun rrd verify` not run: no rerun CLI on PATH or beside '
+                    f'{sys.executable} (rerun-sdk installs it); the .rrd files were written')
+    for rrd in ('rec.rrd', 'sweep.rrd'):
         out = subprocess.run([exe, 'rrd', 'verify', str(tmp_path / rrd)], capture_output=True,
                              text=True, timeout=60)
         assert out.returncode == 0, out.stdout + out.stderr

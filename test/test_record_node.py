@@ -20,7 +20,7 @@ rclpy = pytest.importorskip('rclpy')
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 
-from gear_twin.io.mcap_log import decode, decode_batch, read_log  # noqa: E402
+from gear_twin.io.bag import decode, decode_batch, read_log  # noqa: E402
 from gear_twin.nodes import common  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -104,3 +104,56 @@ def test_recorder_records_everything_and_finalises_on_signal(tmp_path, sig):
     with highlevel.AnyReader([bag]) as reader:
         assert sum(1 for c, t, raw in reader.messages()
                    if reader.deserialize(raw, c.msgtype) is not None) == len(got)
+
+
+def test_a_recorder_killed_by_sigkill_is_repaired_by_reindex(tmp_path):
+    """After kill -9 (no summary, no metadata.yaml) ``gear-twin reindex`` makes it whole."""
+    highlevel = pytest.importorskip('rosbags.highlevel')
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    node = rclpy.create_node('gear_twin_record_kill_test', context=context)
+    state_pub = node.create_publisher(Float64MultiArray, '/gear/state', common.BATCH_QOS)
+    bag = tmp_path / 'bag'
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONUNBUFFERED='1')
+    exe = os.path.join(os.path.dirname(sys.executable), 'gear-twin')
+    log = open(tmp_path / 'recorder.log', 'w')
+    proc = subprocess.Popen([exe, 'record', '--output', str(bag), '--flush-interval-s', '0.2',
+                             '--ros-args', '-p', 'discovery_interval_s:=0.2'],
+                            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
+    sent = []
+    try:
+        wait_for(lambda: state_pub.get_subscription_count() > 0 or proc.poll() is not None, 30,
+                 'the recorder to subscribe /gear/state')
+        assert proc.poll() is None, (tmp_path / 'recorder.log').read_text()
+        for i in range(30):
+            columns = [np.arange(4.0) + 4 * i] + [np.full(4, i + j) for j in range(7)]
+            rows = np.column_stack(columns)
+            state_pub.publish(common.batch_message(STATE, rows))
+            sent.append(rows)
+            time.sleep(0.02)
+        assert state_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+        wait_for(lambda: len(read_log(bag)[0]) == len(sent), 10, 'a flush of every message')
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        log.close()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    assert not (bag / 'metadata.yaml').exists()
+    with pytest.raises(Exception):            # noqa: B017 - rosbags needs what kill -9 lost
+        with highlevel.AnyReader([bag]) as reader:
+            list(reader.messages())
+    out = subprocess.run([exe, 'reindex', str(bag)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and 'Traceback' not in out.stderr, out.stderr
+    got, report = read_log(bag)
+    assert report.ok, str(report)
+    with highlevel.AnyReader([bag]) as reader:
+        states = [reader.deserialize(raw, c.msgtype) for c, t, raw in reader.messages()
+                  if c.topic == '/gear/state']
+    assert len(states) == len(sent)
+    for msg, want in zip(states, sent):
+        np.testing.assert_array_equal(np.asarray(msg.data).reshape(want.shape), want)

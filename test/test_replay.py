@@ -12,10 +12,18 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BAG = os.path.join(ROOT, 'bags', 'point_omega_3.0')
 
 
+GEAR_TWIN = shutil.which('gear-twin') or os.path.join(
+    os.path.dirname(sys.executable), 'gear-twin')
+
+
 def _replay(*args):
-    env = dict(os.environ, PYTHONPATH=ROOT)
-    return subprocess.run([sys.executable, '-m', 'gear_twin.cli', 'replay', *args], env=env,
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run([GEAR_TWIN, 'replay', *map(str, args)], capture_output=True,
+                          text=True, timeout=300)
+
+
+def _windows(stdout):
+    """Return the window count of the table output's last line ('N windows, ...')."""
+    return int(stdout.strip().splitlines()[-1].split(' windows,')[0])
 
 
 @pytest.mark.skipif(not os.path.isdir(BAG), reason='sample log missing')
@@ -41,13 +49,37 @@ def test_replay_of_a_truncated_log_warns_and_uses_what_is_readable(tmp_path):
     proc = _replay(str(damaged))
     assert proc.returncode == 0, proc.stderr
     assert 'Traceback' not in proc.stderr and 'warning' in proc.stderr
-    assert 'windows' in proc.stdout
+    assert str(mcap) in proc.stderr and 'truncated' in proc.stderr
+    intact = _replay(BAG)
+    assert intact.returncode == 0 and intact.stderr == '', intact.stderr
+    # Two thirds of the file: windows found, fewer than in the whole recording.
+    assert 0 < _windows(proc.stdout) < _windows(intact.stdout)
+    timeline = json.loads(_replay(str(damaged), '--json').stdout)
+    whole = json.loads(_replay(BAG, '--json').stdout)
+    assert timeline and timeline[0]['start'] == whole[0]['start']
+    assert timeline[-1]['end'] < whole[-1]['end']
+
+
+@pytest.mark.skipif(not os.path.isdir(BAG), reason='sample log missing')
+def test_replay_without_rclpy_decodes_with_mcap_ros2():
+    """Offline replay imports no rclpy: the recorded definitions decode the messages."""
+    code = ('import sys; sys.modules["rclpy"] = None\n'
+            'from gear_twin.offline.reanalyse import replay\n'
+            f'r = replay({BAG!r})\n'
+            'assert "rclpy" not in [m for m in sys.modules if sys.modules[m] is not None]\n'
+            'print(r.windows, r.state_rows, len(r.timeline), r.report.ok)\n')
+    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    windows, rows, segments, ok = proc.stdout.split()
+    assert int(windows) > 0 and int(rows) > 0 and int(segments) > 0 and ok == 'True'
 
 
 def test_replay_of_no_log_is_one_line_and_exit_2(tmp_path):
     proc = _replay(str(tmp_path / 'missing'))
     assert proc.returncode == 2
     assert 'Traceback' not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert str(tmp_path / 'missing') in proc.stderr and 'no such file' in proc.stderr
 
 
 @pytest.mark.skipif(not os.path.isdir(BAG), reason='sample log missing')
@@ -56,7 +88,7 @@ def test_replay_of_a_log_written_by_another_tool_with_remapped_topics(tmp_path):
     rosbag2 = pytest.importorskip('rosbags.rosbag2')
     from rosbags.typesys import Stores, get_typestore
 
-    from gear_twin.io.mcap_log import LogReader
+    from gear_twin.io.bag import LogReader
     typestore = get_typestore(Stores.ROS2_JAZZY)
     out = tmp_path / 'foreign'
     with rosbag2.Writer(out, version=9, storage_plugin=rosbag2.StoragePlugin.MCAP) as writer:
@@ -86,7 +118,7 @@ def test_publish_replays_the_topics_with_clock():
     clocks = []
     probe.node.create_subscription(Clock, '/clock', clocks.append, 10)
     env = dict(os.environ, PYTHONPATH=ROOT, ROS_DOMAIN_ID=str(domain))
-    proc = subprocess.Popen([sys.executable, '-m', 'gear_twin.cli', 'replay', BAG, '--publish',
+    proc = subprocess.Popen([GEAR_TWIN, 'replay', BAG, '--publish',
                              '--rate', '4'], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:

@@ -1,6 +1,6 @@
 """
-I/O of gear_twin: MCAP logs (``mcap_log``) and Rerun recordings (``rerun_log``).
+I/O of gear_twin: recordings (``bag``: MCAP as rosbag2 writes it) and Rerun (``rerun_log``).
 
-Depends on the numerical core, never on the nodes. rclpy is imported lazily, only by the
-functions that decode CDR or convert rclpy QoS objects, so the readers work without a ROS graph.
+Depends on the numerical core, never on the nodes. Recordings decode with mcap_ros2 (no rclpy);
+rclpy is imported lazily, only to convert rclpy QoS objects or build rclpy message classes.
 """

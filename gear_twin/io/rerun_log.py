@@ -27,7 +27,7 @@ from ..core import streams
 from ..core.analysis import spectrum
 from ..core.regime import REGIME_COLORS, REGIMES
 from .batch import read_batch
-from .mcap_log import LogReader, decode
+from .bag import LogReader, decode_message
 
 TIMELINE = 'sim_time_s'
 PHASE_WINDOW_S = 2.0
@@ -245,7 +245,7 @@ def log_recording(path, rrd_path, *, remap=None, spectrum_periods=64,
     """
     Export a recording (bare .mcap or rosbag2 directory) to an .rrd; return its ReadReport.
 
-    Damaged logs export what is readable (see ``mcap_log.LogReader``).
+    Damaged logs export what is readable (see ``io.bag.LogReader``).
     """
     reader = LogReader(path, remap=remap)
     rec = new_stream(application_id, rrd_path, blueprint())
@@ -255,7 +255,7 @@ def log_recording(path, rrd_path, *, remap=None, spectrum_periods=64,
             name = streams.stream_name(m.topic)
             if streams.TOPIC_TYPES.get(name) == m.type_name:
                 try:
-                    msg = decode(m.type_name, m.data)
+                    msg = decode_message(m)
                     logger.log(name, msg)
                 except (ValueError, TypeError, ImportError) as exc:
                     reader.report.problem(f'{m.topic} at {m.log_time_ns} ns not logged: {exc}')

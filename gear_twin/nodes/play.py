@@ -16,7 +16,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from ..io.mcap_log import LogReader, message_class
+from ..io.bag import LogReader, message_class
 
 
 def _qos(metadata):

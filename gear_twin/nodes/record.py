@@ -2,7 +2,7 @@
 ``gear_recorder``: records the gear topics to MCAP, serialized, the way ``ros2 bag record`` does.
 
 Subscriptions take the CDR bytes as they arrive (``raw=True``; nothing is decoded) and hand them
-to ``gear_twin.io.mcap_log.McapLogWriter``: log time = this node's clock at arrival, publish
+to ``gear_twin.io.bag.McapLogWriter``: log time = this node's clock at arrival, publish
 time = the publisher's source timestamp. Topics are discovered every ``discovery_interval_s``;
 a topic is subscribed once it has publishers, with their QoS (reliable / transient_local only
 when every publisher offers it, as rosbag2 does), so latched topics (/gear/params,
@@ -36,8 +36,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..core import streams
-from ..io.mcap_log import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S, McapLogWriter, \
-    message_class
+from ..io.bag import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S, McapLogWriter, message_class
 
 DEFAULT_PREFIXES = ('/gear/',)
 DEFAULT_TOPICS = (streams.DIAGNOSTICS_TOPIC,)

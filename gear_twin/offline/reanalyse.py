@@ -11,12 +11,15 @@ simulated physical seconds (nondimensional t / omega_n, omega_n from ``/gear/par
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 import json
+import math
 import time
+
+import numpy as np
 
 from ..core import streams
 from ..core.params import GearParams
 from ..core.window import WindowTracker
-from ..io.mcap_log import LogReader, decode, decode_batch
+from ..io.bag import decode_batch, decode_message, LogReader
 
 
 @dataclass
@@ -43,12 +46,13 @@ class ReplayResult:
     timeline: list
     windows: int
     resets: list
-    report: object            # io.mcap_log.ReadReport
+    report: object            # io.bag.ReadReport
     sim_seconds: float        # simulated physical time covered by /gear/state
     log_seconds: float        # recorded wall-clock span
     wall_seconds: float       # time this analysis took
     live_windows: dict        # window end t -> regime, from the recorded /gear/regime messages
     offline_windows: dict     # window end t -> regime, from this analysis
+    state_rows: int = 0       # /gear/state rows analysed
 
     def window_agreement(self):
         """Return (windows found both live and offline, of which with the same regime)."""
@@ -60,42 +64,109 @@ class ReplayResult:
                 for s in self.timeline]
 
 
+def _int_field(info, name):
+    value = info.get(name)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f'{name} must be a positive integer, got {value!r}')
+    return value
+
+
+def _params_announcement(text):
+    """Return the tracker's arguments and omega_n from a /gear/params JSON text; ValueError."""
+    try:
+        info = json.loads(text)
+    except ValueError as exc:
+        raise ValueError(f'not JSON ({exc})') from None
+    if not isinstance(info, dict):
+        raise ValueError(f'not a JSON object but {type(info).__name__}')
+    if 'params' not in info:
+        raise ValueError('no "params" in it')
+    params = GearParams.from_dict(info['params'])
+    steps, samples = _int_field(info, 'steps_per_period'), _int_field(info, 'samples_per_period')
+    if steps % samples:
+        raise ValueError(f'samples_per_period {samples} does not divide steps_per_period '
+                         f'{steps}')
+    since = info.get('since_cycle', 0.0)
+    omega_n = info.get('omega_n_rad_s')
+    for name, value in (('since_cycle', since), ('omega_n_rad_s', omega_n)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                  or not math.isfinite(value)):
+            raise ValueError(f'{name} must be a finite number, got {value!r}')
+    if omega_n is not None and omega_n <= 0:
+        raise ValueError(f'omega_n_rad_s must be > 0, got {omega_n!r}')
+    return (params, steps, samples, info.get('epoch'), float(since)), omega_n
+
+
 def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=None,
            namespace='/'):
-    """Re-analyse the log at ``path`` (bare .mcap or rosbag2 directory); see the module doc."""
+    """
+    Re-analyse the log at ``path`` (bare .mcap or rosbag2 directory); see the module doc.
+
+    What does not fit is left out and said in ``report`` (each line names the file): a topic
+    recorded with another type than ``streams.TOPIC_TYPES`` gives it, messages that do not
+    decode, /gear/params announcements that do not validate, /gear/state rows holding NaN or inf,
+    rows before the first parameters. ``ReplayResult.state_rows`` counts the rows analysed.
+    """
     t0 = time.perf_counter()
-    state_topic, params_topic, regime_topic = (
-        streams.resolve(name, namespace)
-        for name in (streams.STATE_TOPIC, streams.PARAMS_TOPIC, streams.REGIME_TOPIC))
-    reader = LogReader(path, topics={state_topic, params_topic, regime_topic}, remap=remap)
+    topics = {streams.resolve(name, namespace): name
+              for name in (streams.STATE_TOPIC, streams.PARAMS_TOPIC, streams.REGIME_TOPIC)}
+    state_topic, params_topic, regime_topic = topics
+    reader = LogReader(path, topics=set(topics), remap=remap)
+    report = reader.report
     tracker = WindowTracker(window_periods, hop_periods, hysteresis_windows)
     omega_n = None
     events, live = [], {}
     first_log = last_log = None
     t_first = t_last = None
+    wrong_type = Counter()                  # (topic, recorded type) -> messages skipped
+    rows_total = rows_bad = bad_messages = rows_early = rows_used = 0
     for msg in reader:
         first_log = msg.log_time_ns if first_log is None else first_log
         last_log = msg.log_time_ns
+        want = streams.TOPIC_TYPES[topics[msg.topic]]
+        if msg.type_name != want:
+            wrong_type[msg.topic, msg.type_name] += 1
+            continue
         try:
             if msg.topic == params_topic:
-                info = json.loads(decode(msg.type_name, msg.data).data)
-                tracker.set_params(GearParams.from_dict(info['params']), info['steps_per_period'],
-                                   info['samples_per_period'], info.get('epoch'),
-                                   info.get('since_cycle', 0.0))
-                omega_n = info.get('omega_n_rad_s', omega_n)
+                args, omega = _params_announcement(decode_message(msg).data)
+                tracker.set_params(*args)
+                omega_n = omega if omega is not None else omega_n
             elif msg.topic == state_topic:
-                channels, rows = decode_batch(msg.data)
+                channels, rows = decode_batch(msg)
                 rows = streams.STATE.take(channels, rows)
-                if rows.shape[0]:
-                    t_first = rows[0, 0] if t_first is None else t_first
-                    t_last = rows[-1, 0]
+                rows_total += rows.shape[0]
+                finite = np.isfinite(rows).all(axis=1)
+                if not finite.all():
+                    rows_bad += int((~finite).sum())
+                    bad_messages += 1
+                    rows = rows[finite]
+                if not rows.shape[0]:
+                    continue
+                if tracker.params is None:
+                    rows_early += rows.shape[0]
+                    continue
+                rows_used += rows.shape[0]
+                t_first = rows[0, 0] if t_first is None else t_first
+                t_last = rows[-1, 0]
                 events.extend(tracker.add(rows))
-            elif msg.topic == regime_topic:
-                values = {kv.key: kv.value for kv in decode(msg.type_name, msg.data).values}
+            else:
+                values = {kv.key: kv.value for kv in decode_message(msg).values}
                 if 't_end' in values and 'window_regime' in values:
                     live[float(values['t_end'])] = values['window_regime']
-        except (ValueError, KeyError, TypeError) as exc:
-            reader.report.problem(f'{msg.topic} at {msg.log_time_ns} ns: unreadable ({exc})')
+        except (ValueError, KeyError, TypeError, AttributeError, ArithmeticError) as exc:
+            report.problem(f'{path}: {msg.topic} at log time {msg.log_time_ns} ns left out: '
+                           f'{exc}', kind=f'{msg.topic} messages left out')
+    for (topic, type_name), n in wrong_type.items():
+        report.problem(f'{path}: {n} {topic} message(s) recorded as {type_name or "untyped"}, '
+                       f'not {streams.TOPIC_TYPES[topics[topic]]}: skipped')
+    if rows_bad:
+        report.problem(f'{path}: {rows_bad} of {rows_total} {state_topic} rows (in '
+                       f'{bad_messages} message(s)) hold NaN or inf: left out of the analysis')
+    if not rows_used:                       # rows before the first params: as the monitor
+        report.problem(f'{path}: no {state_topic} rows to analyse' + (
+            f' ({rows_early} rows, but no valid {params_topic} before them)' if rows_early
+            else ''))
     scale = 1.0 / omega_n if omega_n else 1.0
     timeline = []
     for e in events:
@@ -120,7 +191,7 @@ def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=
         sim_seconds=float((t_last - t_first) * scale) if t_first is not None else 0.0,
         log_seconds=(last_log - first_log) * 1e-9 if first_log is not None else 0.0,
         wall_seconds=time.perf_counter() - t0, live_windows=live,
-        offline_windows={e.t_end: e.result.regime for e in events})
+        offline_windows={e.t_end: e.result.regime for e in events}, state_rows=rows_used)
 
 
 def format_table(result):

@@ -1,0 +1,80 @@
+"""
+Decoding recorded CDR without rclpy: mcap_ros2's decoder, driven by the recorded definitions.
+
+A recording carries each type's full ``ros2msg`` definition (its schema), so a message decodes
+with mcap_ros2 (``DecoderFactory``) even when the package that defined the type is not installed
+(logs from other systems). Without a recorded definition the installed one is used
+(``rostypes.message_definition``). Decoded messages are plain objects with the ROS field names
+(arrays as lists). Anything that does not decode is a ``DecodeError`` naming the type.
+"""
+
+import functools
+import itertools
+
+from mcap.records import Schema
+from mcap_ros2.decoder import DecoderFactory
+
+from ...core import streams
+from ..batch import read_batch
+from .rostypes import message_definition
+
+_FACTORY = DecoderFactory()
+_IDS = itertools.count(1)
+
+
+class DecodeError(ValueError):
+    """A message that does not decode as its type (bad bytes, unknown or broken definition)."""
+
+
+@functools.lru_cache(maxsize=256)
+def _decoder(type_name, definition):
+    if not definition:
+        raise DecodeError(f'{type_name or "(no type)"}: no definition recorded or installed')
+    schema = Schema(id=next(_IDS), name=type_name, encoding='ros2msg', data=definition)
+    try:
+        return _FACTORY.decoder_for('cdr', schema)
+    except Exception as exc:   # noqa: B902 - a broken recorded definition, whatever it raises
+        raise DecodeError(f'{type_name}: definition does not parse ({exc})') from None
+
+
+def decode(type_name, data, definition=None):
+    """
+    Return the message of ``type_name`` in CDR ``data``.
+
+    ``definition``: the ``ros2msg`` text (bytes or str) to decode with; default the installed
+    type's. DecodeError (a ValueError) when it does not decode.
+    """
+    if definition is None:
+        definition = message_definition(type_name).encode()
+    elif isinstance(definition, str):
+        definition = definition.encode()
+    decoder = _decoder(type_name, bytes(definition))
+    try:
+        return decoder(bytes(data))
+    except Exception as exc:   # noqa: B902 - malformed bytes raise anything in a CDR parser
+        raise DecodeError(f'{type_name}: {len(data)} bytes do not decode '
+                          f'({exc.__class__.__name__}: {exc})') from None
+
+
+def decode_message(raw):
+    """Decode a ``RawMessage`` with its recorded definition (installed one if none recorded)."""
+    if raw.encoding != 'cdr':
+        raise DecodeError(f'{raw.topic}: message encoding {raw.encoding!r}, not cdr')
+    schema = raw.schema
+    definition = schema.data if schema is not None and schema.encoding == 'ros2msg' \
+        and schema.data else None
+    return decode(raw.type_name, raw.data, definition)
+
+
+def decode_batch(raw):
+    """
+    Return (channel names, rows) of a batch ``std_msgs/msg/Float64MultiArray``.
+
+    ``raw``: a ``RawMessage`` (its recorded type must be the batch type) or CDR bytes.
+    """
+    if isinstance(raw, (bytes, bytearray, memoryview)):
+        return read_batch(decode(streams.BATCH_TYPE, raw))
+    if raw.type_name != streams.BATCH_TYPE:
+        raise DecodeError(f'{raw.topic} is {raw.type_name or "untyped"}, not '
+                          f'{streams.BATCH_TYPE}')
+    return read_batch(decode_message(raw))

@@ -83,3 +83,27 @@ def solve(p, z0, t_eval, rtol=1e-12, atol=1e-13, method='DOP853'):
             z = z + 1e-11 * np.asarray(rhs(t, z, p))
             t = t + 1e-11
     return out
+
+
+def floquet_exponents(p, z, eps=1e-6):
+    """
+    Return the Floquet exponents (largest first) of the period-1 orbit through z (near it).
+
+    Newton on the Poincare map P(z) = z computed with ``solve`` (DOP853, located kinks); the
+    monodromy matrix from central differences of P; exponents ln |mu| / T per unit time.
+    Returns (exponents (6,), the orbit's section point).
+    """
+    import numpy as np
+    T = 2 * math.pi / p.omega
+    z = np.asarray(z, dtype=float)
+    for _ in range(8):
+        Z = np.concatenate([z[:, None], z[:, None] + eps * np.eye(6),
+                            z[:, None] - eps * np.eye(6)], axis=1)
+        out = np.stack([solve(p, Z[:, j], [T])[0] for j in range(13)], axis=1)
+        monodromy = (out[:, 1:7] - out[:, 7:13]) / (2 * eps)
+        dz = np.linalg.solve(monodromy - np.eye(6), z - out[:, 0])
+        z = z + dz
+        if np.max(np.abs(dz)) < 1e-11:
+            break
+    mu = np.sort(np.abs(np.linalg.eigvals(monodromy)))[::-1]
+    return np.log(mu) / T, z

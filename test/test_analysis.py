@@ -86,6 +86,29 @@ def test_classifier_rule():
         classify(_ind(lle=0.1, zero_one=0.1)).confidence
 
 
+def test_zero_rule_reads_the_uncertainty_between_the_floquet_marks():
+    """
+    Zero band = 3 standard errors, clipped to [0.1 zeta11, zeta11] = [0.001, 0.01].
+
+    A well-resolved 0.002 is positive, the same value with a 0.001 standard error is zero; a
+    0.05 +- 0.03 (a short chaotic record) is positive, not a torus; without a standard error the
+    fixed 0.003 band applies; a periodic orbit's -0.01 is never zero.
+    """
+    assert classify(_ind(lle=0.002, lle_stderr=1e-5, lle2_stderr=1e-5)).regime == 'chaotic'
+    assert classify(_ind(lle=0.002, lle_stderr=1e-3, lle2_stderr=1e-5)).regime == \
+        'quasi-periodic'
+    assert classify(_ind(lle=0.0005, lle_stderr=1e-5, lle2_stderr=1e-5)).regime == \
+        'quasi-periodic'
+    assert classify(_ind(lle=0.05, lle_stderr=0.03, lle2_stderr=1e-4)).regime == 'chaotic'
+    assert classify(_ind(lle=0.002)).regime == 'quasi-periodic'          # 0.003 band
+    assert classify(_ind(lle=0.004)).regime == 'chaotic'
+    slow = classify(_ind(lle=-0.01, lle2=-0.0101, lle_stderr=1e-5, lle2_stderr=1e-5))
+    assert slow.regime == 'periodic' and slow.period is None
+    torus_like = _ind(lle=0.0, lle2=-0.0005, lle_stderr=1e-5, lle2_stderr=1e-5)
+    assert classify(torus_like).regime != 'quasi-periodic'   # two zero exponents: not a torus
+    assert _ind(lle_stderr=1.0).zero_bands()[0] == pytest.approx(0.01)
+
+
 def test_rosenstein_on_the_henon_map():
     """
     Read lambda_1 of the Henon map from its x series alone (published 0.419).

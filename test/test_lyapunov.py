@@ -106,21 +106,6 @@ def test_block_standard_error_is_calibrated_on_the_henon_map():
     assert np.isnan(block_exponents(g[:300], 1.0, 100).stderr[0])   # too few blocks
 
 
-def _floquet_exponent(p, z, eps=1e-6):
-    """Return the largest Floquet exponent of the period-1 orbit near z from DOP853."""
-    T = 2 * np.pi / p.omega
-    for _ in range(6):
-        Z = np.concatenate([z[:, None], z[:, None] + eps * np.eye(6),
-                            z[:, None] - eps * np.eye(6)], axis=1)
-        out = np.stack([reference_model.solve(p, Z[:, j], [T])[0] for j in range(13)], axis=1)
-        monodromy = (out[:, 1:7] - out[:, 7:13]) / (2 * eps)
-        dz = np.linalg.solve(monodromy - np.eye(6), z - out[:, 0])
-        z = z + dz
-        if np.max(np.abs(dz)) < 1e-11:
-            break
-    return np.log(np.max(np.abs(np.linalg.eigvals(monodromy)))) / T
-
-
 @pytest.mark.parametrize('omega', [2.74, 3.0])
 def test_default_exponent_matches_the_floquet_exponent_of_a_periodic_orbit(omega):
     """
@@ -132,7 +117,7 @@ def test_default_exponent_matches_the_floquet_exponent_of_a_periodic_orbit(omega
     p = preset().with_changes(omega=omega)
     (res,) = analyse_points([p])
     assert (res.regime, res.period, res.settled) == ('periodic', 1, True)
-    floquet = _floquet_exponent(p, res.final_state)
+    floquet = reference_model.floquet_exponents(p, res.final_state)[0][0]
     assert res.lle == pytest.approx(floquet, rel=0.03)
     assert res.lle_stderr < 0.03 * abs(floquet)
     assert floquet == pytest.approx(-p.zeta11, rel=0.05)   # the bearing modes

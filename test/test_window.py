@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import reference_model
 
 from gear_twin.core.presets import preset
 from gear_twin.core.stepper import GearStepper
@@ -123,3 +124,51 @@ def test_data_mode_tracker_gives_the_same_windows_as_the_twin_grid():
     assert len(ev_twin) == 3
     assert [e.t_end for e in ev_twin] == [e.t_end for e in ev_data]
     assert all(e.result.regime in ('chaotic', 'intermittent') for e in ev_data)
+
+
+def test_stream_exponent_is_negative_on_the_period_1_branch_next_to_period_doubling():
+    """
+    omega 2.728, on the period-1 branch 5e-4 above the period-doubling point (2.72755).
+
+    Windows that restart the tangent vectors from the same seed read lambda_1 = +0.0039 there
+    (the issue's false positive); carried along the stream, every window reads negative and
+    agrees with the Floquet exponent of the orbit (DOP853 monodromy) within 3 standard errors.
+    Measured: -0.0019 .. -0.0029 with standard errors 0.0004 .. 0.0017, Floquet -0.0024.
+    """
+    from gear_twin.core.window import WindowTracker
+    p = preset().with_changes(omega=2.728)
+    rows = _rows(p, 260, transient=3000)
+    tracker = WindowTracker(window_periods=64, hop_periods=16)
+    tracker.set_params(p, 256, 8, epoch=0)
+    events = tracker.add(rows)
+    assert len(events) >= 10
+    floquet = reference_model.floquet_exponents(p, rows[-1, 1:7])[0][0]
+    assert -0.004 < floquet < 0
+    for e in events:
+        assert (e.result.regime, e.result.period) == ('periodic', 1)
+        assert e.result.lle < 0
+        assert abs(e.result.lle - floquet) < 3 * e.result.lle_stderr + 2e-4
+        fresh = analyse_window(p, 256, e.rows[:, 1:7], e.rows[:, 7])
+        assert fresh.lle > 0 > e.result.lle          # the restart bias this replaces
+
+
+def test_tracker_integrates_each_received_batch_in_one_compiled_call():
+    """The monitor's shadow: one kernel call per received batch, however many section samples."""
+    from gear_twin.core.window import WindowTracker
+    p = preset().with_changes(omega=3.0)
+    rows = _rows(p, 60)
+    tracker = WindowTracker(window_periods=30, hop_periods=10)
+    tracker.set_params(p, 256, 8, epoch=0)
+    calls = []
+    advance = tracker._shadow.advance
+
+    def counting(*args, **kwargs):
+        calls.append(args[0])
+        return advance(*args, **kwargs)
+
+    tracker._shadow.advance = counting
+    for batch in np.array_split(rows, 6):
+        before = len(calls)
+        tracker.add(batch)
+        assert len(calls) - before == 1
+    assert sum(calls) == 60 * 256                  # every period once: 61 samples, 60 periods

@@ -17,15 +17,18 @@ The rule (exponents per unit of nondimensional time):
    period None and low confidence.
 
 The zero rule. An exponent counts as zero when it lies within its zero band,
-band_i = max(ZERO_SIGMAS * stderr_i, zero_floor): three block-statistics standard errors (a
-finite-time exponent is only known to its uncertainty), but never narrower than the floor. The
-floor comes from the model's Floquet structure: the bearing modes decay at about -zeta11 (every
-periodic orbit of the seed shows lambda_1 = -0.0100 = -zeta11, Floquet exponent of its
-monodromy matrix), and on a torus lambda_1 = 0 with lambda_2 near -zeta11; the floor is
-ZERO_FLOOR_FRACTION of the bearing decay rate (0.001 for the seed), so that an exponent at the
-bearing decay is never zero, and a zero one with a tiny standard error (a long record) is not
-called chaotic for 1e-4. Without a standard error (too short a record for MIN_BLOCKS blocks) the
-band is LLE_ZERO_BAND (0.003). A time-series estimate passes its own fixed band.
+band_i = clip(ZERO_SIGMAS * stderr_i, zero_floor, bearing decay rate): three block-statistics
+standard errors (a finite-time exponent is only known to its uncertainty), kept between two
+marks of the model's Floquet structure. The bearing modes decay at about -zeta11 (every periodic
+orbit of the seed shows lambda_1 = -0.0100 = -zeta11, the Floquet exponent of its monodromy
+matrix), and on a torus lambda_1 = 0 with lambda_2 near -zeta11. The floor is
+ZERO_FLOOR_FRACTION of the bearing decay rate min(zeta11, zeta22) (0.001 for the seed): a zero
+exponent with a tiny standard error (a long record) is not called chaotic for 1e-4. The cap is
+the decay rate itself (0.01): a record too short to resolve its exponent (a 200-period chaotic
+record reads 0.07 +- 0.03) is not called a torus for that; the classifier reads the estimate
+against the bearing decay then, and the confidence reports the weak significance. Without a
+standard error (too short a record for MIN_BLOCKS blocks) the band is LLE_ZERO_BAND (0.003).
+A time-series estimate passes its own fixed band.
 The 0-1 test K (~0 regular, ~1 chaotic; computed from >= ZERO_ONE_MIN_SAMPLES section samples,
 else unknown) and the margins of lambda_1 from the band set the confidence; where K contradicts
 the exponent, confidence drops.
@@ -68,7 +71,8 @@ class Indicators:
 
     def zero_bands(self):
         """Return (band_1, band_2): the zero bands of lambda_1 and lambda_2 (module docstring)."""
-        return tuple(max(ZERO_SIGMAS * e, self.zero_floor) if math.isfinite(e)
+        cap = self.zero_floor / ZERO_FLOOR_FRACTION
+        return tuple(min(max(ZERO_SIGMAS * e, self.zero_floor), cap) if math.isfinite(e)
                      else LLE_ZERO_BAND for e in (self.lle_stderr, self.lle2_stderr))
 
 
@@ -114,7 +118,8 @@ def classify(ind, zero_band=None):
                       f'Poincare section repeats every {ind.period} periods, '
                       f'lambda1 = {ind.lle:.4g}{pm}')
     if ind.lle > band:
-        strength = min(1.0, ind.lle / (3 * band))
+        sigma = ind.lle_stderr if math.isfinite(ind.lle_stderr) else 0.0
+        strength = min(1.0, ind.lle / (3 * max(band, ZERO_SIGMAS * sigma)))
         conf = round(0.5 * strength + 0.5 * _agreement(ind.zero_one, True), 3)
         if 0.25 <= ind.laminar_fraction <= 0.95 and ind.mean_laminar_run >= MIN_LAMINAR_RUN:
             return Regime('intermittent', None, conf,

@@ -16,6 +16,15 @@ is the model's one-period-ahead prediction of z_{k+1}; its gap to the received z
 twin residual (zero to rounding when plant and model agree, because the sim runs the same kernel
 at the same phase). Re-seeding every period keeps the tangent vectors on the received orbit even
 in chaos, where one shadow run over the whole window would leave it after a few periods.
+
+Along a stream (``WindowTracker``) the tangent vectors are carried across windows: every period
+of the stream is integrated once, when the sample ending it arrives (one compiled call per
+received batch, ``GearStepper.shadow``), its log growth and prediction kept; a window's exponent
+is the mean growth over its periods, an unbiased finite-time estimate with a block-statistics
+standard error. Restarting the vectors from the same seed at every window (as a standalone
+``window_exponents`` must) biased every window's lambda_1 up by the vectors' alignment
+transient (+0.0039 on a stable period-1 orbit near the period-doubling point); the stream's
+vectors go through STREAM_TANGENT_TRANSIENT periods once, after each restart of the stream.
 """
 
 from dataclasses import dataclass, field
@@ -24,13 +33,17 @@ import math
 import numpy as np
 
 from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD
-from .lyapunov import rosenstein_lle
+from .lyapunov import block_exponents, rosenstein_lle
 from . import streams
-from .regime import classify, indicators_from_section
+from .regime import classify, indicators_from_section, zero_floor
 from .stepper import GearStepper
 
 MIN_WINDOW_PERIODS = 20
 """Fewest section samples a window may hold: the 0-1 test and period tests need 20."""
+WINDOW_BLOCK_PERIODS = 4
+"""Block length of a window exponent's standard error (16 blocks in a 64-period window)."""
+STREAM_TANGENT_TRANSIENT = 16
+"""Periods of a stream's growth not counted after its tangent vectors (re)start."""
 
 
 def section_indices(cycles, tol=1e-9):
@@ -49,6 +62,29 @@ class WindowExponents:
     log_growth: np.ndarray = field(repr=False)   # (n_periods, 3) per-period log growths
     predicted: np.ndarray = field(repr=False)    # (n_periods, 6) predicted z_{k+1}
     residual: np.ndarray = field(repr=False)     # (n_periods,) |predicted - received| (inf-norm)
+    lle_stderr: float = float('nan')             # block-statistics standard errors
+    lle2_stderr: float = float('nan')
+
+
+def exponents_from_growth(growth, durations, predicted, received):
+    """
+    Return WindowExponents from per-period log growths (NaN rows: not counted).
+
+    ``growth`` (n, 3), ``durations`` (n,) each period's length, ``predicted`` and ``received``
+    (n, 6) the one-period predictions and the samples they predict.
+    """
+    growth = np.asarray(growth, dtype=float)
+    ok = np.all(np.isfinite(growth), axis=1)
+    total = float(np.sum(np.asarray(durations)[ok]))
+    if not ok.any() or total <= 0:
+        lle = lle2 = lle_mesh = err1 = err2 = float('nan')
+    else:
+        lle, lle2, lle_mesh = growth[ok].sum(axis=0) / total
+        est = block_exponents(growth[ok], total / ok.sum(), WINDOW_BLOCK_PERIODS)
+        err1, err2 = float(est.stderr[0]), float(est.stderr[1])
+    residual = np.max(np.abs(np.asarray(predicted) - np.asarray(received)), axis=1)
+    return WindowExponents(float(lle), float(lle2), float(lle_mesh), growth,
+                           np.asarray(predicted), residual, err1, err2)
 
 
 def window_exponents(params, steps_per_period, section, first_cycle, stepper=None):
@@ -87,10 +123,8 @@ def window_exponents(params, steps_per_period, section, first_cycle, stepper=Non
         predicted[k:end] = res.records[:, :, 0]
         k = end
     stepper.disable_tangent()
-    duration = sum(2.0 * np.pi / p.omega for p in per_period)
-    lle, lle2, lle_mesh = growth.sum(axis=0) / duration
-    residual = np.max(np.abs(predicted - section[1:]), axis=1)
-    return WindowExponents(float(lle), float(lle2), float(lle_mesh), growth, predicted, residual)
+    durations = np.array([2.0 * np.pi / p.omega for p in per_period])
+    return exponents_from_growth(growth, durations, predicted, section[1:])
 
 
 @dataclass
@@ -108,21 +142,27 @@ class WindowResult:
     n_periods: int
     scale: float
     residual: np.ndarray = field(repr=False)     # (n_periods,) one-period prediction gaps
+    lle_stderr: float = float('nan')
+    lle2_stderr: float = float('nan')
 
     def summary(self):
         return {'regime': self.regime, 'period': self.period, 'lle': self.lle,
-                'lle2': self.lle2, 'lle_mesh': self.lle_mesh, 'zero_one': self.zero_one,
-                'confidence': self.confidence, 'window_periods': self.n_periods}
+                'lle_stderr': self.lle_stderr, 'lle2': self.lle2,
+                'lle2_stderr': self.lle2_stderr, 'lle_mesh': self.lle_mesh,
+                'zero_one': self.zero_one, 'confidence': self.confidence,
+                'window_periods': self.n_periods}
 
 
 def analyse_window(params, steps_per_period, states, cycles, period_rtol=DEFAULT_PERIOD_RTOL,
-                   max_period=MAX_PERIOD, stepper=None):
+                   max_period=MAX_PERIOD, stepper=None, exponents=None):
     """
     Classify a window of received samples: exponents along it, Poincare period, 0-1 test.
 
     ``states`` (n, 6) and ``cycles`` (n,): consecutive samples (any number per period, integer
     cycles on the section); ``params`` as in ``window_exponents``. The attractor scale for the
-    period test is the window's z5 range.
+    period test is the window's z5 range. ``exponents``: the window's WindowExponents when the
+    caller has them (a stream's carried tangent vectors, ``WindowTracker``); else they are
+    computed by ``window_exponents`` with vectors started afresh.
     Raises ValueError when the window holds fewer than MIN_WINDOW_PERIODS + 1 section samples.
     """
     states = np.asarray(states, dtype=float)
@@ -132,17 +172,20 @@ def analyse_window(params, steps_per_period, states, cycles, period_rtol=DEFAULT
                          f'got {idx.size}')
     section = states[idx]
     first_cycle = int(round(float(np.asarray(cycles)[idx[0]])))
-    exps = window_exponents(params, steps_per_period, section, first_cycle, stepper)
+    exps = exponents if exponents is not None else \
+        window_exponents(params, steps_per_period, section, first_cycle, stepper)
     lo, hi = idx[0], idx[-1] + 1
     scale = float(np.ptp(states[lo:hi, 4]))
     lle, lle2 = exps.lle, exps.lle2
     if not (np.all(np.isfinite(section)) and math.isfinite(lle)):
         lle = lle2 = float('nan')
-    ind = indicators_from_section(section[:, 4:6], scale, lle, lle2, period_rtol, max_period)
+    first = params[0] if isinstance(params, (list, tuple)) else params
+    ind = indicators_from_section(section[:, 4:6], scale, lle, lle2, period_rtol, max_period,
+                                  exps.lle_stderr, exps.lle2_stderr, zero_floor(first))
     reg = classify(ind)
     return WindowResult(reg.regime, reg.period, reg.confidence, reg.reason, float(lle),
                         float(lle2), exps.lle_mesh, float(ind.zero_one), int(idx.size - 1),
-                        scale, exps.residual)
+                        scale, exps.residual, exps.lle_stderr, exps.lle2_stderr)
 
 
 DATA_LLE_ZERO_BAND = 0.03
@@ -219,7 +262,8 @@ class WindowTracker:
     monitor gave. The window restarts on a new parameter epoch and when the stream is not
     continuous (cycle step other than 1 / samples_per_period, or time not increasing);
     ``resets`` lists the reasons. An alert changes only after ``hysteresis_windows``
-    consecutive windows agree.
+    consecutive windows agree. In 'twin' mode the shadow model's tangent vectors are carried
+    along the stream across windows (module docstring); they restart with the window.
     """
 
     def __init__(self, window_periods=64, hop_periods=16, hysteresis_windows=2,
@@ -252,6 +296,11 @@ class WindowTracker:
     def _clear(self):
         self._rows = np.empty((0, len(self.layout)))
         self._last_end = None
+        self._periods = {}          # section cycle k -> (log growth (3,), prediction (6,), length)
+        self._done_cycle = None     # the last section cycle whose period was integrated
+        self._stream_start = None   # where the stream's tangent vectors (re)started
+        if self._shadow is not None:
+            self._shadow.disable_tangent()
 
     def reset(self, why, clear_alert=False):
         """Empty the window (and forget the alert with ``clear_alert``); record why."""
@@ -306,6 +355,8 @@ class WindowTracker:
             self._rows = joined[j + 1:]
         else:
             self._rows = np.concatenate([self._rows, rows])
+        if self.mode == 'twin':
+            self._follow_stream()
         events = []
         while self._rows[-1, self._cycle] >= self._next_due() - CYCLE_TOL:
             event = self._next_window()
@@ -316,6 +367,44 @@ class WindowTracker:
         if self._rows.shape[0] > 2 * keep:
             self._rows = self._rows[-keep:]
         return events
+
+    def _follow_stream(self):
+        """
+        Integrate every period of the stream whose end sample has arrived, once.
+
+        One compiled call per run of periods with equal parameters (``GearStepper.shadow``):
+        re-seeded at each section sample, tangent vectors carried on from the previous period.
+        """
+        sec = section_indices(self._rows[:, self._cycle])
+        if sec.size < 2:
+            return
+        cycles = np.round(self._rows[sec, self._cycle]).astype(np.int64)
+        start = 0 if self._done_cycle is None else int(np.searchsorted(cycles,
+                                                                       self._done_cycle + 1))
+        todo = np.arange(start, sec.size - 1)
+        if todo.size == 0:
+            return
+        z = streams.STATE['z1'], streams.STATE['z6'] + 1
+        params = [self._params_at(self._rows[sec[i + 1]]) for i in todo]
+        j = 0
+        while j < todo.size:
+            end = j + 1
+            while end < todo.size and params[end] is params[j]:
+                end += 1
+            if params[j] is not self._shadow.params:
+                self._shadow.set_params(params[j])
+            if not self._shadow.Q.shape[0]:
+                self._stream_start = int(cycles[todo[j]])
+            states = self._rows[sec[todo[j:end]], z[0]:z[1]]
+            predicted, growth = self._shadow.shadow(states, cycles[todo[j]])
+            for n, i in enumerate(todo[j:end]):
+                k = int(cycles[i])
+                g = growth[n].copy()
+                if k < self._stream_start + STREAM_TANGENT_TRANSIENT:
+                    g[:] = np.nan                   # the vectors' alignment transient
+                self._periods[k] = (g, predicted[n].copy(), 2.0 * np.pi / params[j].omega)
+            j = end
+        self._done_cycle = int(cycles[todo[-1]])
 
     def _next_due(self):
         """Return the section cycle at which the next window ends."""
@@ -350,9 +439,17 @@ class WindowTracker:
         if self.mode == 'twin':
             per_period = [self._params_at(row) for row in self._rows[sec[end - W + 1:end + 1]]]
             z = window[:, streams.STATE['z1']:streams.STATE['z6'] + 1]
+            ks = range(int(cycles[end - W]), int(cycles[end]))
+            growth, predicted, durations = (np.array(a) for a in
+                                            zip(*(self._periods[k] for k in ks)))
+            received = z[sec[end - W + 1:end + 1] - sec[end - W]]
+            exps = exponents_from_growth(growth, durations, predicted, received)
+            oldest = int(cycles[end]) + self.hop_periods - W    # what later windows need
+            for k in [k for k in self._periods if k < oldest]:
+                del self._periods[k]
             result = analyse_window(per_period, self.steps_per_period, z,
                                     window[:, self._cycle], self.period_rtol, self.max_period,
-                                    stepper=self._shadow)
+                                    exponents=exps)
         else:
             result = analyse_series(window[:, streams.SERIES['z5']], window[:, self._cycle],
                                     self.samples_per_period,

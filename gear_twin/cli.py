@@ -360,12 +360,12 @@ def run_replay(args):
     try:
         result = replay(args.log, args.window_periods, args.hop_periods,
                         args.hysteresis_windows, remap=remap)
+        write_outputs(result, args.csv, args.out_json)
+        if args.rerun:
+            from .io.rerun_log import log_recording
+            log_recording(args.log, args.rerun, remap=remap)
     except OSError as exc:
         raise ValueError(f'{exc.filename or args.log}: {exc.strerror or exc}') from None
-    write_outputs(result, args.csv, args.out_json)
-    if args.rerun:
-        from .io.rerun_log import log_recording
-        log_recording(args.log, args.rerun, remap=remap)
     if args.json:
         print(json.dumps(result.timeline_json()))
     else:

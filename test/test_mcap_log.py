@@ -395,8 +395,10 @@ def test_damaged_rosbag2_directories(tmp_path, messages):
     bag = tmp_path / 'bag'
     w, _ = write(bag, messages, split_size_bytes=20_000)
     (bag / 'metadata.yaml').write_text('rosbag2_bagfile_information: [unclosed\n')
+    (bag / 'odd.mcap').mkdir()                    # a directory named like a file: ignored
     got, report = read_log(bag)
     assert as_tuples(got) == expected(messages) and 'unreadable metadata' in str(report)
+    assert f'{bag / "metadata.yaml"}: unreadable' in str(report)
     shutil.rmtree(bag)
     w, _ = write(bag, messages, split_size_bytes=20_000)
     lost = w.files[1]

@@ -80,6 +80,11 @@ def test_replay_of_no_log_is_one_line_and_exit_2(tmp_path):
     assert proc.returncode == 2
     assert 'Traceback' not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert str(tmp_path / 'missing') in proc.stderr and 'no such file' in proc.stderr
+    if os.path.isdir(BAG):              # an output that cannot be written: one line, named
+        csv = tmp_path / 'no_such_dir' / 't.csv'
+        proc = _replay(BAG, '--csv', csv)
+        assert proc.returncode == 2 and 'Traceback' not in proc.stderr
+        assert str(csv) in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
 @pytest.mark.skipif(not os.path.isdir(BAG), reason='sample log missing')

@@ -135,7 +135,14 @@ class _File:
         self.channels = {}
         self.summary = None          # a usable summary: read through the index
         self.segments = None         # a scanned file: its chunks / loose runs
-        self.size = path.stat().st_size
+        try:
+            self.size = path.stat().st_size
+            with open(path, 'rb'):
+                pass
+        except OSError as exc:
+            report.problem(f'{path}: cannot be read ({exc.strerror or exc}), skipped')
+            self.segments = []
+            return
         if self.size == 0:
             report.problem(f'{path}: empty file')
             self.segments = []
@@ -359,7 +366,7 @@ class LogReader:
         for p in listed:
             if not p.exists():
                 self.report.problem(f'{p}: listed in metadata.yaml but missing')
-        found = sorted(path.glob('*.mcap'), key=_split_index)
+        found = sorted((p for p in path.glob('*.mcap') if p.is_file()), key=_split_index)
         extra = [p for p in found if p not in listed]
         if listed and extra:
             self.report.problem(f'{", ".join(p.name for p in extra)}: not listed in '

@@ -48,18 +48,23 @@ def reindex(path, output=None):
     writer = McapLogWriter(target, rosbag2=bag_dir,
                            name=path.name if bag_dir else None, **_WRITE_OPTIONS)
     try:
-        metadata, schemas = reader.channel_metadata(), reader.schemas()
-        for topic, type_name in reader.topics_and_types().items():
-            _declare(writer, topic, type_name, schemas[topic], metadata.get(topic, {}))
-        current = None
-        for source, msg in reader.messages_by_file():
-            if bag_dir and current is not None and source != current:
-                writer.split()
-            current = source
-            writer.write(msg.topic, msg.data, msg.log_time_ns, msg.publish_time_ns,
-                         msg.sequence)
-    finally:
-        written = writer.close()
+        try:
+            metadata, schemas = reader.channel_metadata(), reader.schemas()
+            for topic, type_name in reader.topics_and_types().items():
+                _declare(writer, topic, type_name, schemas[topic], metadata.get(topic, {}))
+            current = None
+            for source, msg in reader.messages_by_file():
+                if bag_dir and current is not None and source != current:
+                    writer.split()
+                current = source
+                writer.write(msg.topic, msg.data, msg.log_time_ns, msg.publish_time_ns,
+                             msg.sequence)
+        finally:
+            written = writer.close()
+    except BaseException:
+        if in_place:                          # the original stays; no half rewrite beside it
+            _remove(target)
+        raise
     report = reader.report
     if in_place:
         if not report.messages and not report.ok:

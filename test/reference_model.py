@@ -85,16 +85,16 @@ def solve(p, z0, t_eval, rtol=1e-12, atol=1e-13, method='DOP853'):
     return out
 
 
-def floquet_exponents(p, z, eps=1e-6):
+def floquet_exponents(p, z, eps=1e-6, periods=1):
     """
-    Return the Floquet exponents (largest first) of the period-1 orbit through z (near it).
+    Return the Floquet exponents (largest first) of the period-n orbit through z (near it).
 
-    Newton on the Poincare map P(z) = z computed with ``solve`` (DOP853, located kinks); the
-    monodromy matrix from central differences of P; exponents ln |mu| / T per unit time.
-    Returns (exponents (6,), the orbit's section point).
+    Newton on the n-th iterate of the Poincare map, P^n(z) = z, computed with ``solve``
+    (DOP853, located kinks); the monodromy matrix from central differences of P^n; exponents
+    ln |mu| / (n T) per unit time. Returns (exponents (6,), the orbit's section point).
     """
     import numpy as np
-    T = 2 * math.pi / p.omega
+    T = 2 * math.pi / p.omega * periods
     z = np.asarray(z, dtype=float)
     for _ in range(8):
         Z = np.concatenate([z[:, None], z[:, None] + eps * np.eye(6),

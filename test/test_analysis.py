@@ -86,6 +86,25 @@ def test_classifier_rule():
         classify(_ind(lle=0.1, zero_one=0.1)).confidence
 
 
+def test_settle_test_on_synthetic_sections():
+    """Periodic: settled; a geometric approach to a cycle: not yet; stationary chaos: settled."""
+    from gear_twin.core.analysis import settle_test
+    rng = np.random.default_rng(0)
+    cycle = rng.uniform(-1, 1, (3, 2))
+    periodic = np.tile(cycle, (400, 1))[:1000]
+    assert settle_test(periodic, 2.0, 100, 1000) == (True, 'period 3')
+    approach = periodic + 0.5 * np.exp(-0.003 * np.arange(1000))[:, None] * \
+        rng.standard_normal((1000, 2))
+    ok, why = settle_test(approach, 2.0, 100, 1000)
+    assert not ok and why.startswith('converging')
+    chaos = np.stack([_logistic(4.0, 1000), _logistic(4.0, 1000, x=0.7)], axis=1)
+    assert settle_test(chaos, 1.0, 100, 1000)[0]
+    assert not settle_test(chaos[:500], 1.0, 100, 1000)[0]          # watched too briefly
+    drift = chaos + np.linspace(0, 1, 1000)[:, None]
+    ok, why = settle_test(drift, 1.0, 100, 1000)
+    assert not ok and why.startswith('drifting')
+
+
 def test_zero_rule_reads_the_uncertainty_between_the_floquet_marks():
     """
     Zero band = 3 standard errors, clipped to [0.1 zeta11, zeta11] = [0.001, 0.01].

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gear_twin.core.presets import preset
-from gear_twin.core.study import StudySettings, analyse_points, sweep
+from gear_twin.core.study import StudySettings, analyse_attractors, analyse_points, sweep
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -31,10 +31,12 @@ def test_clear_points_of_the_seed_preset():
 
 def test_batch_equals_single_lane():
     p = preset()
-    settings = StudySettings(transient_periods=100, record_periods=40)
+    settings = StudySettings(transient_periods=100, record_periods=100)
     batch = analyse_points([p.with_changes(omega=w) for w in (2.5, 2.7, 2.9)], settings)
     (single,) = analyse_points([p.with_changes(omega=2.7)], settings)
-    assert np.allclose(batch[1].section, single.section, rtol=0, atol=1e-12)
+    assert np.array_equal(batch[1].section, single.section)     # bit-identical
+    assert (batch[1].regime, batch[1].lle, batch[1].lle_stderr) == \
+        (single.regime, single.lle, single.lle_stderr)
 
 
 def test_continuation_sweeps_carry_the_state():
@@ -95,3 +97,51 @@ def test_sweep_outputs(tmp_path):
         verify = subprocess.run([rerun, 'rrd', 'verify', str(tmp_path / 'sweep.rrd')],
                                 capture_output=True, text=True, timeout=120)
         assert verify.returncode == 0, verify.stdout + verify.stderr
+
+
+def test_settling_and_two_coexisting_attractors():
+    """
+    At omega 2.74 twelve seeded starts find the period-1 orbit and a coexisting period-3 one.
+
+    Both are attractors by an independent check: their Floquet exponents (DOP853 monodromy
+    matrix of one and of three periods) are all negative. Each start settled by the settle test
+    (period found) well before the maximum; the basin fractions add up to 1. Measured: period-1
+    8/12, period-3 2/12 (and chaotic transients from 2 starts that look settled after 1000).
+    """
+    import reference_model
+    p = preset().with_changes(omega=2.74)
+    (atts,) = analyse_attractors([p], 12)
+    assert sum(a.basin_fraction for a in atts) == pytest.approx(1.0)
+    periodic = {a.period: a for a in atts if a.regime == 'periodic' and a.period}
+    assert {1, 3} <= set(periodic)
+    assert atts[0].period == 1 and atts[0].basin_fraction >= 0.5   # the main branch
+    for n, a in periodic.items():
+        if n in (1, 3):
+            assert a.settled and a.example.settle_periods < StudySettings().transient_periods
+            exps, _ = reference_model.floquet_exponents(p, a.example.final_state, periods=n)
+            assert exps[0] < 0, (n, exps)
+            assert a.lle == pytest.approx(exps[0], rel=0.03, abs=3e-4)
+    # The default single start (the static equilibrium) is start 0 of the search.
+    (alone,) = analyse_points([p])
+    assert alone.period == next(a.period for a in atts if 0 in a.starts)
+
+
+def test_an_unsettled_point_is_reported_as_such():
+    """omega 2.727 from rest: a chaotic transient of about 2000 periods; 300 do not settle it."""
+    p = preset().with_changes(omega=2.727)
+    (short,) = analyse_points([p], StudySettings(transient_periods=300))
+    assert short.settled is False and short.settle_periods == 300
+    assert short.reason.startswith('unsettled after 300 periods') and short.confidence <= 0.3
+    (settled,) = analyse_points([p], StudySettings(transient_periods=3000))
+    assert settled.settled is True
+
+
+def test_settling_schedule_is_per_lane():
+    """A point settles, records and labels the same alone and beside slower-settling points."""
+    p = preset()
+    settings = StudySettings(transient_periods=1500)
+    batch = analyse_points([p.with_changes(omega=w) for w in (3.0, 2.727, 2.52)], settings)
+    (alone,) = analyse_points([p.with_changes(omega=3.0)], settings)
+    assert batch[0].settle_periods == alone.settle_periods < batch[1].settle_periods
+    assert np.array_equal(batch[0].section, alone.section)
+    assert batch[0].lle == alone.lle and batch[0].lle_stderr == alone.lle_stderr

@@ -15,7 +15,7 @@ from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD, settle_test
 from .lyapunov import MIN_BLOCKS, two_trajectory_lle
 from .params import FIELD_INFO, STUDY_PARAMETERS
 from .regime import ZERO_SIGMAS, classify, indicators_from_section, zero_floor
-from .stepper import DEFAULT_STEPS_PER_PERIOD, GearStepper
+from .stepper import DEFAULT_STEPS_PER_PERIOD, GearStepper, static_equilibrium
 
 SWEEPABLE = STUDY_PARAMETERS
 SWEEP_MODES = ('fresh', 'up', 'down')
@@ -114,6 +114,7 @@ class PointResult:
     settled: object = None                       # True / False; None: no settling asked for
     settle_periods: int = 0                      # periods to settle (or the maximum)
     exponent_periods: int = 0                    # periods the exponents average over
+    z5_range: float = float('nan')               # z5 extent over the record
 
     def summary(self):
         """Return the point in the project's JSON vocabulary."""
@@ -312,7 +313,117 @@ def _result(stepper, s, lane, i, peaks, z5_range, interval, floor, diverged=Fals
         section=section, peaks=getattr(lane, 'peaks', np.empty(0)), history=history,
         final_state=stepper.Z[:, i].copy(), local_lle=growth[:, 0] / interval,
         lle_stderr=float(err[0]), lle2_stderr=float(err[1]), settled=lane.settled,
-        settle_periods=int(lane.settle_periods), exponent_periods=int(lane.total_n))
+        settle_periods=int(lane.settle_periods), exponent_periods=int(lane.total_n),
+        z5_range=scale)
+
+
+ATTRACTOR_RTOL = 1e-2
+"""Two periodic starts share an attractor when their cycles' section points coincide within
+this fraction of the larger z5 extent (10x the period test's tolerance)."""
+
+
+@dataclass
+class Attractor:
+    """One attractor found from several initial conditions at a point."""
+
+    basin_fraction: float          # fraction of the starts that landed here
+    regime: str
+    period: object
+    lle: float
+    lle_stderr: float
+    settled: object
+    starts: list = field(repr=False)               # indices of the starts that landed here
+    example: PointResult = field(repr=False)       # the first of them
+
+    def summary(self):
+        """Return the attractor in the project's JSON vocabulary."""
+        return {'basin_fraction': self.basin_fraction, 'regime': self.regime,
+                'period': self.period, 'lle': self.lle, 'lle_stderr': self.lle_stderr,
+                'settled': self.settled}
+
+
+def initial_conditions(params, n, seed=0):
+    """
+    Return n initial states (6, n) for attractor search: the static equilibrium, then n - 1
+    seeded uniform draws around it.
+
+    The box (the project's choice; the source gives no initial conditions): z5 within 2 b of
+    the equilibrium (both flanks of the backlash), z6 within +-1 (beyond the seed's attractors'
+    velocities), the bearings z1, z3 within +-0.05 of theirs, z2, z4 within +-0.05.
+    """
+    eq = static_equilibrium(params)
+    half = np.array([0.05, 0.05, 0.05, 0.05, 2.0 * max(params.backlash, 0.05), 1.0])
+    rng = np.random.default_rng(seed)
+    draws = eq[:, None] + half[:, None] * rng.uniform(-1.0, 1.0, (6, max(n - 1, 0)))
+    return np.concatenate([eq[:, None], draws], axis=1)[:, :n]
+
+
+def _cycle(result):
+    """Return a periodic result's cycle on the section: its last ``period`` (z5, z6) samples."""
+    return result.section[-result.period:, 4:6]
+
+
+def same_attractor(a, b):
+    """
+    Return whether two PointResults of one point (different starts) landed on one attractor.
+
+    Periodic with the same period: every section point of one cycle lies within ATTRACTOR_RTOL
+    of the larger z5 extent of a point of the other. Non-periodic, the same regime family
+    (chaotic / intermittent, or quasi-periodic): section means and spreads of (z5, z6) agree
+    within 20 % of the larger extents (a 200-sample chaotic section's mean scatters by a few
+    per cent). Anything else: different attractors.
+    """
+    scale = max(a.z5_range, b.z5_range, 1e-12)
+    if a.period is not None or b.period is not None:
+        if a.period != b.period:
+            return False
+        ca, cb = _cycle(a), _cycle(b)
+        gaps = np.max(np.abs(ca[:, None, :] - cb[None, :, :]), axis=2)
+        return bool(np.max(np.min(gaps, axis=1)) <= ATTRACTOR_RTOL * scale)
+    family = {'chaotic': 0, 'intermittent': 0, 'quasi-periodic': 1, 'periodic': 2}
+    if family[a.regime] != family[b.regime]:
+        return False
+    sa, sb = a.section[:, 4:6], b.section[:, 4:6]
+    span = np.maximum(np.maximum(np.ptp(sa, axis=0), np.ptp(sb, axis=0)), 1e-12)
+    drift = np.maximum(np.abs(sa.mean(axis=0) - sb.mean(axis=0)),
+                       np.abs(sa.std(axis=0) - sb.std(axis=0))) / span
+    return bool(np.all(drift <= 0.2))
+
+
+def group_attractors(results):
+    """Group the PointResults of one point's starts into Attractors, largest basin first."""
+    groups = []
+    for i, r in enumerate(results):
+        for g in groups:
+            if same_attractor(results[g[0]], r):
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    out = []
+    for g in sorted(groups, key=len, reverse=True):
+        ex = results[g[0]]
+        out.append(Attractor(len(g) / len(results), ex.regime, ex.period, ex.lle,
+                             ex.lle_stderr, ex.settled, g, ex))
+    return out
+
+
+def analyse_attractors(params_list, n_ics, settings=StudySettings(), seed=0, progress=None):
+    """
+    Find the attractors of each point from ``n_ics`` initial conditions (``initial_conditions``).
+
+    All points x starts run as one batch (``analyse_points``; each start settles on its own).
+    Returns, per point, a list of Attractors with their basin fractions, largest first.
+    """
+    params_list = list(params_list)
+    if int(n_ics) != n_ics or n_ics < 1:
+        raise ValueError(f'--ics must be an integer >= 1, got {n_ics!r}')
+    n_ics = int(n_ics)
+    lanes = [p for p in params_list for _ in range(n_ics)]
+    states = np.concatenate([initial_conditions(p, n_ics, seed) for p in params_list], axis=1)
+    results = analyse_points(lanes, settings, state=states, progress=progress)
+    return [group_attractors(results[j * n_ics:(j + 1) * n_ics])
+            for j in range(len(params_list))]
 
 
 def sweep_values(name, start, stop, points):

@@ -127,7 +127,7 @@ def test_settling_and_two_coexisting_attractors():
 
 
 def test_an_unsettled_point_is_reported_as_such():
-    """omega 2.727 from rest: a chaotic transient of about 2000 periods; 300 do not settle it."""
+    """At omega 2.727 from rest a chaotic transient lasts ~2000 periods: 300 do not settle it."""
     p = preset().with_changes(omega=2.727)
     (short,) = analyse_points([p], StudySettings(transient_periods=300))
     assert short.settled is False and short.settle_periods == 300

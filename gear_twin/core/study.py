@@ -344,12 +344,13 @@ class Attractor:
 
 def initial_conditions(params, n, seed=0):
     """
-    Return n initial states (6, n) for attractor search: the static equilibrium, then n - 1
-    seeded uniform draws around it.
+    Return n initial states (6, n) for attractor search: the equilibrium, then random draws.
 
-    The box (the project's choice; the source gives no initial conditions): z5 within 2 b of
-    the equilibrium (both flanks of the backlash), z6 within +-1 (beyond the seed's attractors'
-    velocities), the bearings z1, z3 within +-0.05 of theirs, z2, z4 within +-0.05.
+    Start 0 is the static equilibrium (the default start), then n - 1 seeded uniform draws
+    around it. The box (the project's choice; the source gives no initial conditions): z5
+    within 2 b of the equilibrium (both flanks of the backlash), z6 within +-1 (beyond the
+    seed's attractors' velocities), the bearings z1, z3 within +-0.05 of theirs, z2, z4 within
+    +-0.05.
     """
     eq = static_equilibrium(params)
     half = np.array([0.05, 0.05, 0.05, 0.05, 2.0 * max(params.backlash, 0.05), 1.0])

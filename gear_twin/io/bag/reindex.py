@@ -2,12 +2,12 @@
 Repair a recording, as ``ros2 bag reindex`` does: rewrite what is readable, indexed and finished.
 
 A file cut by kill -9 (or truncated, or with a damaged chunk) is readable by ``LogReader``'s
-recovery scan only; other readers (rosbags, ``ros2 bag``, Foxglove) need the summary, the chunk
-index and metadata.yaml. ``reindex`` reads every readable message and writes it again with
+recovery scan only; other readers (rosbags, for one) need the summary, the chunk index and
+metadata.yaml. ``reindex`` reads every readable message and writes it again with
 ``McapLogWriter``: same topics, recorded definitions, QoS, type hashes, log and publish times and
 sequence numbers; a rosbag2 directory keeps one file per input file, under the writer's names.
-``ros2 bag reindex`` only rewrites metadata.yaml (its C++ storage plugin rebuilds the index
-when it opens a file); no Python library rewrites an unfinished MCAP, hence this module.
+Own code: rosbag2_py (behind ``ros2 bag reindex``) is not on PyPI, and no maintained Python
+library rewrites an unfinished MCAP (mcapfixindex has a single 0.1.0 release).
 """
 
 import os

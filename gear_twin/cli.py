@@ -19,7 +19,9 @@ import sys
 
 from .core.calibration import HYPOTHESES, SPACES
 from .core.presets import PRESET_NAMES, preset
-from .core.study import SWEEP_MODES, StudySettings, analyse_points, sweep, sweep_values
+from .core.stepper import DEFAULT_STEPS_PER_PERIOD
+from .core.study import (CONVERGED, SWEEP_MODES, StudySettings, analyse_attractors,
+                         analyse_points, sweep, sweep_values)
 
 ROS_COMMANDS = {'sim': 'run the simulation node (ros2 run gear_twin sim)',
                 'monitor': 'run the regime monitor node (ros2 run gear_twin monitor)',
@@ -46,9 +48,15 @@ def _finite(text):
 def _add_study_options(p):
     p.add_argument('--preset', default='seed',
                    help=f'parameter preset ({", ".join(PRESET_NAMES)})')
-    p.add_argument('--transient', type=int, default=1000, help='forcing periods discarded')
+    p.add_argument('--transient', type=int, default=StudySettings().transient_periods,
+                   help='the most forcing periods settling may take (unsettled after that)')
     p.add_argument('--periods', type=int, default=200, help='forcing periods recorded')
-    p.add_argument('--steps-per-period', type=int, default=256, help='RK4 steps per period')
+    p.add_argument('--max-periods', type=int, default=None,
+                   help='exponents keep accumulating until lambda_1 has a 1%% standard error '
+                        'or this many periods (point default: '
+                        f'{CONVERGED.max_record_periods}; sweep default: --periods)')
+    p.add_argument('--steps-per-period', type=int, default=DEFAULT_STEPS_PER_PERIOD,
+                   help='RK4 steps per period')
     p.add_argument('--bearing-clearances', action='store_true',
                    help='switch the bearing clearance dead zones on')
     p.add_argument('--out', default=None, help='output directory for data and figures')
@@ -68,6 +76,8 @@ def _point_parser(sub):
     pt.add_argument('--omega', type=_finite, default=None, help='nondimensional mesh frequency')
     pt.add_argument('--backlash', type=_finite, default=None,
                     help='half backlash b (units of b_c)')
+    pt.add_argument('--ics', type=int, default=1, metavar='N',
+                    help='initial conditions (seeded): report every attractor found')
     _add_study_options(pt)
 
 
@@ -82,6 +92,8 @@ def _sweep_parser(sub):
     sw.add_argument('--mode', choices=SWEEP_MODES, default='fresh',
                     help='fresh initial conditions, or continuation up/down')
     sw.add_argument('--no-progress', action='store_true', help='no progress bar')
+    sw.add_argument('--ics', type=int, default=1, metavar='N',
+                    help='initial conditions per point (seeded, fresh mode): every branch')
     sw.add_argument('--rerun', default=None, metavar='OUT.rrd',
                     help='also export the sweep to Rerun')
     _add_distributed_options(sw, default_local=False)
@@ -184,10 +196,13 @@ def _base_params(args):
     return base.with_changes(**changes)
 
 
-def _settings(args, samples_per_period=1):
+def _settings(args, samples_per_period=1, max_periods=None):
+    chosen = getattr(args, 'max_periods', None)
+    limit = chosen if chosen is not None else max_periods
     return StudySettings(transient_periods=args.transient, record_periods=args.periods,
                          steps_per_period=args.steps_per_period,
-                         samples_per_period=samples_per_period)
+                         samples_per_period=samples_per_period,
+                         max_record_periods=max(limit, args.periods) if limit else None)
 
 
 def _out_dir(args):
@@ -205,21 +220,34 @@ def _progress(args, total, unit, desc):
 
 def run_point(args):
     params = _base_params(args)
-    settings = _settings(args, samples_per_period=64)
-    (res,) = analyse_points([params], settings)
+    settings = _settings(args, samples_per_period=64,
+                         max_periods=CONVERGED.max_record_periods)
+    attractors = None
+    if args.ics > 1:
+        (attractors,) = analyse_attractors([params], args.ics, settings)
+        res = attractors[0].example
+    else:
+        (res,) = analyse_points([params], settings)
     out = _out_dir(args)
     if out:
         from .offline.outputs import point_files
         point_files(out, res, settings.samples_per_period)
     summary = res.summary()
     if args.json:
-        print(json.dumps({k: summary[k] for k in ('omega', 'backlash', 'regime', 'period', 'lle',
-                                                  'lle2')}))
+        out = {k: summary[k] for k in ('omega', 'backlash', 'regime', 'period', 'lle',
+                                       'lle_stderr', 'lle2', 'lle2_stderr', 'settled')}
+        if attractors:
+            out['attractors'] = [a.summary() for a in attractors]
+        print(json.dumps(out))
     else:
         print(f'omega = {res.omega:g}, backlash = {res.backlash:g}: {res.regime}'
               f'{f" (period {res.period})" if res.period else ""}, lambda1 = {res.lle:.5f}, '
               f'lambda2 = {res.lle2:.5f}, lambda_mesh = {res.lle_mesh:.5f}, '
               f'confidence {res.confidence:.2f}\n  {res.reason}')
+        for a in attractors or []:
+            print(f'  attractor: basin {a.basin_fraction:.2f}, {a.regime}'
+                  f'{f" (period {a.period})" if a.period else ""}, '
+                  f'lambda1 = {a.lle:.5f} +- {a.lle_stderr:.1g}')
     return 0
 
 
@@ -231,7 +259,16 @@ def run_sweep(args):
         1 if args.mode == 'fresh' else len(values))
     bar = _progress(args, total, 'period', f'sweep {args.parameter}')
     try:
-        if args.scheduler or args.workers:
+        branches = None
+        if args.ics > 1:
+            if args.mode != 'fresh' or args.scheduler or args.workers:
+                raise ValueError('--ics N runs locally in --mode fresh')
+            params = [base.with_changes(**{args.parameter: float(v)}) for v in values]
+            found = analyse_attractors(params, args.ics, settings,
+                                       progress=bar.update if bar else None)
+            results = [atts[0].example for atts in found]
+            branches = [[a.example for a in atts[1:]] for atts in found]
+        elif args.scheduler or args.workers:
             if args.mode != 'fresh':
                 raise ValueError('continuation sweeps are sequential: use --mode fresh with '
                                  '--scheduler or --workers')
@@ -249,13 +286,17 @@ def run_sweep(args):
     out = _out_dir(args)
     if out:
         from .offline.outputs import sweep_files
-        sweep_files(out, args.parameter, values, results)
+        sweep_files(out, args.parameter, values, results, branches)
     if args.rerun:
         from .io.rerun_log import log_sweep
         log_sweep(args.parameter, values, results, args.rerun)
     if args.json:
-        print(json.dumps([{'parameter': float(v), 'regime': r.regime, 'period': r.period,
-                           'lle': r.lle} for v, r in zip(values, results)]))
+        rows = [{'parameter': float(v), 'regime': r.regime, 'period': r.period, 'lle': r.lle,
+                 'lle_stderr': r.lle_stderr} for v, r in zip(values, results)]
+        if branches is not None:
+            for row, atts in zip(rows, found):
+                row['attractors'] = [a.summary() for a in atts]
+        print(json.dumps(rows))
     else:
         for v, r in zip(values, results):
             print(f'{args.parameter} = {v:.6g}: {r.regime}'

@@ -72,12 +72,15 @@ def test_bad_arguments_give_one_line_and_nonzero_exit(args):
 
 
 def test_point_json_and_figure(tmp_path):
-    proc = _cli('point', '--omega', '3.0', '--transient', '400', '--periods', '60', '--json',
+    # From rest, omega 3.0 needs about 800 periods to settle (a chaotic transient first).
+    proc = _cli('point', '--omega', '3.0', '--transient', '1500', '--periods', '60', '--json',
                 '--out', str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
-    assert set(out) == {'omega', 'backlash', 'regime', 'period', 'lle', 'lle2'}
-    assert out['regime'] == 'periodic' and out['period'] == 1
+    assert set(out) == {'omega', 'backlash', 'regime', 'period', 'lle', 'lle_stderr', 'lle2',
+                        'lle2_stderr', 'settled'}
+    assert out['regime'] == 'periodic' and out['period'] == 1 and out['settled'] is True
+    assert 0 < out['lle_stderr'] < 0.03 * abs(out['lle'])
     assert (tmp_path / 'point_omega3_b1.png').stat().st_size > 10_000
 
 
@@ -87,9 +90,11 @@ def test_sweep_outputs(tmp_path):
                 '--rerun', str(tmp_path / 'sweep.rrd'))
     assert proc.returncode == 0, proc.stderr
     rows = json.loads(proc.stdout)
-    assert len(rows) == 10 and set(rows[0]) == {'parameter', 'regime', 'period', 'lle'}
+    assert len(rows) == 10 and set(rows[0]) == {'parameter', 'regime', 'period', 'lle',
+                                                'lle_stderr'}
     data = np.load(tmp_path / 'sweep_omega.npz')
     assert data['parameter'].size == 10 and data['poincare_z5z6'].shape == (10, 40, 2)
+    assert data['lle_stderr'].shape == data['lle2_stderr'].shape == (10,)
     assert (tmp_path / 'sweep_omega.csv').read_text().count('\n') == 11
     assert (tmp_path / 'sweep_omega.png').stat().st_size > 10_000
     rerun = os.path.join(os.path.dirname(sys.executable), 'rerun')
@@ -145,3 +150,16 @@ def test_settling_schedule_is_per_lane():
     assert batch[0].settle_periods == alone.settle_periods < batch[1].settle_periods
     assert np.array_equal(batch[0].section, alone.section)
     assert batch[0].lle == alone.lle and batch[0].lle_stderr == alone.lle_stderr
+
+
+def test_point_ics_reports_every_attractor_with_its_basin():
+    """gear-twin point --omega 2.74 --ics 12: the period-1 and the period-3 attractor."""
+    proc = _cli('point', '--omega', '2.74', '--ics', '12', '--json')
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    atts = out['attractors']
+    assert sum(a['basin_fraction'] for a in atts) == pytest.approx(1.0)
+    assert {1, 3} <= {a['period'] for a in atts if a['regime'] == 'periodic'}
+    assert all({'basin_fraction', 'regime', 'period', 'lle', 'lle_stderr'} <= set(a)
+               for a in atts)
+    assert (out['regime'], out['period']) == (atts[0]['regime'], atts[0]['period'])

@@ -53,17 +53,29 @@ def _shade_regimes(ax, values, results):
         ax.axvspan(edges[i], edges[i + 1], color=regime_color(r.regime, SHADE_ALPHA), lw=0)
 
 
-def sweep_figure(name, values, results, path):
-    """Bifurcation diagram (z5 maxima) above the LLE spectrum, regimes shaded, as PNG."""
+def sweep_figure(name, values, results, path, branches=None):
+    """
+    Bifurcation diagram (z5 maxima) above the LLE spectrum, regimes shaded, as PNG.
+
+    ``branches``: optional, per value, the PointResults of the other attractors found there
+    (``study.analyse_attractors``): their maxima in red, their lambda_1 as red dots.
+    """
     values = np.asarray(values, dtype=float)
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(11, 8), sharex=True)
     _shade_regimes(top, values, results)
     xs = np.concatenate([np.full(r.peaks.size, v) for v, r in zip(values, results)])
     ys = np.concatenate([r.peaks for r in results])
     top.plot(xs, ys, ',k', alpha=0.6)
+    others = [(v, b) for v, bs in zip(values, branches or []) for b in bs]
+    if others:
+        top.plot(np.concatenate([np.full(b.peaks.size, v) for v, b in others]),
+                 np.concatenate([b.peaks for _, b in others]), ',r', alpha=0.8)
     top.set(ylabel='local maxima of z5', title=f'Bifurcation diagram over {name}')
     _shade_regimes(bottom, values, results)
     bottom.plot(values, [r.lle for r in results], lw=0.8, label='lambda1 (full)')
+    if others:
+        bottom.plot([v for v, _ in others], [b.lle for _, b in others], '.r', ms=3,
+                    label='lambda1 (other attractors)')
     bottom.plot(values, [r.lle_mesh for r in results], lw=0.6, label='lambda (mesh block)')
     bottom.axhline(0, color='k', lw=0.5)
     bottom.set(xlabel=name, ylabel='largest Lyapunov exponent')

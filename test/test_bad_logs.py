@@ -18,7 +18,7 @@ import sys
 
 import pytest
 
-from gear_twin.io.bag import decode_message, LogReader, read_log
+from gear_twin.io.bag import decode_message, LogReader, McapLogWriter, read_log
 from gear_twin.io.bag.reader import SHOWN_REPEATS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -142,6 +142,14 @@ def cases(tmp_path_factory):
                for _, _, _, lt, _ in state for k in (1, 2, 3)]
     path = write(tmp / 'thousands of bad regime messages.mcap', records + garbage)
     out['thousands of bad regime messages'] = (path, 0, ('more:',), 'intact')
+    garbled = tmp / 'garbled_state_bytes.mcap'
+    with McapLogWriter(garbled) as w:             # raw bytes: a few state messages cut
+        for k, m in enumerate(LogReader(BAG)):
+            w.add_topic(m.topic, m.type_name)
+            cut = m.topic == '/gear/state' and k % 120 == 0
+            w.write(m.topic, m.data[:len(m.data) // 3] if cut else m.data, m.log_time_ns)
+    out['garbled state bytes'] = (garbled, 0, ('/gear/state at log time', 'do not decode',
+                                               'more: /gear/state messages left out'), None)
     (mcap,) = BAG.glob('*.mcap')
     out['chunk index offsets wrong'] = (
         patch_chunk_index(mcap, tmp / 'chunk_index_wrong.mcap'), 0,
@@ -168,7 +176,8 @@ CASES = ['state schema is not Float64MultiArray',
          'state schema from a package not installed', 'foreign topics beside intact ones',
          'params with samples_per_period 0 only', 'a bad params announcement before the good one',
          'NaN rows in the second half', 'NaN in every state row',
-         'thousands of bad regime messages', 'chunk index offsets wrong', 'binary metadata.yaml']
+         'thousands of bad regime messages', 'garbled state bytes', 'chunk index offsets wrong',
+         'binary metadata.yaml']
 
 
 @pytest.mark.parametrize('name', CASES)

@@ -10,13 +10,18 @@ with mcap_ros2 (``DecoderFactory``) even when the package that defined the type 
 
 import functools
 import itertools
+from typing import Any, List, Optional, Tuple, TYPE_CHECKING, Union
 
 from mcap.records import Schema
+import numpy as np
 from mcap_ros2.decoder import DecoderFactory
 
 from ...core import streams
 from ..batch import read_batch
 from .rostypes import message_definition
+
+if TYPE_CHECKING:
+    from .reader import RawMessage
 
 _FACTORY = DecoderFactory()
 _IDS = itertools.count(1)
@@ -37,7 +42,7 @@ def _decoder(type_name, definition):
         raise DecodeError(f'{type_name}: definition does not parse ({exc})') from None
 
 
-def decode(type_name, data, definition=None):
+def decode(type_name: str, data: bytes, definition: Optional[Union[bytes, str]] = None) -> Any:
     """
     Return the message of ``type_name`` in CDR ``data``.
 
@@ -56,7 +61,7 @@ def decode(type_name, data, definition=None):
                           f'({exc.__class__.__name__}: {exc})') from None
 
 
-def decode_message(raw):
+def decode_message(raw: 'RawMessage') -> Any:
     """Decode a ``RawMessage`` with its recorded definition (installed one if none recorded)."""
     if raw.encoding != 'cdr':
         raise DecodeError(f'{raw.topic}: message encoding {raw.encoding!r}, not cdr')
@@ -66,7 +71,7 @@ def decode_message(raw):
     return decode(raw.type_name, raw.data, definition)
 
 
-def decode_batch(raw):
+def decode_batch(raw: Union['RawMessage', bytes]) -> Tuple[List[str], np.ndarray]:
     """
     Return (channel names, rows) of a batch ``std_msgs/msg/Float64MultiArray``.
 

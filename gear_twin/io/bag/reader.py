@@ -13,10 +13,11 @@ content; a ``ReadReport`` says what was wrong, naming the file.
 from dataclasses import dataclass, field
 import heapq
 import io
+import os
 from pathlib import Path
 import re
 import struct
-from typing import NamedTuple, Optional
+from typing import Dict, Iterable, Iterator, List, NamedTuple, Optional, Tuple, Union
 
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
@@ -74,7 +75,7 @@ class ReadReport:
     def ok(self):
         return not self.problems
 
-    def problem(self, text, kind=None):
+    def problem(self, text: str, kind: Optional[str] = None) -> None:
         """Record a problem; repeated ones of the same ``kind`` are counted, not listed."""
         if kind is not None:
             seen = self.repeats.get(kind, 0)
@@ -83,7 +84,7 @@ class ReadReport:
                 return
         self.problems.append(text)
 
-    def problem_lines(self):
+    def problem_lines(self) -> List[str]:
         """Return the problems as lines, with one line per kind that repeated too often."""
         return self.problems + [f'... and {n - SHOWN_REPEATS} more: {kind}'
                                 for kind, n in self.repeats.items() if n > SHOWN_REPEATS]
@@ -101,7 +102,7 @@ class LogReadError(ValueError):
     """The path names nothing that could be a log (missing, unsupported storage)."""
 
 
-def describe(exc):
+def describe(exc: BaseException) -> str:
     """Return an exception as a short phrase (what a reader of the report needs)."""
     name = exc.__class__.__name__
     text = str(exc)
@@ -326,7 +327,8 @@ class LogReader:
     lists what the log holds. Raises ``LogReadError`` only for a path that is no log at all.
     """
 
-    def __init__(self, path, topics=None, remap=None):
+    def __init__(self, path: Union[str, os.PathLike], topics: Optional[Iterable[str]] = None,
+                 remap: Optional[Dict[str, str]] = None):
         self.path = Path(path)
         self.remap = dict(remap or {})
         self.topic_filter = set(topics) if topics is not None else None
@@ -383,7 +385,7 @@ class LogReader:
     def _name(self, topic):
         return self.remap.get(topic, topic)
 
-    def topics_and_types(self):
+    def topics_and_types(self) -> Dict[str, str]:
         """{topic (after remapping): pkg/msg/Type} over every file."""
         out = {}
         for state in self._files:
@@ -392,7 +394,7 @@ class LogReader:
                 out[self._name(ch.topic)] = schema.name if schema is not None else ''
         return out
 
-    def channel_metadata(self):
+    def channel_metadata(self) -> Dict[str, dict]:
         """{topic (after remapping): channel metadata dict} (e.g. offered_qos_profiles)."""
         out = {}
         for state in self._files:
@@ -400,7 +402,7 @@ class LogReader:
                 out[self._name(ch.topic)] = dict(ch.metadata)
         return out
 
-    def schemas(self):
+    def schemas(self) -> Dict[str, Optional[Schema]]:
         """{topic (after remapping): the recorded mcap Schema (definition text) or None}."""
         out = {}
         for state in self._files:
@@ -432,7 +434,7 @@ class LogReader:
                 topic, schema.name if schema is not None else '', m.log_time, m.data,
                 m.publish_time, m.sequence, schema, channel.message_encoding)
 
-    def messages(self):
+    def messages(self) -> Iterator[RawMessage]:
         """
         Yield ``RawMessage`` in log-time order, merged over the files (ties in file order).
 
@@ -446,7 +448,7 @@ class LogReader:
             yield msg
         self.report.complete = True
 
-    def messages_by_file(self):
+    def messages_by_file(self) -> Iterator[Tuple[Path, RawMessage]]:
         """Yield (file path, RawMessage): each file in turn, its messages in log-time order."""
         self.report.messages = 0
         self.report.complete = False
@@ -462,7 +464,8 @@ def _split_index(path):
     return (int(m.group(1)) if m else -1, path.name)
 
 
-def read_log(path, topics=None, remap=None):
+def read_log(path: Union[str, os.PathLike], topics: Optional[Iterable[str]] = None,
+             remap: Optional[Dict[str, str]] = None) -> Tuple[List[RawMessage], ReadReport]:
     """Return (list of RawMessage in log-time order, ReadReport) for a log path."""
     reader = LogReader(path, topics=topics, remap=remap)
     messages = list(reader)

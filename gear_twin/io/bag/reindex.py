@@ -13,17 +13,19 @@ library rewrites an unfinished MCAP (mcapfixindex has a single 0.1.0 release).
 import os
 from pathlib import Path
 import shutil
+from typing import Optional, Union
 
 import yaml
 
-from .reader import LogReader, LogReadError
+from .reader import LogReader, LogReadError, ReadReport
 from .writer import McapLogWriter
 
 _WRITE_OPTIONS = dict(flush_interval_s=1e9)
 """A rewrite needs no timed flushes (the original's chunking is not kept)."""
 
 
-def reindex(path, output=None):
+def reindex(path: Union[str, os.PathLike],
+            output: Optional[Union[str, os.PathLike]] = None) -> ReadReport:
     """
     Rewrite the log at ``path`` with summary, index and metadata.yaml; return the ReadReport.
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import os
 from pathlib import Path
 import time
+from typing import Iterable, List, Optional
 
 from mcap.writer import CompressionType, Writer
 import yaml
@@ -124,21 +125,22 @@ class McapLogWriter:
 
     # -- public
     @property
-    def files(self):
+    def files(self) -> List[Path]:
         """Paths of the MCAP files written so far (the last one is open until ``close``)."""
         return [f.path for f in self._files]
 
     @property
-    def message_count(self):
+    def message_count(self) -> int:
         return sum(f.count for f in self._files)
 
     @property
-    def bytes_written(self):
+    def bytes_written(self) -> int:
         """Bytes handed to the files so far (closed chunks; the open chunk is not counted)."""
         done = sum(f.path.stat().st_size for f in self._files[:-1] if f.path.exists())
         return done + (self._stream.tell() if self._stream is not None else 0)
 
-    def add_topic(self, topic, type_name, qos_profiles=(), definition=None, type_hash=None):
+    def add_topic(self, topic: str, type_name: str, qos_profiles: Iterable = (),
+                  definition: Optional[str] = None, type_hash: Optional[str] = None) -> None:
         """
         Declare a topic of ``type_name`` (``pkg/msg/Type``); ``qos_profiles``: the publishers'.
 
@@ -157,7 +159,8 @@ class McapLogWriter:
             message_definition(type_name) if definition is None else definition)
         self._register(self._topics[topic])
 
-    def write(self, topic, data, log_time_ns=None, publish_time_ns=None, sequence=0):
+    def write(self, topic: str, data: bytes, log_time_ns: Optional[int] = None,
+              publish_time_ns: Optional[int] = None, sequence: int = 0) -> None:
         """Append one serialized (CDR) message; times in ns (log time defaults to the clock)."""
         if self._closed:
             raise ValueError('write on a closed McapLogWriter')
@@ -176,7 +179,7 @@ class McapLogWriter:
         if time.monotonic() - self._last_flush >= self._flush_interval:
             self.flush()
 
-    def flush(self):
+    def flush(self) -> None:
         """Close the open chunk and flush the file: everything written so far survives a kill."""
         if self._writer is None:
             return
@@ -185,14 +188,14 @@ class McapLogWriter:
             os.fsync(self._stream.fileno())
         self._last_flush = time.monotonic()
 
-    def split(self):
+    def split(self) -> None:
         """Close the current file (summary, indexes) and go on in the next one, as rosbag2 does."""
         if self._closed:
             raise ValueError('split on a closed McapLogWriter')
         if self._files[-1].count:
             self._next_file()
 
-    def close(self):
+    def close(self) -> List[Path]:
         """Finish the file (summary, indexes, metadata); write metadata.yaml. Returns the files."""
         if not self._closed:
             self._closed = True

@@ -250,6 +250,16 @@ def _hermite_root(s0, d0, s1, d1, length):
 
 
 @nb.njit(inline='always')
+def _cross_one(x0, v0, x1, v1, b, mj, rem):
+    """Return (theta, new_branch, crossed) for one dead zone between a step's two ends."""
+    end = branch(x1, b)
+    if end == mj:
+        return rem, mj, False
+    bnd = b if (mj == 1 or (mj == 0 and end == 1)) else -b
+    return _hermite_root(x0 - bnd, v0, x1 - bnd, v1, rem), (0 if mj != 0 else end), True
+
+
+@nb.njit(inline='always')
 def _crossing(P, y, trial, m, rem):
     """
     Return (theta, which, new_branch) of the earliest branch change between y and trial.
@@ -257,19 +267,15 @@ def _crossing(P, y, trial, m, rem):
     which = -1 when trial is in the branches m: no crossing. theta in [0, rem].
     """
     best, which, new = rem, -1, 0
-    bounds = (P[P_B1], P[P_B2], P[P_B])
-    for j in range(3):
-        idx = 2 * j
-        b = bounds[j]
-        mj = m[j]
-        end = branch(trial[idx], b)
-        if end != mj:
-            bnd = b if (mj == 1 or (mj == 0 and end == 1)) else -b
-            theta = _hermite_root(y[idx] - bnd, y[idx + 1], trial[idx] - bnd, trial[idx + 1],
-                                  rem)
-            if which < 0 or theta < best:
-                best, which = theta, j
-                new = 0 if mj != 0 else end
+    t, n, hit = _cross_one(y[0], y[1], trial[0], trial[1], P[P_B1], m[0], rem)
+    if hit:
+        best, which, new = t, 0, n
+    t, n, hit = _cross_one(y[2], y[3], trial[2], trial[3], P[P_B2], m[1], rem)
+    if hit and (which < 0 or t < best):
+        best, which, new = t, 1, n
+    t, n, hit = _cross_one(y[4], y[5], trial[4], trial[5], P[P_B], m[2], rem)
+    if hit and (which < 0 or t < best):
+        best, which, new = t, 2, n
     return best, which, new
 
 
@@ -293,11 +299,18 @@ def _step(P, harm, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2):
     m = _modes(P, y)
     md = _slopes(P, m)
     trial = _rk4(P, md, y, h, f0, f1, f2)
-    theta, which, new = _crossing(P, y, trial, m, h)
-    if which < 0:                                   # the common case: no branch change
+    if (branch(trial[0], P[P_B1]) == m[0] and branch(trial[2], P[P_B2]) == m[1]
+            and branch(trial[4], P[P_B]) == m[2]):  # the common case: no branch change
         if tangent:
             u, v, mv = _rk4_tangent(P, md, u, v, mv, h, f0[0], f1[0], f2[0])
         return trial, u, v, mv
+    return _kink_step(P, harm, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2, m, md, trial)
+
+
+@nb.njit(cache=True)
+def _kink_step(P, harm, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2, m, md, trial):
+    """Split a step whose end lies in another dead-zone branch at the crossings (``_step``)."""
+    theta, which, new = _crossing(P, y, trial, m, h)
     tau, rem = 0.0, h
     a, b, c = f0, f1, f2
     dphase = 2.0 * np.pi / (n_per * h)              # = omega

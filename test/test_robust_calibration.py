@@ -138,10 +138,12 @@ def test_ranking_by_lower_bound_with_ties():
     recs = [_rec('noisy', 0.60, 0.20), _rec('a', 0.50, 0.01), _rec('b', 0.49, 0.01),
             _rec('c', 0.30, 0.01), _rec('gone', 0.9, 0.0, rejected='unstable')]
     ranked = calibration.rank(recs)
-    assert [r['key'] for r in ranked] == ['a', 'b', 'c', 'noisy']
+    # Lower bounds: a 0.48, b 0.47, c 0.28, noisy 0.20: the noisy mean does not lead.
     tiers = {r['key']: r['tier'] for r in ranked}
     # a and b are within their spread; the noisy one cannot be told from a; c can.
     assert tiers == {'a': 1, 'b': 1, 'noisy': 1, 'c': 2}
+    assert [r['key'] for r in ranked] == ['a', 'b', 'noisy', 'c']      # by tier, then bound
+    assert [r['rank'] for r in ranked] == [1, 2, 3, 4]
     assert calibration.robust_winner(ranked) is None
     assert not calibration.distinguishable(recs[1], recs[2])
     assert calibration.distinguishable(recs[1], recs[3])
@@ -151,6 +153,10 @@ def test_ranking_by_lower_bound_with_ties():
     assert [r['tier_size'] for r in clear] == [1, 1]
     # A tighter confidence multiple splits a and b.
     assert {r['key']: r['tier'] for r in calibration.rank(recs[1:3], z=0.5)} == {'a': 1, 'b': 2}
+    # Tiers never decrease along the ranking, even when a later leader's tier reaches back.
+    chain = [_rec('p', 0.50, 0.001), _rec('q', 0.47, 0.001), _rec('r', 0.48, 0.02)]
+    ranked = calibration.rank(chain)
+    assert [r['tier'] for r in ranked] == sorted(r['tier'] for r in ranked)
 
 
 def test_records_without_spread_are_never_distinguishable():

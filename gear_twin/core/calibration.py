@@ -536,10 +536,12 @@ def rank(records, z=2.0):
     """
     Rank scored records: best first by ``lower_bound``, grouped into tiers of ties.
 
-    Rejected or unscored records are dropped. Tier 1 is the first record and every other one
-    not ``distinguishable`` from it; tier 2 starts at the best record left, and so on. Returns
-    new dicts with 'rank' (1-based), 'tier' and 'tier_size' added; a candidate wins robustly
-    (``robust_winner``) only when it is alone in tier 1.
+    Rejected or unscored records are dropped. Tier 1 is the best record and every other one
+    not ``distinguishable`` from it; tier 2 starts at the best record left, and so on. The
+    order (and 'rank', 1-based) is by tier, then by ``lower_bound`` within a tier, so a rank
+    never puts a record above one of a better tier. Returns new dicts with 'rank', 'tier' and
+    'tier_size' added; a candidate wins robustly (``robust_winner``) only when it is alone in
+    tier 1.
     """
     scored = [dict(r) for r in records if r.get('rejected') is None and 'score' in r]
     scored.sort(key=lambda r: (-lower_bound(r, z), -r['score'], r['key']))
@@ -552,9 +554,10 @@ def rank(records, z=2.0):
             scored[i]['tier'] = tier
             scored[i]['tier_size'] = len(members)
         left = [i for i in left if i not in members]
+    scored.sort(key=lambda r: (r['tier'], -lower_bound(r, z), -r['score'], r['key']))
     for i, r in enumerate(scored, start=1):
         r['rank'] = i
-    return sorted(scored, key=lambda r: r['rank'])
+    return scored
 
 
 def robust_winner(ranked):

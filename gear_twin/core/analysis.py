@@ -34,6 +34,26 @@ def detect_period(section, scale, rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PERIO
     return None
 
 
+def detect_periods(sections, scales, rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PERIOD):
+    """
+    Return ``detect_period`` of many sections at once: (L,) periods, 0 where none.
+
+    ``sections`` (L, n, d) Poincare samples of L trajectories, ``scales`` (L,) their extents.
+    """
+    x = np.asarray(sections, dtype=float)
+    scales = np.asarray(scales, dtype=float)
+    out = np.zeros(x.shape[0], dtype=np.int64)
+    live = np.all(np.isfinite(x), axis=(1, 2)) & np.isfinite(scales)
+    tol = rtol * np.maximum(np.where(np.isfinite(scales), scales, 1.0), 1e-12)
+    for n in range(1, max_period + 1):
+        if x.shape[1] < 2 * n or not live.any():
+            break
+        ok = live & (np.max(np.abs(x[:, n:] - x[:, :-n]), axis=(1, 2)) <= tol)
+        out[ok] = n
+        live &= ~ok
+    return out
+
+
 def laminar_mask(section, scale, rtol=2e-2, max_period=8):
     """
     Per sample: True where the orbit nearly repeats itself with some period <= max_period.

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD, settle_test
+from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD, detect_periods, settle_test
 from .lyapunov import MIN_BLOCKS, two_trajectory_lle
 from .params import FIELD_INFO, STUDY_PARAMETERS
 from .regime import ZERO_SIGMAS, classify, indicators_from_section, zero_floor
@@ -128,8 +128,9 @@ class PointResult:
 class _Lane:
     """One lane's progress through settling, tangent transient, record and extension."""
 
-    def __init__(self, settings, settle_max):
+    def __init__(self, settings, settle_max, index):
         s = settings
+        self.index = index
         self.settle_max = settle_max
         if settle_max:
             self.phase, self.next_event = SETTLE, min(SETTLE_CHUNK, settle_max)
@@ -192,7 +193,7 @@ def analyse_points(params_list, settings=StudySettings(), state=None, progress=N
     max_rec = s.max_record_periods or s.record_periods
     periods_t = 2.0 * np.pi / np.array([p.omega for p in stepper.lane_params])
     floors = [zero_floor(p) for p in stepper.lane_params]
-    lanes = [_Lane(s, s.transient_periods) for _ in range(L)]
+    lanes = [_Lane(s, s.transient_periods, i) for i in range(L)]
     capacity = s.record_periods * s.max_peaks_per_period
     peaks = (np.full((capacity, L), np.nan), np.zeros(L, np.int64))
     z5_range = np.stack([np.full(L, np.inf), np.full(L, -np.inf)])
@@ -231,13 +232,18 @@ def analyse_points(params_list, settings=StudySettings(), state=None, progress=N
                 lane.phase = DONE
                 lane.result = _result(stepper, s, lane, i, peaks, z5_range, periods_t[i],
                                       floors[i], diverged=True)
-                continue
-            if now < lane.next_event:
+        checks = [i for i, lane in enumerate(lanes) if lane.phase == SETTLE
+                  and now >= lane.next_event
+                  and now >= min(s.min_transient_periods, lane.settle_max)]
+        periods = _section_periods([lanes[i] for i in checks], z5_range[:, checks], s)
+        for i, lane in enumerate(lanes):
+            if lane.phase == DONE or now < lane.next_event:
                 continue
             if lane.phase == SETTLE:
                 ok, why = False, ''
-                if now >= min(s.min_transient_periods, lane.settle_max):
-                    ok, why = _settle_check(lane, z5_range[:, i], s, now >= lane.settle_max)
+                if i in periods:
+                    ok, why = _settle_check(lane, z5_range[:, i], s, now >= lane.settle_max,
+                                            periods[i])
                 z5_range[:, i] = (np.inf, -np.inf)      # each chunk's own z5 extent
                 if ok or now >= lane.settle_max:
                     lane.settled, lane.settle_periods, lane.settle_reason = ok, now, why
@@ -273,14 +279,47 @@ def analyse_points(params_list, settings=StudySettings(), state=None, progress=N
     return [lane.result for lane in lanes]
 
 
-def _settle_check(lane, z5_range, s, final):
-    """Run ``analysis.settle_test`` on a settling lane's recent section."""
-    samples = np.concatenate(lane.buffer) if lane.buffer else np.empty((0, 2))
-    lane.buffer = [samples[-s.stationary_periods:]]
+def _scale(z5_range, samples):
+    """Return the z5 extent of the last chunk (from the kernel's running min / max)."""
+    if np.all(np.isfinite(z5_range)):
+        return float(z5_range[1] - z5_range[0])
+    return float(np.ptp(samples[-SETTLE_CHUNK:, 0])) if samples.size else float('nan')
+
+
+def _section_periods(lanes, z5_ranges, s):
+    """
+    Return {lane index: period or None} of the last chunk of settling lanes, all at once.
+
+    The settle test's first (and most often deciding) step, ``analysis.detect_periods`` over
+    the batch; ``settle_test`` then runs for the lanes without a period only.
+    """
+    out = {}
+    if not lanes:
+        return out
+    for lane in lanes:
+        samples = np.concatenate(lane.buffer) if lane.buffer else np.empty((0, 2))
+        lane.buffer = [samples[-s.stationary_periods:]]
+    n = min(lane.buffer[0].shape[0] for lane in lanes)
+    chunk = min(n, SETTLE_CHUNK)
+    x = np.stack([lane.buffer[0][-chunk:] for lane in lanes]) if chunk else None
+    scales = np.array([_scale(z5_ranges[:, j], lane.buffer[0]) for j, lane in enumerate(lanes)])
+    found = detect_periods(x, scales, s.period_rtol, s.max_period) if chunk else \
+        np.zeros(len(lanes), int)
+    for lane, p in zip(lanes, found):
+        out[lane.index] = int(p) if p else None
+    return out
+
+
+def _settle_check(lane, z5_range, s, final, period):
+    """Run ``analysis.settle_test`` on a settling lane's recent section (period: pre-tested)."""
+    samples = lane.buffer[0]
     if samples.shape[0] < MIN_SETTLE_SAMPLES:
         return False, f'too short to test ({samples.shape[0]} section samples)'
-    scale = float(z5_range[1] - z5_range[0]) if np.all(np.isfinite(z5_range)) else \
-        float(np.ptp(samples[-SETTLE_CHUNK:, 0]))
+    if period:
+        return True, f'period {period}'
+    if samples.shape[0] < s.stationary_periods and not final:
+        return False, f'non-periodic for {samples.shape[0]} periods (< {s.stationary_periods})'
+    scale = _scale(z5_range, samples)
     span = min(s.stationary_periods, samples.shape[0]) if final else s.stationary_periods
     return settle_test(samples, scale, SETTLE_CHUNK, span, s.period_rtol, s.max_period)
 

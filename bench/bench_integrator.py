@@ -3,9 +3,11 @@ RK4 stepper against scipy solve_ivp (RK45, DOP853) at equal accuracy on the same
 
 Run: ./run python bench/bench_integrator.py
 A point on the seed's period-1 attractor (omega = 3.0) is integrated for 20 forcing periods.
-The stepper's error at 256 steps per period against a DOP853 reference (rtol 1e-13) sets the
-accuracy; each solve_ivp method then gets the loosest rtol (decades) that reaches it. Timings are
-the best of 3. solve_ivp calls an independent plain-Python right-hand side (test/reference_model).
+The stepper's error at the default 64 steps per period (kinks located) against a DOP853 reference
+(rtol 1e-13, every kink located by scipy's event finder: test/reference_model.solve) sets the
+accuracy; each solve_ivp method (plain, as a user would call it) then gets the loosest rtol
+(decades) that reaches it. Timings are the best of 3. solve_ivp calls an independent
+plain-Python right-hand side (test/reference_model).
 """
 
 import os
@@ -16,10 +18,10 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'test'))
-from reference_model import rhs  # noqa: E402
+from reference_model import rhs, solve  # noqa: E402
 
 from gear_twin.core.presets import preset  # noqa: E402
-from gear_twin.core.stepper import GearStepper  # noqa: E402
+from gear_twin.core.stepper import DEFAULT_STEPS_PER_PERIOD as STEPS, GearStepper  # noqa: E402
 
 
 def best_of(fn, n=3):
@@ -38,17 +40,16 @@ def main():
     z0 = warm.state
     periods = 20
     t_end = periods * 2 * np.pi / p.omega
-    ref = solve_ivp(rhs, (0, t_end), z0, method='DOP853', rtol=1e-13, atol=1e-14,
-                    args=(p,)).y[:, -1]
+    ref = solve(p, z0, [t_end], rtol=1e-13, atol=1e-14)[0]
 
     def rk4():
-        s = GearStepper(p, 256, state=z0)
+        s = GearStepper(p, STEPS, state=z0)
         s.advance_periods(periods)
         return s.state
 
     t_rk4, z = best_of(rk4)
     err = np.max(np.abs(z - ref))
-    print(f'RK4 256 steps/period: {t_rk4 * 1e3:.2f} ms, max error {err:.2e}')
+    print(f'RK4 {STEPS} steps/period: {t_rk4 * 1e3:.2f} ms, max error {err:.2e}')
     ratios = {}
     for method in ('RK45', 'DOP853'):
         for rtol in 10.0 ** -np.arange(3, 14):

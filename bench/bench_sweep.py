@@ -1,10 +1,13 @@
 """
-The 901-point omega sweep with lambda_1: 1000 transient + 200 recorded periods, 256 steps/period.
+The 901-point omega sweep with lambda_1 and its standard error, at the default settings.
 
 Run: ./run python bench/bench_sweep.py [--points 901]
-Times the whole analysis (stepping, tangent system, Poincare, classification) once with all of
-numba's threads and once with one thread, side by side. Compilation is excluded (a warm-up call
-first). Goal: <= 2 s wall on the 2-core machine.
+Default settings: 64 steps per period with located kinks (item 1's accuracy), each point
+settling on its own (settle test every 100 periods, at most 3000), a 100-period tangent
+transient, 200 recorded periods with block standard errors. Times the whole analysis (stepping,
+tangent system, settling, Poincare, classification) with all of numba's threads and with one,
+side by side, after a warm-up call (compilation excluded); the old fixed schedule (1000 + 200
+periods at 256 steps) is timed too for the ratio. Goal: <= 2 s wall on the 2-core machine.
 """
 
 import argparse
@@ -28,20 +31,29 @@ def main():
     ap.add_argument('--points', type=int, default=901)
     args = ap.parse_args()
     values = np.linspace(2.2, 3.1, args.points)
-    settings = StudySettings(transient_periods=1000, record_periods=200, steps_per_period=256)
+    settings = StudySettings()
+    old = StudySettings(transient_periods=1000, min_transient_periods=1000,
+                        stationary_periods=1, tangent_transient_periods=0, record_periods=200,
+                        steps_per_period=256)
     sweep(preset(), 'omega', values[:4], StudySettings(transient_periods=1, record_periods=20))
     threads = numba.get_num_threads()
     wall_n, res = timed(values, settings)
+    wall_old, _ = timed(values, old)
     numba.set_num_threads(1)
     wall_1, _ = timed(values, settings)
-    steps = args.points * 1200 * 256
-    print(f'{args.points} points x 1200 periods x 256 steps = {steps / 1e6:.0f} M lane-steps')
-    print(f'{threads} threads: {wall_n:.2f} s ({steps / wall_n / 1e6:.0f} M lane-steps/s)')
-    print(f'1 thread:  {wall_1:.2f} s ({steps / wall_1 / 1e6:.0f} M lane-steps/s)')
+    numba.set_num_threads(threads)
+    lane_periods = sum(r.settle_periods + settings.tangent_transient_periods
+                       + r.exponent_periods for r in res)
+    print(f'{args.points} points, {lane_periods / args.points:.0f} periods per point on average '
+          f'(settled {sum(bool(r.settled) for r in res)}, unsettled '
+          f'{sum(r.settled is False for r in res)}), {settings.steps_per_period} steps/period')
+    print(f'{threads} threads: {wall_n:.2f} s;  1 thread: {wall_1:.2f} s;  '
+          f'old schedule (1000 + 200 periods, 256 steps, {threads} threads): {wall_old:.2f} s')
     counts = {r: sum(x.regime == r for x in res) for r in sorted({x.regime for x in res})}
-    print(f'regimes: {counts}')
-    print(f'ratio: 1-thread / {threads}-thread = {wall_1 / wall_n:.2f}x; '
-          f'wall / goal (2 s) = {wall_n / 2.0:.2f}')
+    err = np.array([r.lle_stderr for r in res])
+    print(f'regimes: {counts}; lambda_1 standard error median {np.nanmedian(err):.2g}')
+    print(f'ratio: 1-thread / {threads}-thread = {wall_1 / wall_n:.2f}x; old / new = '
+          f'{wall_old / wall_n:.2f}x; wall / goal (2 s) = {wall_n / 2.0:.2f}')
 
 
 if __name__ == '__main__':

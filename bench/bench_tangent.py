@@ -2,7 +2,8 @@
 RK4 steps per second with and without the tangent equations (2 full vectors + the mesh block).
 
 Run: ./run python bench/bench_tangent.py
-One lane and a 901-lane batch, 200 forcing periods at 256 steps each, best of 3.
+One lane and a 901-lane batch, 200 forcing periods at the default 64 steps each (kinks located),
+best of 3.
 Goal: the tangent system costs <= 1.5x.
 """
 
@@ -11,20 +12,20 @@ import time
 import numpy as np
 
 from gear_twin.core.presets import preset
-from gear_twin.core.stepper import GearStepper
+from gear_twin.core.stepper import DEFAULT_STEPS_PER_PERIOD as STEPS, GearStepper
 
 
 def rate(n_lanes, tangent, periods=200):
     params = [preset().with_changes(omega=w) for w in np.linspace(2.2, 3.1, n_lanes)]
     best = np.inf
     for _ in range(3):
-        s = GearStepper(params, 256)
+        s = GearStepper(params, STEPS)
         if tangent:
             s.enable_tangent()
         t0 = time.perf_counter()
         s.advance_periods(periods)
         best = min(best, time.perf_counter() - t0)
-    return n_lanes * periods * 256 / best
+    return n_lanes * periods * STEPS / best
 
 
 def main():

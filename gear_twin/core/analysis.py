@@ -143,11 +143,18 @@ period <= max_period) at least twice as closely as its first half."""
 
 
 def _recurrence(x, scale, max_period):
-    """Return min over n of median |x_{j+n} - x_j| (inf-norm) / scale: 0 on a period-n orbit."""
-    best = np.inf
-    for n in range(1, min(max_period, x.shape[0] // 2) + 1):
-        best = min(best, float(np.median(np.max(np.abs(x[n:] - x[:-n]), axis=1))))
-    return best / max(scale, 1e-12)
+    """
+    Return min over n of median |x_{j+n} - x_j| (inf-norm) / scale: 0 on a period-n orbit.
+
+    The medians run over the same first len(x) - max_period samples for every n.
+    """
+    m = min(max_period, x.shape[0] // 2)
+    if m < 1:
+        return np.inf
+    length = x.shape[0] - m
+    gaps = np.stack([np.max(np.abs(x[n:n + length] - x[:length]), axis=1)
+                     for n in range(1, m + 1)])
+    return float(np.min(np.median(gaps, axis=1))) / max(scale, 1e-12)
 
 
 def settle_test(section, scale, chunk, stationary_span, rtol=DEFAULT_PERIOD_RTOL,

@@ -187,6 +187,25 @@ class GearStepper:
             self.enable_tangent(seed)
         self.Q[:, :, np.asarray(lanes, dtype=int)] = self._initial_tangent(seed)[:, :, None]
 
+    def subset(self, lanes):
+        """
+        Return a new stepper with only ``lanes`` (indices), each exactly where it is here.
+
+        State, tangent vectors, peak memory, time and step index are carried over; a lane's
+        further results are bit-identical to what it would have computed here.
+        """
+        lanes = [int(i) for i in lanes]
+        new = GearStepper.__new__(GearStepper)
+        new.steps_per_period = self.steps_per_period
+        new.lane_params, new.n_lanes = [self.lane_params[i] for i in lanes], len(lanes)
+        new._tab_harmonics = None
+        new._refresh()
+        new.Z = np.ascontiguousarray(self.Z[:, lanes])
+        new.Q = np.ascontiguousarray(self.Q[:, :, lanes])
+        new.peak_memory = np.ascontiguousarray(self.peak_memory[:, lanes])
+        new.step_index, new.t = self.step_index, self.t[lanes].copy()
+        return new
+
     def disable_tangent(self):
         """Stop integrating the tangent vectors."""
         self.Q = np.zeros((0, 6, self.n_lanes))

@@ -201,10 +201,18 @@ def analyse_points(params_list, settings=StudySettings(), state=None, progress=N
     if starting:
         stepper.reset_tangent(starting, TANGENT_SEED)
     now = 0
+    live = list(lanes)                 # the lane in each column of the stepper
     while True:
-        active = [lane for lane in lanes if lane.phase != DONE]
-        if not active:
+        done = sum(lane.phase == DONE for lane in live)
+        if done == len(live):
             break
+        if done >= max(1, len(live) // 4):           # drop finished lanes from the batch
+            keep = [c for c, lane in enumerate(live) if lane.phase != DONE]
+            stepper = stepper.subset(keep)
+            peaks = (np.ascontiguousarray(peaks[0][:, keep]), peaks[1][keep].copy())
+            z5_range = np.ascontiguousarray(z5_range[:, keep])
+            live = [live[c] for c in keep]
+        active = [lane for lane in live if lane.phase != DONE]
         n = min(lane.next_event for lane in active) - now
         n = max(1, min(n, SETTLE_CHUNK))
         if stepper.Q.shape[0] and not any(lane.phase in (TANGENT, RECORD, EXTEND)
@@ -215,55 +223,57 @@ def analyse_points(params_list, settings=StudySettings(), state=None, progress=N
         if progress:
             progress(n)
         diverged = stepper.diverged()
-        section = res.records[spp - 1::spp]                  # (n, 6, L)
+        section = res.records[spp - 1::spp]                  # (n, 6, columns)
         restart = []
-        for i, lane in enumerate(lanes):
+        for c, lane in enumerate(live):
+            i = lane.index
             if lane.phase == DONE:
                 continue
             if lane.phase == SETTLE:
-                lane.buffer.append(section[:, 4:6, i].copy())
+                lane.buffer.append(section[:, 4:6, c].copy())
             elif lane.phase == RECORD:
-                lane.history.append(res.records[:, :, i].copy())
-                lane.growth.append(res.log_growth[:, :, i].copy())
-                _add_growth(lane, res.log_growth[:, :, i], s.block_periods)
+                lane.history.append(res.records[:, :, c].copy())
+                lane.growth.append(res.log_growth[:, :, c].copy())
+                _add_growth(lane, res.log_growth[:, :, c], s.block_periods)
             elif lane.phase == EXTEND:
-                _add_growth(lane, res.log_growth[:, :, i], s.block_periods)
-            if diverged[i]:
+                _add_growth(lane, res.log_growth[:, :, c], s.block_periods)
+            if diverged[c]:
                 lane.phase = DONE
-                lane.result = _result(stepper, s, lane, i, peaks, z5_range, periods_t[i],
+                lane.result = _result(stepper, s, lane, c, peaks, z5_range, periods_t[i],
                                       floors[i], diverged=True)
-        checks = [i for i, lane in enumerate(lanes) if lane.phase == SETTLE
+        checks = [c for c, lane in enumerate(live) if lane.phase == SETTLE
                   and now >= lane.next_event
                   and now >= min(s.min_transient_periods, lane.settle_max)]
-        periods = _section_periods([lanes[i] for i in checks], z5_range[:, checks], s)
-        for i, lane in enumerate(lanes):
+        periods = _section_periods([live[c] for c in checks], z5_range[:, checks], s)
+        for c, lane in enumerate(live):
+            i = lane.index
             if lane.phase == DONE or now < lane.next_event:
                 continue
             if lane.phase == SETTLE:
                 ok, why = False, ''
                 if i in periods:
-                    ok, why = _settle_check(lane, z5_range[:, i], s, now >= lane.settle_max,
+                    ok, why = _settle_check(lane, z5_range[:, c], s, now >= lane.settle_max,
                                             periods[i])
-                z5_range[:, i] = (np.inf, -np.inf)      # each chunk's own z5 extent
+                z5_range[:, c] = (np.inf, -np.inf)      # each chunk's own z5 extent
                 if ok or now >= lane.settle_max:
                     lane.settled, lane.settle_periods, lane.settle_reason = ok, now, why
                     lane.buffer = []
                     lane.phase = TANGENT
                     lane.next_event = now + s.tangent_transient_periods
-                    restart.append(i)
+                    restart.append(c)
                 else:
                     lane.next_event = min(now + SETTLE_CHUNK, lane.settle_max)
             if lane.phase == TANGENT and now >= lane.next_event:
                 lane.phase = RECORD
                 lane.next_event = now + s.record_periods
-                peaks[1][i] = 0
-                peaks[0][:, i] = np.nan
-                z5_range[:, i] = (np.inf, -np.inf)
+                peaks[1][c] = 0
+                peaks[0][:, c] = np.nan
+                z5_range[:, c] = (np.inf, -np.inf)
             elif lane.phase in (RECORD, EXTEND) and now >= lane.next_event:
                 if lane.phase == RECORD:
-                    lane.record_range = z5_range[:, i].copy()
-                    lane.n_peaks = min(int(peaks[1][i]), capacity)
-                    lane.peaks = peaks[0][:lane.n_peaks, i].copy()
+                    lane.record_range = z5_range[:, c].copy()
+                    lane.n_peaks = min(int(peaks[1][c]), capacity)
+                    lane.peaks = peaks[0][:lane.n_peaks, c].copy()
                 exps, err = _estimate(lane, periods_t[i], s.block_periods)
                 target = max(s.lle_rel_stderr * abs(exps[0]), floors[i] / ZERO_SIGMAS)
                 if lane.total_n < max_rec and not err[0] <= target:
@@ -272,7 +282,7 @@ def analyse_points(params_list, settings=StudySettings(), state=None, progress=N
                                                 s.block_periods, max_rec - lane.total_n)
                 else:
                     lane.phase = DONE
-                    lane.result = _result(stepper, s, lane, i, peaks, z5_range, periods_t[i],
+                    lane.result = _result(stepper, s, lane, c, peaks, z5_range, periods_t[i],
                                           floors[i])
         if restart:
             stepper.reset_tangent(restart, TANGENT_SEED)
@@ -325,7 +335,7 @@ def _settle_check(lane, z5_range, s, final, period):
 
 
 def _result(stepper, s, lane, i, peaks, z5_range, interval, floor, diverged=False):
-    """Classify a finished lane and return its PointResult."""
+    """Classify a finished lane (column ``i`` of the stepper) and return its PointResult."""
     p = stepper.lane_params[i]
     spp = s.samples_per_period
     history = np.concatenate(lane.history) if lane.history else np.full((0, 6), np.nan)

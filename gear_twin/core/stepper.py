@@ -206,6 +206,30 @@ class GearStepper:
         new.step_index, new.t = self.step_index, self.t[lanes].copy()
         return new
 
+    def join(self, other):
+        """
+        Return a new stepper with this stepper's lanes followed by ``other``'s.
+
+        Both must be at the same step index; lanes keep their state exactly. Tangent vectors are
+        carried where present; lanes that had none get zero vectors (restart them with
+        ``reset_tangent``).
+        """
+        if other.step_index != self.step_index or other.steps_per_period != self.steps_per_period:
+            raise ValueError('join needs steppers at the same step index and steps per period')
+        new = self.subset(range(self.n_lanes))
+        new.lane_params = self.lane_params + other.lane_params
+        new.n_lanes = len(new.lane_params)
+        new._tab_harmonics = None
+        new._refresh()
+        new.Z = np.ascontiguousarray(np.concatenate([self.Z, other.Z], axis=1))
+        m = max(self.Q.shape[0], other.Q.shape[0])
+        qs = [q if q.shape[0] == m else np.zeros((m, 6, q.shape[2])) for q in (self.Q, other.Q)]
+        new.Q = np.ascontiguousarray(np.concatenate(qs, axis=2))
+        new.peak_memory = np.ascontiguousarray(np.concatenate([self.peak_memory,
+                                                               other.peak_memory], axis=1))
+        new.t = np.concatenate([self.t, other.t])
+        return new
+
     def disable_tangent(self):
         """Stop integrating the tangent vectors."""
         self.Q = np.zeros((0, 6, self.n_lanes))

@@ -189,104 +189,172 @@ def analyse_points(params_list, settings=StudySettings(), state=None, progress=N
     """
     s = settings
     stepper = GearStepper(list(params_list), s.steps_per_period, state)
-    L, N, spp = stepper.n_lanes, s.steps_per_period, s.samples_per_period
-    max_rec = s.max_record_periods or s.record_periods
+    L = stepper.n_lanes
     periods_t = 2.0 * np.pi / np.array([p.omega for p in stepper.lane_params])
     floors = [zero_floor(p) for p in stepper.lane_params]
     lanes = [_Lane(s, s.transient_periods, i) for i in range(L)]
     capacity = s.record_periods * s.max_peaks_per_period
-    peaks = (np.full((capacity, L), np.nan), np.zeros(L, np.int64))
-    z5_range = np.stack([np.full(L, np.inf), np.full(L, -np.inf)])
-    starting = [i for i, lane in enumerate(lanes) if lane.phase != SETTLE]
-    if starting:
-        stepper.reset_tangent(starting, TANGENT_SEED)
+    whole = _Group(stepper, lanes, capacity)
+    # Settling lanes run without tangent vectors, the others with them: lanes move from the
+    # plain group to the tangent group when they settle (their results do not depend on it).
+    plain = whole.take([c for c, lane in enumerate(lanes) if lane.phase == SETTLE])
+    tangent = whole.take([c for c, lane in enumerate(lanes) if lane.phase != SETTLE])
+    if tangent.live:
+        tangent.stepper.reset_tangent(range(len(tangent.live)), TANGENT_SEED)
     now = 0
-    live = list(lanes)                 # the lane in each column of the stepper
     while True:
-        done = sum(lane.phase == DONE for lane in live)
-        if done == len(live):
+        for g in (plain, tangent):
+            g.compact()
+        active = [lane for g in (plain, tangent) for lane in g.live if lane.phase != DONE]
+        if not active:
             break
-        if done >= max(1, len(live) // 4):           # drop finished lanes from the batch
-            keep = [c for c, lane in enumerate(live) if lane.phase != DONE]
-            stepper = stepper.subset(keep)
-            peaks = (np.ascontiguousarray(peaks[0][:, keep]), peaks[1][keep].copy())
-            z5_range = np.ascontiguousarray(z5_range[:, keep])
-            live = [live[c] for c in keep]
-        active = [lane for lane in live if lane.phase != DONE]
         n = min(lane.next_event for lane in active) - now
         n = max(1, min(n, SETTLE_CHUNK))
-        if stepper.Q.shape[0] and not any(lane.phase in (TANGENT, RECORD, EXTEND)
-                                          for lane in active):
-            stepper.disable_tangent()
-        res = stepper.advance_periods(n, record_every=N // spp, peaks=peaks, z5_range=z5_range)
+        for g in (plain, tangent):
+            if g.live:
+                g.advance(n, s.steps_per_period // s.samples_per_period)
         now += n
         if progress:
             progress(n)
-        diverged = stepper.diverged()
-        section = res.records[spp - 1::spp]                  # (n, 6, columns)
-        restart = []
-        for c, lane in enumerate(live):
-            i = lane.index
-            if lane.phase == DONE:
-                continue
-            if lane.phase == SETTLE:
-                lane.buffer.append(section[:, 4:6, c].copy())
-            elif lane.phase == RECORD:
-                lane.history.append(res.records[:, :, c].copy())
-                lane.growth.append(res.log_growth[:, :, c].copy())
-                _add_growth(lane, res.log_growth[:, :, c], s.block_periods)
-            elif lane.phase == EXTEND:
-                _add_growth(lane, res.log_growth[:, :, c], s.block_periods)
-            if diverged[c]:
-                lane.phase = DONE
-                lane.result = _result(stepper, s, lane, c, peaks, z5_range, periods_t[i],
-                                      floors[i], diverged=True)
-        checks = [c for c, lane in enumerate(live) if lane.phase == SETTLE
-                  and now >= lane.next_event
-                  and now >= min(s.min_transient_periods, lane.settle_max)]
-        periods = _section_periods([live[c] for c in checks], z5_range[:, checks], s)
-        for c, lane in enumerate(live):
-            i = lane.index
-            if lane.phase == DONE or now < lane.next_event:
-                continue
-            if lane.phase == SETTLE:
-                ok, why = False, ''
-                if i in periods:
-                    ok, why = _settle_check(lane, z5_range[:, c], s, now >= lane.settle_max,
-                                            periods[i])
-                z5_range[:, c] = (np.inf, -np.inf)      # each chunk's own z5 extent
-                if ok or now >= lane.settle_max:
-                    lane.settled, lane.settle_periods, lane.settle_reason = ok, now, why
-                    lane.buffer = []
-                    lane.phase = TANGENT
-                    lane.next_event = now + s.tangent_transient_periods
-                    restart.append(c)
-                else:
-                    lane.next_event = min(now + SETTLE_CHUNK, lane.settle_max)
-            if lane.phase == TANGENT and now >= lane.next_event:
-                lane.phase = RECORD
-                lane.next_event = now + s.record_periods
-                peaks[1][c] = 0
-                peaks[0][:, c] = np.nan
-                z5_range[:, c] = (np.inf, -np.inf)
-            elif lane.phase in (RECORD, EXTEND) and now >= lane.next_event:
-                if lane.phase == RECORD:
-                    lane.record_range = z5_range[:, c].copy()
-                    lane.n_peaks = min(int(peaks[1][c]), capacity)
-                    lane.peaks = peaks[0][:lane.n_peaks, c].copy()
-                exps, err = _estimate(lane, periods_t[i], s.block_periods)
-                target = max(s.lle_rel_stderr * abs(exps[0]), floors[i] / ZERO_SIGMAS)
-                if lane.total_n < max_rec and not err[0] <= target:
-                    lane.phase = EXTEND
-                    lane.next_event = now + min(s.block_periods - lane.pending_n or
-                                                s.block_periods, max_rec - lane.total_n)
-                else:
-                    lane.phase = DONE
-                    lane.result = _result(stepper, s, lane, c, peaks, z5_range, periods_t[i],
-                                          floors[i])
-        if restart:
-            stepper.reset_tangent(restart, TANGENT_SEED)
+        _collect(plain, s, periods_t, floors)
+        _collect(tangent, s, periods_t, floors)
+        moving = _settle_events(plain, s, now)
+        _measure_events(tangent, s, now, periods_t, floors)
+        if moving:
+            arriving = plain.take(moving)
+            plain = plain.take([c for c in range(len(plain.live)) if c not in set(moving)])
+            first = len(tangent.live)
+            tangent = tangent.join(arriving)
+            tangent.stepper.reset_tangent(range(first, len(tangent.live)), TANGENT_SEED)
+            _measure_events(tangent, s, now, periods_t, floors)   # zero tangent transient
     return [lane.result for lane in lanes]
+
+
+class _Group:
+    """Lanes sharing one stepper (all with tangent vectors, or none), with their outputs."""
+
+    def __init__(self, stepper, live, capacity, peaks=None, z5_range=None):
+        n = len(live)
+        self.stepper, self.live, self.capacity = stepper, list(live), capacity
+        self.peaks = peaks if peaks is not None else (np.full((capacity, n), np.nan),
+                                                      np.zeros(n, np.int64))
+        self.z5_range = z5_range if z5_range is not None else \
+            np.stack([np.full(n, np.inf), np.full(n, -np.inf)])
+        self.res = None
+
+    def take(self, cols):
+        """Return a group of the columns ``cols`` (order kept)."""
+        cols = list(cols)
+        if not cols:
+            return _Group(None, [], self.capacity)
+        return _Group(self.stepper.subset(cols), [self.live[c] for c in cols], self.capacity,
+                      (np.ascontiguousarray(self.peaks[0][:, cols]),
+                       self.peaks[1][cols].copy()),
+                      np.ascontiguousarray(self.z5_range[:, cols]))
+
+    def join(self, other):
+        """Return a group of this group's lanes followed by ``other``'s."""
+        if not other.live or not self.live:
+            return self if self.live else other
+        return _Group(self.stepper.join(other.stepper), self.live + other.live, self.capacity,
+                      (np.ascontiguousarray(np.concatenate([self.peaks[0], other.peaks[0]],
+                                                           axis=1)),
+                       np.concatenate([self.peaks[1], other.peaks[1]])),
+                      np.ascontiguousarray(np.concatenate([self.z5_range, other.z5_range],
+                                                          axis=1)))
+
+    def compact(self):
+        """Drop finished lanes once they are a quarter of the group."""
+        done = sum(lane.phase == DONE for lane in self.live)
+        if done and done >= len(self.live) // 4:
+            new = self.take([c for c, lane in enumerate(self.live) if lane.phase != DONE])
+            self.__dict__.update(new.__dict__)
+
+    def advance(self, n, record_every):
+        """Advance every lane by n periods, keeping the records, growths and z5 extrema."""
+        self.res = self.stepper.advance_periods(n, record_every=record_every, peaks=self.peaks,
+                                                z5_range=self.z5_range)
+        self.diverged = self.stepper.diverged()
+
+
+def _collect(g, s, periods_t, floors):
+    """File a group's last chunk into each lane's buffers; finish diverged lanes."""
+    if not g.live or g.res is None:
+        return
+    spp = s.samples_per_period
+    section = g.res.records[spp - 1::spp]
+    for c, lane in enumerate(g.live):
+        if lane.phase == DONE:
+            continue
+        if lane.phase == SETTLE:
+            lane.buffer.append(section[:, 4:6, c].copy())
+        elif lane.phase == RECORD:
+            lane.history.append(g.res.records[:, :, c].copy())
+            lane.growth.append(g.res.log_growth[:, :, c].copy())
+            _add_growth(lane, g.res.log_growth[:, :, c], s.block_periods)
+        elif lane.phase == EXTEND:
+            _add_growth(lane, g.res.log_growth[:, :, c], s.block_periods)
+        if g.diverged[c]:
+            lane.phase = DONE
+            lane.result = _result(g.stepper, s, lane, c, g.peaks, g.z5_range,
+                                  periods_t[lane.index], floors[lane.index], diverged=True)
+    g.res = None
+
+
+def _settle_events(g, s, now):
+    """Run the due settle tests of a group; return the columns that settled (or gave up)."""
+    checks = [c for c, lane in enumerate(g.live) if lane.phase == SETTLE
+              and now >= lane.next_event
+              and now >= min(s.min_transient_periods, lane.settle_max)]
+    periods = _section_periods([g.live[c] for c in checks], g.z5_range[:, checks], s)
+    moving = []
+    for c, lane in enumerate(g.live):
+        if lane.phase != SETTLE or now < lane.next_event:
+            continue
+        ok, why = False, ''
+        if lane.index in periods:
+            ok, why = _settle_check(lane, g.z5_range[:, c], s, now >= lane.settle_max,
+                                    periods[lane.index])
+        g.z5_range[:, c] = (np.inf, -np.inf)      # each chunk's own z5 extent
+        if ok or now >= lane.settle_max:
+            lane.settled, lane.settle_periods, lane.settle_reason = ok, now, why
+            lane.buffer = []
+            lane.phase = TANGENT
+            lane.next_event = now + s.tangent_transient_periods
+            moving.append(c)
+        else:
+            lane.next_event = min(now + SETTLE_CHUNK, lane.settle_max)
+    return moving
+
+
+def _measure_events(g, s, now, periods_t, floors):
+    """Advance the tangent-transient, record and extension phases of a group's lanes."""
+    max_rec = s.max_record_periods or s.record_periods
+    for c, lane in enumerate(g.live):
+        i = lane.index
+        if lane.phase in (SETTLE, DONE) or now < lane.next_event:
+            continue
+        if lane.phase == TANGENT:
+            lane.phase = RECORD
+            lane.next_event = now + s.record_periods
+            g.peaks[1][c] = 0
+            g.peaks[0][:, c] = np.nan
+            g.z5_range[:, c] = (np.inf, -np.inf)
+            continue
+        if lane.phase == RECORD:
+            lane.record_range = g.z5_range[:, c].copy()
+            lane.n_peaks = min(int(g.peaks[1][c]), g.capacity)
+            lane.peaks = g.peaks[0][:lane.n_peaks, c].copy()
+        exps, err = _estimate(lane, periods_t[i], s.block_periods)
+        target = max(s.lle_rel_stderr * abs(exps[0]), floors[i] / ZERO_SIGMAS)
+        if lane.total_n < max_rec and not err[0] <= target:
+            lane.phase = EXTEND
+            lane.next_event = now + min(s.block_periods - lane.pending_n,
+                                        max_rec - lane.total_n)
+        else:
+            lane.phase = DONE
+            lane.result = _result(g.stepper, s, lane, c, g.peaks, g.z5_range, periods_t[i],
+                                  floors[i])
 
 
 def _scale(z5_range, samples):

@@ -19,7 +19,7 @@ import pytest
 pytest.importorskip('rclpy')
 mcap_reader = pytest.importorskip('mcap.reader')
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 import yaml  # noqa: E402
@@ -488,3 +488,12 @@ def test_rrd_exports_pass_rerun_verify(tmp_path, messages):
         out = subprocess.run([exe, 'rrd', 'verify', str(tmp_path / rrd)], capture_output=True,
                              text=True, timeout=60)
         assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_rerun_text_log_level_of_a_diagnostic_status():
+    """rclpy carries DiagnosticStatus.level as bytes: a WARN must not be logged as INFO."""
+    from gear_twin.io.rerun_log import text_log_level
+    status = common.status('gear_monitor: regime', DiagnosticStatus.WARN, 'intermittent', {})
+    assert isinstance(status.level, bytes)
+    assert text_log_level(status.level) == 'WARN'
+    assert [text_log_level(x) for x in (0, 2)] == ['INFO', 'ERROR']

@@ -32,6 +32,15 @@ from .bag import LogReader, decode_message
 TIMELINE = 'sim_time_s'
 PHASE_WINDOW_S = 2.0
 _LEVELS = {0: 'INFO', 1: 'WARN', 2: 'ERROR', 3: 'DEBUG'}    # DiagnosticStatus level -> TextLog
+
+
+def text_log_level(level):
+    """Return the Rerun TextLog level of a DiagnosticStatus level (rclpy gives it as bytes)."""
+    if isinstance(level, (bytes, bytearray)):
+        level = level[0] if level else 0
+    return _LEVELS.get(level, 'INFO')
+
+
 _BATCH = 'std_msgs/msg/Float64MultiArray'
 
 
@@ -227,7 +236,7 @@ class TwinLogger:
             period = values.get('period', 'none')
             self.rec.log('log/regime', rr.TextLog(
                 f'regime {regime}' + (f', period {period}' if period != 'none' else '')
-                + (f', lambda_1 {lle}' if lle else ''), level=_LEVELS.get(status.level, 'INFO')))
+                + (f', lambda_1 {lle}' if lle else ''), level=text_log_level(status.level)))
 
     def _diagnostics(self, array):
         self._at_now()
@@ -237,7 +246,7 @@ class TwinLogger:
                 continue
             self._last_status[status.name] = key
             self.rec.log('log/alerts', rr.TextLog(f'{status.name}: {status.message}',
-                                                  level=_LEVELS.get(status.level, 'INFO')))
+                                                  level=text_log_level(status.level)))
 
 
 def log_recording(path, rrd_path, *, remap=None, spectrum_periods=64,

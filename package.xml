@@ -7,6 +7,9 @@
   <maintainer email="gear-twin@users.noreply.github.com">gear_twin developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- What the code imports: the nodes (rclpy and the message/service packages), the
+       ament index (io.bag, twin.launch.py), the launch files (ros2launch for `ros2 launch`,
+       launch, launch_ros). -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -15,6 +18,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>ros2launch</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
@@ -22,6 +26,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- zstd chunk compression of the MCAP writer (imported by mcap). -->
   <exec_depend>python3-zstandard</exec_depend>
   <!-- Not in rosdep's base keys: numba, mcap, mcap-ros2-support, rerun-sdk and dask come from
        PyPI (requirements.txt). -->

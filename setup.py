@@ -33,6 +33,7 @@ setup(
             'record = gear_twin.nodes.record:main',
             'viz = gear_twin.nodes.viz:main',
             'replay = gear_twin.nodes.play:main',
+            'fleet = gear_twin.nodes.fleet:main',
         ],
     },
 )

@@ -1,5 +1,6 @@
 # gear_twin nodes. Model parameters not listed here come from the preset (see README, "ROS 2").
-gear_sim:
+# /**/ matches the node in any namespace (twin.launch.py namespace:=left, the fleet).
+/**/gear_sim:
   ros__parameters:
     preset: seed
     omega: 2.3                 # forcing / omega_n (seed: 2.2-2.58 chaotic, 2.6-2.72 mostly period 2, >= 2.73 period 1)
@@ -12,11 +13,16 @@ gear_sim:
     ramp_start: 3.0
     ramp_end: 2.3
     ramp_duration: 20.0        # wall-clock s
+    warmup_periods: 1000       # forcing periods integrated before the first sample (0: cold start)
+    joint_state_rate: 10.0     # Hz of gear/joint_states (sensor_msgs/JointState)
+    hardware_id: gear_twin     # hardware_id of the /diagnostics status
 
-gear_monitor:
+/**/gear_monitor:
   ros__parameters:
     mode: twin
     window_periods: 64         # forcing periods per analysed window
     hop_periods: 16            # forcing periods between windows
     hysteresis_windows: 2      # windows a regime must hold before the alert changes
     stale_timeout: 2.0         # wall-clock s without /gear/state -> STALE
+    settling_windows: 4        # windows after a reset in which chaos is WARN (settling), not ERROR
+    hardware_id: gear_twin

@@ -41,12 +41,13 @@ def _env(prefix):
 
 
 def test_install_layout(install):
-    for exe in ('sim', 'monitor', 'record', 'viz', 'replay'):
+    for exe in ('sim', 'monitor', 'record', 'viz', 'replay', 'fleet'):
         path = install / 'lib' / 'gear_twin' / exe
         assert path.exists() and os.access(path, os.X_OK), exe
     assert (install / 'share' / 'ament_index' / 'resource_index' / 'packages' /
             'gear_twin').exists()
-    for rel in ('package.xml', 'launch/twin.launch.py', 'config/params.yaml'):
+    for rel in ('package.xml', 'launch/twin.launch.py', 'launch/fleet.launch.py',
+                'config/params.yaml'):
         assert (install / 'share' / 'gear_twin' / rel).exists(), rel
 
 

@@ -26,8 +26,30 @@ from gear_twin.nodes import common  # noqa: E402
 pytestmark = pytest.mark.ros
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+GEAR_TWIN = os.path.join(os.path.dirname(sys.executable), 'gear-twin')
 DOMAIN_ID = 101 + os.getpid() % 100
 STATE = ('t', 'z1', 'z2', 'z3', 'z4', 'z5', 'z6', 'cycle')
+
+
+def probe_parameters(node, target):
+    """ros2 param dump's calls: ListParameters, then GetParameters of every name."""
+    from rcl_interfaces.srv import GetParameters, ListParameters
+    from rclpy.executors import SingleThreadedExecutor
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    lister = node.create_client(ListParameters, target + '/list_parameters')
+    getter = node.create_client(GetParameters, target + '/get_parameters')
+    assert lister.wait_for_service(timeout_sec=10) and getter.wait_for_service(timeout_sec=10)
+    future = lister.call_async(ListParameters.Request())
+    executor.spin_until_future_complete(future, timeout_sec=10)
+    names = list(future.result().result.names)
+    future = getter.call_async(GetParameters.Request(names=names))
+    executor.spin_until_future_complete(future, timeout_sec=10)
+    values = future.result().values
+    executor.remove_node(node)
+    executor.shutdown()
+    assert len(values) == len(names) > 5, (names, values)
+    return {n: rclpy.parameter.parameter_value_to_python(v) for n, v in zip(names, values)}
 
 
 def wait_for(predicate, timeout, what):
@@ -45,6 +67,7 @@ def test_recorder_records_everything_and_finalises_on_signal(tmp_path, sig):
     rclpy.init(context=context, domain_id=DOMAIN_ID)
     node = rclpy.create_node('gear_twin_record_test', context=context)
     state_pub = node.create_publisher(Float64MultiArray, '/gear/state', common.BATCH_QOS)
+    left_pub = node.create_publisher(Float64MultiArray, '/left/gear/state', common.BATCH_QOS)
     params_pub = node.create_publisher(String, '/gear/params', common.LATCHED_QOS)
     diag_pub = node.create_publisher(DiagnosticArray, '/diagnostics', common.DIAGNOSTICS_QOS)
     other_pub = node.create_publisher(String, '/not_recorded', 10)
@@ -55,12 +78,12 @@ def test_recorder_records_everything_and_finalises_on_signal(tmp_path, sig):
                PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''),
                PYTHONUNBUFFERED='1')
     log = open(tmp_path / 'recorder.log', 'w')
-    proc = subprocess.Popen([sys.executable, '-m', 'gear_twin.nodes.record', '--output',
-                             str(bag), '--flush-interval-s', '0.2', '--ros-args', '-p',
-                             'discovery_interval_s:=0.2'],
-                            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
+    proc = subprocess.Popen([GEAR_TWIN, 'record', '--output', str(bag), '--flush-interval-s',
+                             '0.2', '--ros-args', '-p', 'discovery_interval_s:=0.2'],
+                            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
-        for pub in (state_pub, params_pub, diag_pub):
+        for pub in (state_pub, left_pub, params_pub, diag_pub):
             wait_for(lambda: pub.get_subscription_count() > 0 or proc.poll() is not None, 30,
                      f'the recorder to subscribe {pub.topic_name}')
         assert proc.poll() is None, (tmp_path / 'recorder.log').read_text()
@@ -69,13 +92,16 @@ def test_recorder_records_everything_and_finalises_on_signal(tmp_path, sig):
             columns = [np.arange(4.0) + 4 * i] + [np.full(4, i + j) for j in range(7)]
             rows = np.column_stack(columns)
             state_pub.publish(common.batch_message(STATE, rows))
+            left_pub.publish(common.batch_message(STATE, rows[:1]))
             sent.append(rows)
             if i % 10 == 0:
                 diag_pub.publish(DiagnosticArray(status=[common.status('test', 0, f'{i}', {})]))
             other_pub.publish(String(data='x'))
             time.sleep(0.05)
-        for pub in (state_pub, diag_pub):
+        for pub in (state_pub, left_pub, diag_pub):
             assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+        dump = probe_parameters(node, '/gear_recorder')
+        assert dump['topics'] == [] and dump['output'] == str(bag), dump
         proc.send_signal(sig)
         assert proc.wait(20) == 0
     finally:
@@ -96,6 +122,7 @@ def test_recorder_records_everything_and_finalises_on_signal(tmp_path, sig):
     assert decode('std_msgs/msg/String', got[topics.index('/gear/params')].data).data == params
     states = [decode_batch(m.data)[1] for m in got if m.topic == '/gear/state']
     assert len(states) == len(sent)
+    assert topics.count('/left/gear/state') == len(sent)     # every namespace by default
     for rows, want in zip(states, sent):
         np.testing.assert_array_equal(rows, want)
     times = [m.log_time_ns for m in got]

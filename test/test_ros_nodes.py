@@ -1,12 +1,15 @@
 """
 End to end with real processes: gear_sim and gear_monitor as subprocesses, a test client node.
 
-The pair runs fast (time_scale 0.05: ~250 forcing periods per wall second) with short windows
-(40 periods, hop 10) so that every alert arrives within seconds. Tests run in file order on one
-pair of processes; the last ones stop them. Discovery is waited for, never slept through.
+The nodes are started as the README documents them, ``gear-twin sim --ros-args ...`` (the venv's
+console script). The pair runs fast (time_scale 0.05: ~250 forcing periods per wall second) with
+short windows (40 periods, hop 10) so that every alert arrives within seconds. Tests run in file
+order on one pair of processes; the last ones stop them. Discovery is waited for, never slept
+through.
 """
 
 import contextlib
+import json
 import math
 import os
 import signal
@@ -16,11 +19,16 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 
 rclpy = pytest.importorskip('rclpy')
 
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
+from rcl_interfaces.msg import ParameterType  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
+
+from gear_twin.core import streams  # noqa: E402
 
 from gear_twin.nodes import common  # noqa: E402
 from gear_twin.nodes.monitor import STATUS_NAME  # noqa: E402
@@ -30,12 +38,15 @@ from gear_twin.testing.probe import TwinProbe, wait_until  # noqa: E402
 pytestmark = pytest.mark.ros
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+GEAR_TWIN = os.path.join(os.path.dirname(sys.executable), 'gear-twin')
 DOMAIN_ID = 1 + os.getpid() % 100
 SIM_ARGS = ['-p', 'time_scale:=0.05', '-p', 'omega:=3.0', '-p', 'samples_per_period:=16',
             '-p', 'publish_rate:=50.0']
 WINDOW, HOP, HYSTERESIS = 40, 10, 2
+SETTLING = 2
 MONITOR_ARGS = ['-p', f'window_periods:={WINDOW}', '-p', f'hop_periods:={HOP}',
-                '-p', f'hysteresis_windows:={HYSTERESIS}', '-p', 'stale_timeout:=1.5']
+                '-p', f'hysteresis_windows:={HYSTERESIS}', '-p', 'stale_timeout:=1.5',
+                '-p', f'settling_windows:={SETTLING}']
 STARTUP_S = 120.0   # first start compiles the numba kernels when the cache is cold
 
 
@@ -49,18 +60,31 @@ def node_env():
     return env
 
 
-def start(module, args, log_dir):
-    log = open(os.path.join(log_dir, module.rsplit('.', 1)[-1] + '.log'), 'w')
-    proc = subprocess.Popen([sys.executable, '-m', module, '--ros-args', *args], cwd=ROOT,
-                            env=node_env(), stdout=log, stderr=subprocess.STDOUT)
+def default_signals():
+    """In the child: SIGINT and SIGTERM at their defaults (a shell's ``&`` ignores SIGINT)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def start(node, args, log_dir, options=()):
+    """Start ``gear-twin NODE [OPTIONS] --ros-args ARGS`` (README's form); log to a file."""
+    log = open(os.path.join(log_dir, f'{node}_{len(os.listdir(log_dir))}.log'), 'w')
+    proc = subprocess.Popen([GEAR_TWIN, node, *options, '--ros-args', *args], cwd=ROOT,
+                            env=node_env(), stdout=log, stderr=subprocess.STDOUT,
+                            preexec_fn=default_signals)
     proc.log_path = log.name
     return proc
 
 
+def log_of(proc):
+    with open(proc.log_path) as f:
+        return f.read()
+
+
 @contextlib.contextmanager
-def running(module, args, log_dir):
+def running(node, args, log_dir, options=()):
     """Start a node for the ``with`` body; kill it at the end if the body did not stop it."""
-    proc = start(module, args, log_dir)
+    proc = start(node, args, log_dir, options)
     try:
         yield proc
     finally:
@@ -78,7 +102,7 @@ def stop(proc, sig, timeout=20.0):
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait()
-        pytest.fail(f'{proc.args[2]} did not exit within {timeout} s of {sig!r}')
+        pytest.fail(f'{proc.args[1]} did not exit within {timeout} s of {sig!r}')
 
 
 def wait_for(predicate, timeout, what):
@@ -103,8 +127,8 @@ def twin(tmp_path_factory):
     log_dir = str(tmp_path_factory.mktemp('ros_nodes'))
     client = TwinProbe(DOMAIN_ID, 'gear_twin_test_client')
     try:
-        with running('gear_twin.nodes.sim', SIM_ARGS, log_dir) as sim, \
-                running('gear_twin.nodes.monitor', MONITOR_ARGS, log_dir) as monitor:
+        with running('sim', SIM_ARGS, log_dir) as sim, \
+                running('monitor', MONITOR_ARGS, log_dir) as monitor:
             wait_for(lambda: len(client.batches['state']) >= 3 or sim.poll() is not None,
                      STARTUP_S, 'the first /gear/state batches')
             assert sim.poll() is None, open(sim.log_path).read()
@@ -161,10 +185,26 @@ def test_invalid_values_are_rejected_with_a_reason_and_the_stream_goes_on(twin):
                                ('backlash', float('inf'), 'backlash'),
                                ('omega', 'fast', 'type'),
                                ('stiffness_harmonics', [0.7, 0.0, 0.6, 0.0], 'amplitudes'),
-                               ('samples_per_period', 7, 'divide')):
+                               ('samples_per_period', 7, 'divide'),
+                               ('samples_per_period', 512, 'divide'),
+                               # in range, but the static equilibrium is infinite
+                               ('k11', 5e-324, 'static equilibrium'),
+                               ('k22', 5e-324, 'static equilibrium'),
+                               ('initial_state', [2e6, 0.0, 0.0, 0.0, 1.0, 0.0],
+                                'divergence limit'),
+                               ('initial_state', [0.0, 0.0, 1.0], '6 numbers'),
+                               ('initial_state', [0.0, float('nan'), 0.0, 0.0, 1.0, 0.0],
+                                'finite'),
+                               ('ramp_parameter', 'k33', 'ramp_parameter'),
+                               ('time_scale', 1, 'type'),
+                               ('no_such_parameter', 1.0, 'undeclared'),
+                               ('', 1.0, 'empty parameter name')):
         result = client.set_parameter(name, value)
         assert not result.successful, (name, value)
         assert words in result.reason, (name, value, result.reason)
+    # a ramp end outside the ramped parameter's own range (backlash: [0, 10])
+    results = client.set_parameters(client.sim, {'ramp_end': 15.0, 'ramp_parameter': 'backlash'})
+    assert not results[-1].successful and 'range of backlash' in results[-1].reason, results
     t0 = time.monotonic()
     wait_for(lambda: len(client.since(client.batches['state'], t0)) >= 5, 10,
              'batches after the rejected changes')
@@ -181,9 +221,13 @@ def test_live_omega_change_switches_the_alert(twin):
     status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t0)
                                if s.level == DiagnosticStatus.ERROR], 30, 'ERROR')[-1]
     assert status.message == 'chaotic'
-    # The alert changes after HYSTERESIS chaotic windows of the new epoch (allow two windows
-    # that read intermittent, as finite windows of chaos sometimes do).
-    assert int(values(status)['windows_since_reset']) <= HYSTERESIS + 2, values(status)
+    # The alert changes after HYSTERESIS chaotic windows of the new epoch and is an ERROR once
+    # SETTLING windows are past (allow two windows that read intermittent, as finite windows of
+    # chaos sometimes do); before, a chaotic alert is a WARN "settling".
+    since = int(values(status)['windows_since_reset'])
+    assert SETTLING < since <= max(HYSTERESIS, SETTLING + 1) + 2, values(status)
+    settling = [s for _, s in client.statuses(STATUS_NAME, t0) if s.message == 'settling: chaotic']
+    assert all(s.level == DiagnosticStatus.WARN for s in settling)
     assert values(status)['omega'] == '2.2'
     # and back into a periodic regime (omega 3.0 leaves the chaotic transient in 200-400 periods)
     t1 = time.monotonic()
@@ -197,7 +241,7 @@ def test_viz_logs_the_live_streams_to_a_valid_rrd(twin, tmp_path):
     client, procs = twin
     assert procs['sim'].poll() is None
     rrd = tmp_path / 'live.rrd'
-    with running('gear_twin.nodes.viz', ['-p', f'rrd:={rrd}'], str(tmp_path)) as proc:
+    with running('viz', ['-p', f'rrd:={rrd}'], str(tmp_path)) as proc:
         wait_for(lambda: rrd.exists() and rrd.stat().st_size > 20_000 or proc.poll() is not None,
                  60, 'the .rrd growing')
         assert proc.poll() is None, open(proc.log_path).read()
@@ -232,6 +276,82 @@ def test_live_ramp_moves_omega_in_the_stream(twin):
     assert latest_params(client)['ramp']['active'] is False      # the ramp ended by itself
 
 
+def test_parameter_dump_round_trips_through_a_params_file(twin, tmp_path):
+    """ros2 param dump's calls (ListParameters, GetParameters of all names), then --params-file."""
+    client, _ = twin
+    dumps = {node: client.dump_parameters(node) for node in ('/gear_sim', '/gear_monitor')}
+    for node, dump in dumps.items():
+        unset = [n for n, v in dump.items() if v.type == ParameterType.PARAMETER_NOT_SET]
+        assert not unset and len(dump) > 5, (node, unset)
+    assert dumps['/gear_sim']['initial_state'].type == ParameterType.PARAMETER_DOUBLE_ARRAY
+    assert dumps['/gear_sim']['hardware_id'].string_value == 'gear_twin'
+    # The same parameters, through a file, for a copy in another namespace (no cross-talk).
+    params = {n: rclpy.parameter.parameter_value_to_python(v)
+              for n, v in dumps['/gear_sim'].items()}
+    params_file = tmp_path / 'gear_sim.yaml'
+    params_file.write_text(yaml.safe_dump({'/copy/gear_sim': {'ros__parameters': params}}))
+    copy = TwinProbe(DOMAIN_ID, 'gear_twin_copy_probe', namespace='/copy')
+    try:
+        with running('sim', ['-r', '__ns:=/copy', '--params-file', str(params_file)],
+                     str(tmp_path)) as proc:
+            wait_for(lambda: copy.latest_params() or proc.poll() is not None, STARTUP_S,
+                     'the copy running')
+            assert proc.poll() is None, log_of(proc)
+            again = copy.dump_parameters('/copy/gear_sim')
+            assert {n: rclpy.parameter.parameter_value_to_python(v)
+                    for n, v in again.items()} == params
+            assert stop(proc, signal.SIGINT) == 0
+    finally:
+        copy.close()
+
+
+def test_every_message_fault_is_skipped_and_the_monitor_stays_up(twin):
+    """Malformed /gear/params and /gear/state from another node: logged, skipped, no crash."""
+    client, procs = twin
+    pub_params = client.node.create_publisher(String, streams.PARAMS_TOPIC, common.LATCHED_QOS)
+    pub_state = client.node.create_publisher(Float64MultiArray, streams.STATE_TOPIC,
+                                             common.BATCH_QOS)
+    wait_for(lambda: pub_params.get_subscription_count() and pub_state.get_subscription_count(),
+             10, 'the monitor to see the fault publishers')
+    good = latest_params(client)
+    faults = [dict(good, samples_per_period=0), dict(good, samples_per_period=7),
+              dict(good, steps_per_period='256'), dict(good, params={'omega': -1.0}),
+              dict(good, epoch=1.5), [1, 2], None]
+    for text in [json.dumps(fault) for fault in faults] + ['{not json']:
+        pub_params.publish(String(data=text))       # keep-last 1: one at a time
+        assert pub_params.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+    t0 = time.monotonic()
+    _, rows = common.read_batch(client.batches['state'][-1][1])
+    nan_rows = rows.copy()
+    nan_rows[0, streams.STATE['z5']] = float('nan')
+    pub_state.publish(common.batch_message(streams.STATE, nan_rows))      # one NaN sample
+    pub_state.publish(common.batch_message(('t', 'z1'), rows[:, :2]))     # missing channels
+    broken = common.batch_message(streams.STATE, rows)
+    broken.data = broken.data[:-3]                                        # data / layout mismatch
+    pub_state.publish(broken)
+    odd = rows.copy()
+    odd[:, streams.STATE['omega']] = -3.0                                  # the model rejects it
+    pub_state.publish(common.batch_message(streams.STATE, odd))
+    for pub in (pub_params, pub_state):
+        assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+    client.node.destroy_publisher(pub_state)
+    client.node.destroy_publisher(pub_params)
+    log = wait_for(lambda: (lambda text: 'non-finite' in text and text)(log_of(procs['monitor'])),
+                   10, 'the NaN window reset in the log')
+    for words in ('samples_per_period must be an integer', 'does not divide',
+                  'steps_per_period must be', 'omega must be in', 'epoch must be an integer',
+                  'not a JSON object', 'not JSON', 'lacks channel', 'rejected by the model'):
+        assert words in log, words
+    assert 'Traceback' not in log
+    assert procs['monitor'].poll() is None
+    # The plant is periodic: a NaN sample reset the window, it did not make a chaotic alert.
+    status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t0)
+                               if s.level == DiagnosticStatus.OK], 30, 'OK after the faults')[-1]
+    assert status.message == 'periodic'
+    assert not [s for _, s in client.statuses(STATUS_NAME, t0)
+                if s.level == DiagnosticStatus.ERROR]
+
+
 def test_monitor_goes_stale_after_the_sim_stops(twin):
     client, procs = twin
     assert stop(procs['sim'], signal.SIGINT) == 0
@@ -246,30 +366,46 @@ def test_monitor_exits_cleanly_on_sigterm(twin):
     assert stop(procs['monitor'], signal.SIGTERM) == 0
 
 
-@pytest.mark.parametrize('module, sig', [('gear_twin.nodes.sim', signal.SIGTERM),
-                                         ('gear_twin.nodes.monitor', signal.SIGINT)])
-def test_other_signal_exits_cleanly(twin, tmp_path, module, sig):
-    client, procs = twin
+READY = {'sim': 'gear_sim: omega', 'monitor': 'gear_monitor: twin mode',
+         'record': 'recording to', 'viz': 'logging to'}
+
+
+@pytest.mark.parametrize('node, first, second, delay', [
+    ('sim', signal.SIGINT, signal.SIGINT, 0.0), ('sim', signal.SIGTERM, signal.SIGINT, 0.02),
+    ('monitor', signal.SIGINT, signal.SIGINT, 0.005),
+    ('record', signal.SIGINT, signal.SIGINT, 0.0),
+    ('record', signal.SIGINT, signal.SIGTERM, 0.05), ('viz', signal.SIGINT, signal.SIGINT, 0.01)])
+def test_a_repeated_signal_exits_cleanly(twin, tmp_path, node, first, second, delay):
+    """Ctrl-C under ros2 launch: the terminal's SIGINT and launch's forwarded one, close by."""
+    _, procs = twin
     assert all(p.poll() is not None for p in procs.values())   # the earlier tests stopped them
-    name = SIM_STATUS if module.endswith('sim') else STATUS_NAME
-    t0 = time.monotonic()
-    with running(module, [], str(tmp_path)) as proc:
-        wait_for(lambda: client.statuses(name, t0) or proc.poll() is not None, STARTUP_S,
-                 f'{module} running')
-        assert proc.poll() is None, open(proc.log_path).read()
-        assert stop(proc, sig) == 0, open(proc.log_path).read()
+    options = {'record': ['--output', str(tmp_path / 'x.mcap')]}.get(node, [])
+    args = ['-p', f'rrd:={tmp_path / "x.rrd"}'] if node == 'viz' else []
+    with running(node, ['-r', '__ns:=/signals', *args], str(tmp_path), options) as proc:
+        wait_for(lambda: READY[node] in log_of(proc) or proc.poll() is not None, STARTUP_S,
+                 f'{node} running')
+        assert proc.poll() is None, log_of(proc)
+        proc.send_signal(first)
+        time.sleep(delay)
+        proc.send_signal(second)
+        assert stop(proc, signal.SIGINT) == 0, log_of(proc)
+        assert 'Traceback' not in log_of(proc), log_of(proc)
 
 
 def test_divergence_is_reported_and_reset_and_the_node_lives_on(twin, tmp_path):
     """k11 = 900 at 16 steps per period makes RK4 unstable (h omega_b ~ 3.9 > 2.8)."""
     client, _ = twin
     t0 = time.monotonic()
-    with running('gear_twin.nodes.sim', ['-p', 'steps_per_period:=16', '-p', 'k11:=900.0',
-                                         '-p', 'k22:=900.0', '-p', 'time_scale:=0.05'],
+    with running('sim', ['-p', 'steps_per_period:=16', '-p', 'k11:=900.0', '-p', 'k22:=900.0',
+                         '-p', 'time_scale:=0.05', '-p', 'warmup_periods:=0',
+                         '-p', 'samples_per_period:=16'],
                  str(tmp_path)) as proc:
-        status = wait_for(lambda: [s for _, s in client.statuses(SIM_STATUS, t0)
-                                   if s.level == DiagnosticStatus.ERROR], STARTUP_S,
-                          'an ERROR status')[-1]
+        wait_for(lambda: [s for _, s in client.statuses(SIM_STATUS, t0)
+                          if s.level == DiagnosticStatus.ERROR] or proc.poll() is not None,
+                 STARTUP_S, 'an ERROR status')
+        assert proc.poll() is None, log_of(proc)
+        status = [s for _, s in client.statuses(SIM_STATUS, t0)
+                  if s.level == DiagnosticStatus.ERROR][-1]
         assert 'diverged' in status.message, status.message
         assert int(values(status)['divergences']) >= 1
         t1 = time.monotonic()
@@ -278,13 +414,36 @@ def test_divergence_is_reported_and_reset_and_the_node_lives_on(twin, tmp_path):
         assert stop(proc, signal.SIGINT) == 0
 
 
-@pytest.mark.parametrize('args, word', [(['-p', 'omega:=-1.0'], 'omega'),
-                                        (['-p', 'time_scale:=1'], 'time_scale')])
-def test_a_bad_start_up_parameter_gives_one_line_and_exit_2(tmp_path, args, word):
-    proc = subprocess.run([sys.executable, '-m', 'gear_twin.nodes.sim', '--ros-args', *args],
-                          cwd=ROOT, env=node_env(), capture_output=True, text=True, timeout=120)
+@pytest.mark.parametrize('node, args, word', [
+    ('sim', ['-p', 'omega:=-1.0'], 'omega'),
+    ('sim', ['-p', 'time_scale:=1'], 'time_scale'),
+    ('sim', ['-p', 'samples_per_period:=512'], 'divide'),
+    ('sim', ['-p', 'initial_state:=[2.0e6, 0.0, 0.0, 0.0, 1.0, 0.0]'], 'divergence limit'),
+    ('sim', ['-p', 'ramp_parameter:=backlash', '-p', 'ramp_end:=15.0'], 'range of backlash'),
+    ('sim', ['-p', 'stiffness_harmonics:=[0.5, 0.0, 0.6, 0.0]'], 'amplitudes'),
+    ('monitor', ['-p', 'mode:=sensor'], 'mode'),
+    ('monitor', ['-p', 'window_periods:=1'], 'window_periods')])
+def test_a_bad_start_up_parameter_gives_one_line_and_exit_2(tmp_path, node, args, word):
+    proc = subprocess.run([GEAR_TWIN, node, '--ros-args', *args], cwd=ROOT, env=node_env(),
+                          capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert 'Traceback' not in proc.stderr and word in proc.stderr
+    assert 'Traceback' not in proc.stderr and word in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+@pytest.mark.parametrize('node', ['sim', 'monitor', 'record', 'viz', 'fleet'])
+def test_help_is_answered_by_each_entry_point(node):
+    proc = subprocess.run([GEAR_TWIN, node, '--help'], cwd=ROOT, env=node_env(),
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith(f'usage: gear-twin {node}'), proc.stdout
+    assert ('--output' in proc.stdout) == (node in ('record', 'fleet'))
+
+
+def test_an_unknown_option_gives_one_line_and_exit_2():
+    proc = subprocess.run([GEAR_TWIN, 'sim', '--omega', '2.5'], cwd=ROOT, env=node_env(),
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and 'unrecognized arguments: --omega 2.5' in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 
@@ -292,19 +451,20 @@ def test_data_mode_monitor_reads_z5_alone(twin, tmp_path):
     """A monitor in data mode (z5 of /gear/displacement only) beside a periodic sim: OK."""
     client, _ = twin
     t0 = time.monotonic()
-    with running('gear_twin.nodes.sim', SIM_ARGS, str(tmp_path)) as sim, \
-            running('gear_twin.nodes.monitor', MONITOR_ARGS + ['-p', 'mode:=data'],
+    with running('sim', SIM_ARGS, str(tmp_path)) as sim, \
+            running('monitor', MONITOR_ARGS + ['-p', 'mode:=data'],
                     str(tmp_path)) as mon:
         status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t0)
-                                   if s.level == DiagnosticStatus.OK], 60, 'OK in data mode')[-1]
-        assert values(status)['mode'] == 'data' and status.message == 'periodic'
+                                   if s.level == DiagnosticStatus.OK
+                                   and values(s)['mode'] == 'data'], 60, 'OK in data mode')[-1]
+        assert status.message == 'periodic'
         assert stop(mon, signal.SIGINT) == 0 and stop(sim, signal.SIGINT) == 0
 
 
 def test_a_preset_sets_the_model_parameters(twin, tmp_path):
     client, _ = twin
     t0 = time.monotonic()
-    with running('gear_twin.nodes.sim', ['-p', 'preset:=seed-forcing-scaled'],
+    with running('sim', ['-p', 'preset:=seed-forcing-scaled'],
                  str(tmp_path)) as proc:
         wait_for(lambda: [m for m in client.since(client.params, t0)
                           if '"seed-forcing-scaled"' in m.data], STARTUP_S, 'its /gear/params')

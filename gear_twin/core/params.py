@@ -210,3 +210,25 @@ class GearParams:
 
 
 assert set(FIELD_INFO) == {f.name for f in fields(GearParams)}
+
+
+def check_state(state, limit, what='state'):
+    """
+    Return ``state`` as a (6,) float array of z1..z6; ValueError unless it is usable.
+
+    Usable: six finite numbers, each of magnitude below ``limit`` (the stepper's
+    ``DIVERGENCE_LIMIT``: a state beyond it counts as diverged at once). ``what`` names the
+    state in the message (``'initial_state'``, ``'the static equilibrium'``).
+    """
+    try:
+        z = np.asarray(state, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f'{what} must be 6 numbers (z1..z6), got {state!r}') from None
+    if z.shape != (len(STATE_NAMES),):
+        raise ValueError(f'{what} must be 6 numbers (z1..z6), got {z.size}')
+    if not np.all(np.isfinite(z)):
+        raise ValueError(f'{what} must be finite, got {z.tolist()}')
+    if np.any(np.abs(z) >= limit):
+        raise ValueError(f'{what} must stay below {limit:g} in magnitude (the divergence '
+                         f'limit), got {z.tolist()}')
+    return z

@@ -4,8 +4,13 @@ Plumbing shared by the gear_twin nodes: parameter descriptors, batch messages, Q
 Batch messages (encode / decode) live in ``gear_twin.io.batch``; re-exported here.
 """
 
+import argparse
 import math
+import os
+import re
+import signal
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -74,41 +79,205 @@ def key_values(values):
     return out
 
 
+class RateLimitedLog:
+    """
+    Log each kind of event at most once per ``interval_s``; the next line counts the rest.
+
+    For input a node rejects (a malformed message from any node on the domain can arrive at
+    any rate): every kind is reported, none floods the log.
+    """
+
+    def __init__(self, logger, interval_s=5.0):
+        self._logger, self._interval = logger, interval_s
+        self._last = {}          # kind -> [monotonic time of the last line, suppressed count]
+        self.counts = {}         # kind -> events seen
+
+    @staticmethod
+    def kind_of(where, exc):
+        """Return a kind for ``exc`` at ``where``: its message with numbers and quotes masked."""
+        return where + ':' + re.sub(r"[-+]?\d[\w.+-]*|'[^']*'|\"[^\"]*\"", '#', str(exc))[:60]
+
+    def __call__(self, kind, text, level='warning'):
+        now = time.monotonic()
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+        entry = self._last.get(kind)
+        if entry is not None and now - entry[0] < self._interval:
+            entry[1] += 1
+            return
+        more = f' ({entry[1]} more like it in the last {now - entry[0]:.0f} s)' \
+            if entry is not None and entry[1] else ''
+        text += more
+        # One call site per severity: rclpy refuses a severity change at one call site.
+        if level == 'info':
+            self._logger.info(text)
+        elif level == 'error':
+            self._logger.error(text)
+        else:
+            self._logger.warning(text)
+        self._last[kind] = [now, 0]
+
+
 def status(name, level, message, values, hardware_id='gear_twin'):
     return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
                             values=key_values(values))
 
 
-def run(node_factory, args=None):
-    """Run a node (the nodes' ``main``): SIGINT / SIGTERM end it with exit code 0."""
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2) and ROS arguments described in ``--help``."""
+
+    def error(self, message):
+        self.exit(2, f'{self.prog}: error: {message}\n')
+
+
+ROS_ARGS_HELP = ('ROS arguments follow --ros-args: -p NAME:=VALUE sets a parameter, '
+                 '--params-file FILE reads a parameter file, -r __ns:=/NAMESPACE moves the '
+                 'node and its topics, -r __node:=NAME renames it.')
+
+
+def node_parser(prog, doc):
+    """Return the option parser of a node executable: ``--help`` and no options of its own."""
+    lines = (doc or '').strip().splitlines()
+    return _Parser(prog=prog, description=lines[0].replace('``', '').strip() if lines else None,
+                   epilog=ROS_ARGS_HELP)
+
+
+def validated(changes, validators):
+    """
+    Check a parameter change set; return the reason it must be rejected, or None.
+
+    ``validators`` maps a parameter name to a function of the whole change set (name ->
+    value) raising ValueError or TypeError; names with no validator are accepted as
+    declared (type and range are checked by rclpy from the descriptor). Non-finite floats and
+    empty names are always rejected.
+    """
+    try:
+        for name, v in changes.items():
+            if not name:
+                raise ValueError('empty parameter name')
+            if isinstance(v, float) and not math.isfinite(v):
+                raise ValueError(f'{name} must be finite, got {v!r}')
+            if isinstance(v, (list, tuple)) and any(
+                    isinstance(x, float) and not math.isfinite(x) for x in v):
+                raise ValueError(f'{name} must hold finite values, got {list(v)!r}')
+        done = set()
+        for name in changes:
+            check = validators.get(name)
+            if check is not None and check not in done:
+                done.add(check)
+                check(changes)
+    except (ValueError, TypeError) as exc:
+        return str(exc)
+    return None
+
+
+def _ignore(signum, frame):
+    pass
+
+
+def _quiet_signals():
+    """
+    Ignore SIGINT and SIGTERM from now on (the node is shutting down).
+
+    With a Python handler that does nothing, not SIG_IGN: a signal that arrived just before
+    would otherwise be reported by Python as "ignored due to race condition".
+    """
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _ignore)
+
+
+class _Stop:
+    """
+    SIGINT / SIGTERM: the first signal asks the spin loop to stop, later ones are ignored.
+
+    No exception is raised asynchronously, so a signal at any moment (node
+    construction, ``destroy_node``, a second Ctrl-C forwarded by ``ros2 launch``) leaves no
+    half-built object and no traceback.
+    """
+
+    def __init__(self):
+        self.signal = None
+        self.wake = None          # the executor to wake, once it exists
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum, frame):
+        _quiet_signals()
+        if self.signal is None:
+            self.signal = signum
+            if self.wake is not None:
+                self.wake.wake()
+
+    def __bool__(self):
+        return self.signal is not None
+
+
+class StartupError(Exception):
+    """A node cannot start (bad parameter, unusable output path): one line, exit status 2."""
+
+
+def run(node_factory, args=None, parser=None, overrides=None):
+    """
+    Run a node executable: the ``main`` of every gear_twin node.
+
+    ``args``: the full argv (program name first; default ``sys.argv``). The arguments outside
+    ``--ros-args`` go to ``parser`` (default: ``node_parser``, i.e. ``--help`` only);
+    ``overrides(options)`` turns its result into parameter overrides that win over ``-p``.
+    The node is built with ``node_factory(overrides)`` and spun until SIGINT / SIGTERM or
+    until its ``finished`` future (if it has one) completes. Exit status: 0 on a signal at
+    any moment (repeated signals while shutting down included), no traceback; 2 with one line
+    on stderr for a bad start-up parameter or option; else the node's ``exit_code``.
+    """
+    stop = _Stop()
     import numba
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.exceptions import InvalidParameterTypeException, \
+        InvalidParameterValueException, ParameterException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from rclpy.utilities import remove_ros_args
 
+    argv = list(sys.argv if args is None else args)
+    prog = os.path.basename(argv[0]) if argv and argv[0] else 'gear_twin'
+    if parser is None:
+        parser = node_parser(prog, sys.modules[node_factory.__module__].__doc__)
+    options = parser.parse_args(remove_ros_args(args=argv)[1:])    # --help, bad options: exit
     # Single-lane steppers gain nothing from threads, and a parallel region waits for a worker
     # thread that a busy machine may not schedule for milliseconds.
     numba.set_num_threads(1)
-    from rclpy.exceptions import ParameterException
-
-    rclpy.init(args=args)
-    node = None
+    startup_errors = (ParameterException, InvalidParameterTypeException,
+                      InvalidParameterValueException, StartupError, ValueError, TypeError,
+                      OSError)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    context = rclpy.get_default_context()
+    node, code = None, 0
     try:
-        node = node_factory()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        executor = SingleThreadedExecutor(context=context)
+        stop.wake = executor
+        try:
+            node = node_factory(list(overrides(options)) if overrides is not None else [])
+        except startup_errors as exc:
+            if not stop:
+                # A bad parameter override or configuration at start-up: one line, no traceback.
+                print(f'{prog}: cannot start: {exc}', file=sys.stderr)
+                code = 2
+            return code
+        executor.add_node(node)
+        finished = getattr(node, 'finished', None)
+        while not stop and context.ok() and not (finished is not None and finished.done()):
+            executor.spin_once(timeout_sec=0.1)
+        if not stop:
+            code = getattr(node, 'exit_code', 0)
+    except ExternalShutdownException:
         pass
-    except (ParameterException, ValueError) as exc:
-        if node is not None:
-            raise
-        # A bad parameter override or configuration at start-up: one line, no traceback.
-        print(f'{node_factory.__name__}: cannot start: {exc}', file=sys.stderr)
-        return 2
-    except Exception:
-        if rclpy.ok():
-            raise
-        # SIGTERM while the node was being built: the context is gone, the exit is clean.
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+        _quiet_signals()
+        try:
+            if node is not None:
+                node.destroy_node()
+        finally:
+            rclpy.try_shutdown()
+            # Python's finalisation restores SIG_DFL where a Python handler was set: a signal
+            # during the interpreter's exit would end it with -SIGINT. Ignore them for good.
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(sig, signal.SIG_IGN)
+    return code

@@ -29,15 +29,24 @@ Outputs:
 - ``/gear/residual``: batch ``t,residual,residual_rel`` (one row per newly analysed period:
   max |z_pred - z| in units of b_c, and relative to the window's z5 range)
 - ``/gear/regime``: diagnostic_msgs/DiagnosticStatus, transient_local, one per window
-- ``/diagnostics``: ``gear_monitor: regime`` at 1 Hz and at once on change: OK periodic, WARN
-  quasi-periodic or intermittent, ERROR chaotic, STALE no data or no regime yet
+- ``/diagnostics``: ``<namespace>/gear_monitor: regime`` (the name on /gear/regime too) at 1 Hz
+  and at once on change: OK periodic, WARN quasi-periodic or intermittent, ERROR chaotic, STALE
+  no data, no regime yet, or no window since the last window reset (e.g. a divergence loop);
+  during the first ``settling_windows`` windows after a window reset a chaotic reading is a WARN
+  ("settling"): the plant may still be in the transient that a parameter change starts.
+
+Every received message is validated: a malformed /gear/params or batch, a non-finite sample or a
+row the model rejects is logged (each kind at most once per 5 s, with a count) and skipped, and
+a non-finite sample resets the window with the reason; no message stops the node.
 """
 
 import json
+import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, String
 
@@ -48,18 +57,72 @@ from ..core.presets import preset
 from ..core.stepper import GearStepper
 from ..core.window import CYCLE_TOL, MIN_WINDOW_PERIODS, WindowTracker
 from . import common
+from .sim import MAX_SAMPLES_PER_PERIOD, MAX_STEPS_PER_PERIOD
 
 LEVELS = {'periodic': DiagnosticStatus.OK, 'quasi-periodic': DiagnosticStatus.WARN,
           'intermittent': DiagnosticStatus.WARN, 'chaotic': DiagnosticStatus.ERROR}
 NODE_NAME = 'gear_monitor'
 STATUS_NAME = streams.status_name(NODE_NAME, streams.REGIME_TASK)
 """The regime status of a monitor under its default name, in the root namespace."""
+DATA_MODE_SAMPLES_DIVISOR = 4
+"""Data mode's delay coordinate is a quarter period: samples_per_period must be a multiple."""
+
+
+def _positive_int(info, name, high):
+    value = info.get(name)
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
+        raise ValueError(f'{name} must be an integer in [1, {high}], got {value!r}')
+    return value
+
+
+def _finite(info, name, default=None, positive=False):
+    value = info.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value) or (positive and not value > 0):
+        raise ValueError(f'{name} must be a finite{" positive" if positive else ""} number, '
+                         f'got {value!r}')
+    return float(value)
+
+
+def parse_params(text, mode='twin'):
+    """
+    Return the /gear/params JSON ``text`` as a dict checked for ``mode``; ValueError says why.
+
+    Checked: a JSON object; ``params`` valid GearParams; ``steps_per_period`` and
+    ``samples_per_period`` integers in the sim's ranges, the second dividing the first (and a
+    multiple of 4 in data mode); ``epoch`` an integer or absent; ``since_cycle`` finite;
+    in data mode ``omega_n_rad_s`` and ``b_c_m`` finite and positive.
+    """
+    try:
+        info = json.loads(text)
+    except ValueError as exc:
+        raise ValueError(f'not JSON: {exc}') from None
+    if not isinstance(info, dict):
+        raise ValueError(f'not a JSON object: {type(info).__name__}')
+    if 'params' not in info:
+        raise ValueError("no 'params'")
+    info['model'] = GearParams.from_dict(info['params'])
+    steps = _positive_int(info, 'steps_per_period', MAX_STEPS_PER_PERIOD)
+    spp = _positive_int(info, 'samples_per_period', MAX_SAMPLES_PER_PERIOD)
+    if steps % spp:
+        raise ValueError(f'samples_per_period {spp} does not divide steps_per_period {steps}')
+    if mode == 'data':
+        if spp % DATA_MODE_SAMPLES_DIVISOR:
+            raise ValueError(f'data mode needs samples_per_period divisible by '
+                             f'{DATA_MODE_SAMPLES_DIVISOR}, got {spp}')
+        _finite(info, 'omega_n_rad_s', positive=True)
+        _finite(info, 'b_c_m', positive=True)
+    epoch = info.get('epoch')
+    if epoch is not None and (isinstance(epoch, bool) or not isinstance(epoch, int)):
+        raise ValueError(f'epoch must be an integer, got {epoch!r}')
+    info['since_cycle'] = _finite(info, 'since_cycle', 0.0)
+    return info
 
 
 class GearMonitor(Node):
 
-    def __init__(self):
-        super().__init__(NODE_NAME)
+    def __init__(self, overrides=()):
+        super().__init__(NODE_NAME, parameter_overrides=list(overrides))
         self._status_name = streams.status_name(self.get_fully_qualified_name(),
                                                 streams.REGIME_TASK)
         d = common.descriptor
@@ -83,8 +146,20 @@ class GearMonitor(Node):
             (1e-9, 0.5), read_only=True))
         self.declare_parameter('max_period', MAX_PERIOD, d(
             'longest Poincare period looked for', integer_range=(1, 1000), read_only=True))
+        self.declare_parameter('settling_windows', 4, d(
+            'windows after a window reset during which a chaotic reading is reported as WARN '
+            '(settling), not ERROR', integer_range=(0, 100000), read_only=True))
+        self.declare_parameter('hardware_id', 'gear_twin', d(
+            'hardware_id of the /diagnostics and /gear/regime status', read_only=True))
         g = self.get_parameter
         self._mode = g('mode').value
+        if self._mode not in ('twin', 'data'):
+            raise ValueError(f"mode must be 'twin' or 'data', got {self._mode!r}")
+        self._settling = g('settling_windows').value
+        self._hardware_id = g('hardware_id').value
+        self._stale_timeout = g('stale_timeout').value
+        self._reject = common.RateLimitedLog(self.get_logger())
+        self._reset_log = common.RateLimitedLog(self.get_logger(), interval_s=1.0)
         self._tracker = WindowTracker(g('window_periods').value, g('hop_periods').value,
                                       g('hysteresis_windows').value, g('period_rtol').value,
                                       g('max_period').value, mode=self._mode)
@@ -98,6 +173,7 @@ class GearMonitor(Node):
         self._last_rx = None
         self._started = time.monotonic()
         self._stale = False
+        self._published_level = None
 
         if self._mode == 'twin':
             self.create_subscription(Float64MultiArray, streams.STATE_TOPIC, self._on_state,
@@ -115,23 +191,38 @@ class GearMonitor(Node):
                                                  common.LATCHED_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, streams.DIAGNOSTICS_TOPIC,
                                                common.DIAGNOSTICS_QOS)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._on_parameters_set)
         self.create_timer(0.1, self._check_stale)
         self.create_timer(1.0, self._publish_diagnostics)
+        source = streams.STATE_TOPIC if self._mode == 'twin' else streams.DISPLACEMENT_TOPIC
+        self.get_logger().info(
+            f'gear_monitor: {self._mode} mode on {self.resolve_topic_name(source)}, windows of '
+            f"{g('window_periods').value} periods every {g('hop_periods').value}, status "
+            f'{self._status_name!r}')
+
+    # -- parameters ----------------------------------------------------------------------
+    def _on_set_parameters(self, parameters):
+        reason = common.validated({p.name: p.value for p in parameters}, {})
+        return SetParametersResult(successful=reason is None, reason=reason or '')
+
+    def _on_parameters_set(self, parameters):
+        self._stale_timeout = self.get_parameter('stale_timeout').value
 
     # -- input ---------------------------------------------------------------------------
     def _log_resets(self):
         for why in self._tracker.resets[self._logged_resets:]:
-            self.get_logger().info(f'window reset: {why}')
+            self._reset_log(' '.join(why.split()[:2]), f'window reset: {why}', level='info')
         self._logged_resets = len(self._tracker.resets)
 
     def _on_params(self, msg):
         try:
-            info = json.loads(msg.data)
-            self._tracker.set_params(GearParams.from_dict(info['params']),
-                                     info['steps_per_period'], info['samples_per_period'],
-                                     info.get('epoch'), info.get('since_cycle', 0.0))
-        except (ValueError, KeyError, TypeError) as exc:
-            self.get_logger().error(f'unreadable /gear/params: {exc}')
+            info = parse_params(msg.data, self._mode)
+            self._tracker.set_params(info['model'], info['steps_per_period'],
+                                     info['samples_per_period'], info.get('epoch'),
+                                     info['since_cycle'])
+        except (ValueError, TypeError, KeyError) as exc:
+            self._reject(self._reject.kind_of('params', exc), f'/gear/params skipped: {exc}')
             return
         self._info = info
         self._log_resets()
@@ -140,10 +231,10 @@ class GearMonitor(Node):
         try:
             channels, rows = common.read_batch(msg)
             rows = streams.STATE.take(channels, rows)
-        except ValueError as exc:
-            self.get_logger().error(f'unreadable /gear/state batch: {exc}', once=True)
+        except (ValueError, TypeError) as exc:
+            self._reject(self._reject.kind_of('state', exc), f'/gear/state batch skipped: {exc}')
             return
-        self._receive(rows)
+        self._receive(rows, streams.STATE_TOPIC)
 
     def _on_displacement(self, msg):
         """Feed the data mode: z5 = p / b_c, t = omega_n time_s from the sensor-like topic."""
@@ -151,31 +242,51 @@ class GearMonitor(Node):
             return
         try:
             channels, rows = common.read_batch(msg)
-            cols = [channels.index(c) for c in ('time_s', 'p_m', 'cycle')]
-        except ValueError as exc:
-            self.get_logger().error(f'unreadable /gear/displacement batch: {exc}', once=True)
+            rows = streams.DISPLACEMENT.take(channels, rows)
+        except (ValueError, TypeError) as exc:
+            self._reject(self._reject.kind_of('displacement', exc),
+                         f'/gear/displacement batch skipped: {exc}')
             return
-        rows = rows[:, cols] * np.array([self._info['omega_n_rad_s'], 1.0 / self._info['b_c_m'],
-                                         1.0])
-        self._receive(rows)
+        rows = rows[:, [streams.DISPLACEMENT[c] for c in ('time_s', 'p_m', 'cycle')]]
+        rows = rows * np.array([self._info['omega_n_rad_s'], 1.0 / self._info['b_c_m'], 1.0])
+        self._receive(rows, streams.DISPLACEMENT_TOPIC)
 
-    def _receive(self, rows):
+    def _receive(self, rows, topic):
         self._last_rx = time.monotonic()
         if self._stale:
             self._stale = False
             self.get_logger().info('data again after a stale period')
             self._publish_diagnostics()
-        events = self._tracker.add(rows)
+        if rows.size == 0:
+            return
+        bad = ~np.all(np.isfinite(rows), axis=1)
+        if bad.any():
+            first = rows[np.flatnonzero(bad)[0]]
+            why = (f'{int(bad.sum())} non-finite sample(s) on {topic} (first at cycle '
+                   f'{float(first[-1] if topic == streams.DISPLACEMENT_TOPIC else first[7]):g})')
+            self._tracker.reset(why)
+            self._reject('non-finite', f'window reset: {why}; batch skipped')
+            self._logged_resets = len(self._tracker.resets)
+            return
+        try:
+            events = self._tracker.add(rows)
+        except Exception as exc:   # noqa: B902 - no message may stop the monitor
+            why = f'{topic} batch rejected by the model ({type(exc).__name__}: {exc})'
+            self._tracker.reset(why)
+            self._reject(self._reject.kind_of('model', exc), f'window reset: {why}')
+            self._logged_resets = len(self._tracker.resets)
+            return
         self._log_resets()
         for event in events:
             self._last = event
             self._publish_window(event)
             if event.alert_changed:
                 self.get_logger().info(f'regime alert: {event.alert}')
-                self._publish_diagnostics()
+            if self._level()[0] != self._published_level:
+                self._publish_diagnostics()     # at once on every change of level
 
     def _check_stale(self):
-        timeout = self.get_parameter('stale_timeout').value
+        timeout = self._stale_timeout
         since = self._last_rx if self._last_rx is not None else self._started
         if not self._stale and time.monotonic() - since > timeout:
             self._stale = True
@@ -192,9 +303,9 @@ class GearMonitor(Node):
             np.array([[event.t_end, result.lle, result.lle2, result.lle_mesh]])))
         if self._mode == 'twin':
             self._publish_residual(event)
-        level = LEVELS.get(event.alert, DiagnosticStatus.STALE)
-        self._regime_pub.publish(common.status(self._status_name, level,
-                                               event.alert or 'undecided', self._values()))
+        level, message = self._level()
+        self._regime_pub.publish(common.status(self._status_name, level, message,
+                                               self._values(), self._hardware_id))
 
     def _publish_residual(self, event):
         """Publish the one-period prediction gaps of the periods not published yet."""
@@ -212,6 +323,9 @@ class GearMonitor(Node):
     def _values(self):
         tracker = self._tracker
         values = {'regime': tracker.alert or 'undecided', 'mode': self._mode,
+                  'settling': tracker.alert is not None
+                  and 0 < tracker.windows_since_reset <= self._settling,
+                  'rejected_messages': sum(self._reject.counts.values()),
                   'windows': tracker.windows, 'windows_since_reset': tracker.windows_since_reset,
                   'window_resets': len(tracker.resets)}
         if self._last is not None:
@@ -228,16 +342,28 @@ class GearMonitor(Node):
                            'epoch': tracker.epoch})
         return values
 
-    def _publish_diagnostics(self):
+    def _level(self):
+        """Return (level, message) of the regime status now."""
+        tracker = self._tracker
         if self._stale:
-            level, message = DiagnosticStatus.STALE, 'no data on /gear/state'
-        elif self._tracker.alert is None:
-            level, message = DiagnosticStatus.STALE, 'collecting the first windows'
-        else:
-            level, message = LEVELS[self._tracker.alert], self._tracker.alert
+            return DiagnosticStatus.STALE, 'no data on /gear/state'
+        if tracker.alert is None:
+            return DiagnosticStatus.STALE, 'collecting the first windows'
+        if tracker.windows_since_reset == 0:
+            return DiagnosticStatus.STALE, f'no window since the window reset ' \
+                                           f'({tracker.resets[-1] if tracker.resets else ""})'
+        level = LEVELS[tracker.alert]
+        if level == DiagnosticStatus.ERROR and tracker.windows_since_reset <= self._settling:
+            return DiagnosticStatus.WARN, f'settling: {tracker.alert}'
+        return level, tracker.alert
+
+    def _publish_diagnostics(self):
+        level, message = self._level()
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [common.status(self._status_name, level, message, self._values())]
+        arr.status = [common.status(self._status_name, level, message, self._values(),
+                                    self._hardware_id)]
+        self._published_level = level
         self._diag_pub.publish(arr)
 
 

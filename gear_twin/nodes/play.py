@@ -5,18 +5,24 @@
 Messages go out serialized (as recorded) at their recorded log-time spacing divided by ``rate``,
 with ``/clock`` (rosgraph_msgs/Clock) carrying the recorded log time, so a live monitor (and any
 node with ``use_sim_time``) can run on the recording. Topics recorded as transient_local
-(``/gear/params``, ``/gear/regime``) are republished transient_local.
+(``/gear/params``, ``/gear/regime``) are republished transient_local. The recorded (resolved)
+topic names are kept: a recording of ``/left/gear/state`` is replayed on ``/left/gear/state``
+(``--remap FROM:=TO`` moves it).
 """
 
 import sys
 import time
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
+from ..core import streams
 from ..io.bag import LogReader, message_class
+from . import common
+
+WAIT_FOR_SUBSCRIBERS_S = 5.0
 
 
 def _qos(metadata):
@@ -28,62 +34,92 @@ def _qos(metadata):
                       else DurabilityPolicy.VOLATILE)
 
 
-def play(path, rate=1.0, remap=None, wait_for_subscribers_s=5.0):
-    """Publish every message of the log at ``path``; return the ReadReport."""
-    if not rate > 0:
-        raise ValueError(f'--rate must be > 0, got {rate}')
-    reader = LogReader(path, remap=remap)
-    metadata = reader.channel_metadata()
-    node = rclpy.create_node('gear_replay')
-    clock_pub = node.create_publisher(Clock, '/clock', 10)
-    pubs = {}
-    for topic, type_name in reader.topics_and_types().items():
-        pubs[topic] = node.create_publisher(message_class(type_name), topic,
-                                            _qos(metadata.get(topic, {})))
-    deadline = time.monotonic() + wait_for_subscribers_s
-    while time.monotonic() < deadline and not any(p.get_subscription_count() for p in
-                                                  pubs.values()):
-        rclpy.spin_once(node, timeout_sec=0.05)
-    start_wall = first = None
-    try:
-        for msg in reader:
-            if first is None:
-                first, start_wall = msg.log_time_ns, time.monotonic()
-            due = start_wall + (msg.log_time_ns - first) * 1e-9 / rate
-            delay = due - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
+class GearReplay(Node):
+    """Publish every message of a log at its recorded pace; ``finished`` completes at the end."""
+
+    def __init__(self, path, rate=1.0, remap=None, wait_for_subscribers_s=WAIT_FOR_SUBSCRIBERS_S,
+                 overrides=()):
+        if not rate > 0:
+            raise ValueError(f'--rate must be > 0, got {rate}')
+        super().__init__('gear_replay', parameter_overrides=list(overrides))
+        self._reader = LogReader(path, remap=remap)
+        metadata = self._reader.channel_metadata()
+        self._clock_pub = self.create_publisher(Clock, streams.CLOCK_TOPIC, 10)
+        self._pubs = {topic: self.create_publisher(message_class(type_name), topic,
+                                                   _qos(metadata.get(topic, {})))
+                      for topic, type_name in self._reader.topics_and_types().items()}
+        self._rate = rate
+        self._messages = iter(self._reader)
+        self._pending = None
+        self._start_wall = self._first = None
+        self._wait_until = time.monotonic() + wait_for_subscribers_s
+        self.finished = Future()
+        self.exit_code = 0
+        self._timer = self.create_timer(0.002, self._step)
+
+    @property
+    def report(self):
+        return self._reader.report
+
+    def _step(self):
+        """Publish the messages now due (the first once a subscriber is there or after 5 s)."""
+        if self._first is None and time.monotonic() < self._wait_until and not any(
+                p.get_subscription_count() for p in self._pubs.values()):
+            return
+        deadline = time.monotonic() + 0.05
+        while time.monotonic() < deadline:
+            if self._pending is None:
+                self._pending = next(self._messages, None)
+                if self._pending is None:
+                    self._timer.cancel()
+                    self.finished.set_result(self._reader.report)
+                    return
+            msg = self._pending
+            if self._first is None:
+                self._first, self._start_wall = msg.log_time_ns, time.monotonic()
+            due = self._start_wall + (msg.log_time_ns - self._first) * 1e-9 / self._rate
+            if due > time.monotonic():
+                return
             clock = Clock()
             clock.clock.sec, clock.clock.nanosec = divmod(msg.log_time_ns, 10 ** 9)
-            clock_pub.publish(clock)
-            pubs[msg.topic].publish(msg.data)
-    finally:
-        node.destroy_node()
-    return reader.report
+            self._clock_pub.publish(clock)
+            self._pubs[msg.topic].publish(msg.data)
+            self._pending = None
+
+    def destroy_node(self):
+        if self.finished.done():
+            print(self._reader.report, flush=True)
+        super().destroy_node()
+
+
+def parser(prog='replay'):
+    p = common.node_parser(prog, __doc__)
+    p.add_argument('log', help='bare .mcap file or rosbag2 directory')
+    p.add_argument('rate', nargs='?', type=float, default=1.0,
+                   help='playback rate (default 1.0)')
+    return p
 
 
 def main(args=None, rate=None, remap=None):
-    """Run the player: argv ``[prog, LOG, RATE]`` (ros2 run), or a LOG path (from the CLI)."""
+    """
+    Run the player.
+
+    ``args``: the full argv ``[prog, LOG, RATE, --ros-args ...]`` (ros2 run; default
+    sys.argv), or a LOG path with ``rate`` and ``remap`` (``gear-twin replay --publish``).
+    """
     if isinstance(args, str):
-        path = args
+        argv = ['gear-twin replay', args, str(rate or 1.0)]
     else:
-        argv = [a for a in (args if args is not None else sys.argv)[1:] if a != '--ros-args']
-        if not argv:
-            print('usage: replay LOG [RATE]', file=sys.stderr)
-            return 2
-        path, rate = argv[0], float(argv[1]) if len(argv) > 1 else 1.0
-    rclpy.init()
-    try:
-        report = play(path, rate or 1.0, remap)
-        print(report)
-        return 0
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    except ValueError as exc:
-        print(f'replay: error: {exc}', file=sys.stderr)
-        return 2
-    finally:
-        rclpy.try_shutdown()
+        argv = list(sys.argv if args is None else args)
+    options = {}
+
+    def factory(overrides):
+        return GearReplay(options['log'], options['rate'], remap, overrides=overrides)
+
+    def keep(parsed):
+        options.update(log=parsed.log, rate=parsed.rate)
+        return []
+    return common.run(factory, argv, parser(argv[0].rsplit('/', 1)[-1] or 'replay'), keep)
 
 
 if __name__ == '__main__':

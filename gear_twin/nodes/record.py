@@ -15,8 +15,10 @@ which win over ``-p``):
 - ``output`` / ``--output``: ``*.mcap`` = one bare MCAP file; anything else = a rosbag2 directory
   (``metadata.yaml`` + ``<name>_0.mcap``, ...; must not exist or be empty). Default
   ``gear_twin_<YYYY_MM_DD-HH_MM_SS>`` (a directory) in the working directory.
-- ``topics`` / ``--topics T ...``: topics to record; default: every topic under /gear plus
-  /diagnostics, as they appear.
+- ``topics`` / ``--topics T ...``: topics to record (absolute names, or relative to the
+  recorder's namespace); default (empty): every gear_twin topic of every namespace (a name that
+  contains ``/gear/``: ``/gear/state``, ``/left/gear/state`` ...) plus /diagnostics, as they
+  appear.
 - ``split_size_mb`` / ``--split-size-mb``: start a new file after this many MB (10^6 bytes);
   0 = never. ``split_duration_s`` / ``--split-duration-s``: after this much log time; 0 = never.
 - ``flush_interval_s`` / ``--flush-interval-s``: close the open chunk and flush at least this
@@ -26,25 +28,33 @@ which win over ``-p``):
 - ``queue_depth``: the subscriptions' keep-last depth (default 200).
 """
 
-import argparse
 import sys
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..core import streams
-from ..io.bag import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S, McapLogWriter, message_class
+from ..io.bag import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S, McapLogWriter, \
+    message_class
+from . import common
 
-DEFAULT_PREFIXES = ('/gear/',)
+DEFAULT_MARKER = '/' + streams.TOPIC_PREFIX
 DEFAULT_TOPICS = (streams.DIAGNOSTICS_TOPIC,)
 
 
 def default_selection(topic):
-    """Return whether ``topic`` is recorded by default: everything under /gear, /diagnostics."""
-    return topic.startswith(DEFAULT_PREFIXES) or topic in DEFAULT_TOPICS
+    """
+    Return whether ``topic`` is recorded by default: the gear topics of every namespace.
+
+    >>> [default_selection(t) for t in ('/gear/state', '/left/gear/state', '/diagnostics',
+    ...                                  '/rosout', '/gearbox/x')]
+    [True, True, True, False, False]
+    """
+    return DEFAULT_MARKER in topic or topic in DEFAULT_TOPICS
 
 
 def request_qos(endpoints, depth):
@@ -69,9 +79,16 @@ class GearRecorder(Node):
         self.declare_parameter('output', '', d(
             description="'*.mcap': a bare MCAP file; else a rosbag2 directory; '' = "
                         'gear_twin_<date-time> in the working directory', read_only=True))
+        # Not read_only in the descriptor, so that an unset value can be made [] below; the
+        # on-set callback keeps every parameter read-only after start.
         self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, d(
-            description='topics to record; unset = everything under /gear plus /diagnostics',
-            read_only=True))
+            description='topics to record; empty = the gear topics of every namespace (names '
+                        'containing /gear/) plus /diagnostics; read-only after start'))
+        try:
+            self.get_parameter('topics')
+        except ParameterUninitializedException:
+            # Every parameter has a value (ros2 param dump asks for all of them at once).
+            self.set_parameters([Parameter('topics', Parameter.Type.STRING_ARRAY, [])])
         self.declare_parameter('split_size_mb', 0.0, d(
             description='new file after this many MB (10^6 bytes); 0 = never', read_only=True))
         self.declare_parameter('split_duration_s', 0.0, d(
@@ -87,11 +104,10 @@ class GearRecorder(Node):
             description='how often the graph is searched for new topics (s)', read_only=True))
         self.declare_parameter('queue_depth', 200, d(
             description='keep-last depth of the recording subscriptions', read_only=True))
+        self.add_on_set_parameters_callback(lambda parameters: SetParametersResult(
+            successful=False, reason="gear_recorder's parameters are read-only after start"))
         g = lambda name: self.get_parameter(name).value   # noqa: E731
-        try:
-            self._topics = set(g('topics'))
-        except Exception:   # noqa: B902 - ParameterUninitializedException: the default set
-            self._topics = None
+        self._topics = {self.resolve_topic_name(t) for t in g('topics') if t} or None
         output = g('output') or time.strftime('gear_twin_%Y_%m_%d-%H_%M_%S')
         flush = g('flush_interval_s')
         self._depth = int(g('queue_depth'))
@@ -155,52 +171,35 @@ class GearRecorder(Node):
         super().destroy_node()
 
 
-def parse_args(argv):
-    """Return (parameter overrides, rest of argv for rclpy) of the recorder's own options."""
-    from rclpy.utilities import remove_ros_args
-    p = argparse.ArgumentParser(prog='gear_recorder', description=__doc__.splitlines()[1])
+def parser(prog='gear_recorder'):
+    """Return the recorder's own options (they win over the same ``-p`` parameters)."""
+    p = common.node_parser(prog, __doc__)
     p.add_argument('--output', help="'*.mcap' bare file, else a rosbag2 directory")
-    p.add_argument('--topics', nargs='+', help='topics to record (default: /gear/*, '
-                                               '/diagnostics)')
+    p.add_argument('--topics', nargs='+', help='topics to record (default: every namespace\'s '
+                                               'gear topics, /diagnostics)')
     p.add_argument('--split-size-mb', type=float, help='new file after this many MB')
     p.add_argument('--split-duration-s', type=float, help='new file after this many s')
     p.add_argument('--flush-interval-s', type=float, help='flush at least this often (s)')
     p.add_argument('--compression', choices=('zstd', 'lz4', 'none'))
-    own = p.parse_args(remove_ros_args(args=argv)[1:])
-    overrides = []
+    return p
+
+
+def overrides(options):
+    """Return the parameter overrides given by the parsed options."""
+    out = []
     for name in ('output', 'topics', 'split_size_mb', 'split_duration_s', 'flush_interval_s',
                  'compression'):
-        value = getattr(own, name)
+        value = getattr(options, name)
         if value is not None:
-            overrides.append(Parameter(name, value=value))
-    return overrides
+            out.append(Parameter(name, value=value))
+    return out
 
 
 def main(args=None):
     """Run the recorder; ``args`` is a full argv (program name first), default sys.argv."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-
     argv = sys.argv if args is None else args
-    overrides = parse_args(argv)
-    rclpy.init(args=argv)
-    node = None
-    try:
-        node = GearRecorder(overrides)
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (FileExistsError, ValueError, OSError) as exc:
-        if node is not None:
-            raise
-        print(f'gear_recorder: error: {exc}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    prog = argv[0].rsplit('/', 1)[-1] if argv and argv[0] else 'gear_recorder'
+    return common.run(GearRecorder, argv, parser(prog), overrides)
 
 
 if __name__ == '__main__':

@@ -17,7 +17,14 @@ Topics (batches: ``common.batch_message`` layout, channel names in ``layout.dim[
 - ``/gear/force``: ``time_s,mesh_force_n,bearing_force_1_n,bearing_force_2_n,load_factor``
 - ``/gear/poincare``: as ``/gear/state``, the section samples only
 - ``/gear/params``: std_msgs/String JSON, transient_local (see ``GearSim._params_json``)
-- ``/diagnostics``: ``gear_sim: simulation`` status at 1 Hz and at once on divergence
+- ``/gear/joint_states``: sensor_msgs/JointState at ``joint_state_rate`` Hz (the latest sample:
+  y_g1, y_g2, p in m and their velocities in m/s; stamp = this node's clock), for rqt_plot,
+  PlotJuggler and Foxglove
+- ``/diagnostics``: ``<namespace>/gear_sim: simulation`` status at 1 Hz and at once on divergence
+
+Topic names are relative (``streams``): ``-r __ns:=/left`` moves the whole twin.
+Before it publishes, the sim integrates ``warmup_periods`` forcing periods off the clock, so the
+stream starts on the attractor rather than in the start-up transient.
 """
 
 import json
@@ -30,15 +37,16 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from ..core import streams
 from ..core.geometry import seed_design, seed_scales
 from ..core.observables import forces_n
-from ..core.params import FIELD_INFO, STUDY_PARAMETERS, Z1, Z3, Z5
+from ..core.params import check_state, FIELD_INFO, STUDY_PARAMETERS, Z1, Z2, Z3, Z4, Z5, Z6
 from ..core.presets import PRESET_NAMES, preset
-from ..core.stepper import GearStepper, static_equilibrium
+from ..core.stepper import DIVERGENCE_LIMIT, GearStepper, static_equilibrium
 from . import common
 
 NODE_NAME = 'gear_sim'
@@ -51,29 +59,32 @@ MAX_CHUNK_TICKS = 3
 A chunk owes at most this many publish periods of simulated time; beyond that the node counts
 an overrun and lets simulated time fall behind the clock (it stays continuous)."""
 RAMP_PUBLISH_INTERVAL_S = 1.0
+MAX_STEPS_PER_PERIOD = MAX_SAMPLES_PER_PERIOD = 8192
+DEFAULT_WARMUP_PERIODS = 1000
+"""The study's transient (``StudySettings``): the seed's start-up transient from the static
+equilibrium lasts hundreds of forcing periods."""
+JOINT_NAMES = ('y_g1', 'y_g2', 'p')
+"""/gear/joint_states: the three displacements (m) and their velocities (m/s)."""
 
 
 class GearSim(Node):
 
-    def __init__(self):
-        super().__init__(NODE_NAME)
+    def __init__(self, overrides=()):
+        super().__init__(NODE_NAME, parameter_overrides=list(overrides))
         self._status_name = streams.status_name(self.get_fully_qualified_name(),
                                                 streams.SIM_TASK)
         self._declare()
         g = self.get_parameter
-        self._model = preset(g('preset').value)
-        overrides = {name: common.model_value(name, g(name).value)
-                     for name in FIELD_INFO}
-        self._model = self._model.with_changes(**overrides)
+        self._base = preset(g('preset').value)
+        # Start-up values pass the same checks as live changes.
+        current = {name: p.value for name, p in self.get_parameters_by_prefix('').items()}
+        settings = self._settings(current, g('steps_per_period').value, self._base)
+        self._model, self._spp = settings['model'], settings['spp']
+        self._initial_state, self._ramp = settings['state'], settings['ramp']
         self._design = seed_design()
         self._scales = seed_scales(self._design, self._model.k33)
         self._time_scale = g('time_scale').value
-        self._spp = g('samples_per_period').value
-        try:
-            self._initial_state = self._checked_state(g('initial_state').value)
-        except ParameterUninitializedException:
-            self._initial_state = None
-        self._ramp = self._ramp_settings({}, self._model)
+        self._hardware_id = g('hardware_id').value
         self._ramp_started_wall = None
         self._effective = self._model
         self._stepper = GearStepper(self._model, g('steps_per_period').value,
@@ -81,8 +92,9 @@ class GearSim(Node):
         self._stepper.advance(0, record_every=1)       # compile (or load) the kernel now
         self._t = 0.0                                  # nondimensional time, continuous
         self._time_s = 0.0                             # simulated physical time, s
+        self._warm_up(g('warmup_periods').value)
         self._epoch = 0
-        self._since_cycle = 0.0
+        self._since_cycle = self._stepper.step_index / self._stepper.steps_per_period
         self._resets = 0
         self._dirty = self._layout_changed = self._reset_requested = False
         self._last_params_pub = -math.inf
@@ -92,10 +104,13 @@ class GearSim(Node):
                                    streams.FORCE_TOPIC, streams.POINCARE_TOPIC)}
         self._params_pub = self.create_publisher(String, streams.PARAMS_TOPIC,
                                                  common.LATCHED_QOS)
+        self._joint_pub = self.create_publisher(JointState, streams.JOINT_STATE_TOPIC, 10)
+        self._last_joint_pub = -math.inf
         self._diag_pub = self.create_publisher(DiagnosticArray, streams.DIAGNOSTICS_TOPIC,
                                                common.DIAGNOSTICS_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._on_parameters_set)
 
         self._stats = {'busy_s': 0.0, 'cpu_s': 0.0, 'sim_s': 0.0, 'samples': 0}
         self._totals = {'overruns': 0, 'divergences': 0, 'chunks': 0}
@@ -103,7 +118,7 @@ class GearSim(Node):
         self._interval_divergence = None
         self._last_diag_wall = time.monotonic()
         self._last_diag_cpu = time.process_time()
-        self._owed = 0.0                               # nondim time the clock asks for
+        self._owed = self._t                           # nondim time the clock asks for
         self._last_wall = time.monotonic()
         self._timer = self.create_timer(1.0 / g('publish_rate').value, self._tick)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
@@ -112,7 +127,8 @@ class GearSim(Node):
             f'gear_sim: omega {self._model.omega:g}, time_scale {self._time_scale:g} '
             f'(mesh {self._scales.mesh_frequency_hz(self._model.omega):.1f} Hz physical, '
             f'{self._scales.mesh_frequency_hz(self._model.omega) * self._time_scale:.3g} Hz '
-            f'on the wall clock), {self._spp} samples per period')
+            f'on the wall clock), {self._spp} samples per period, warm start after '
+            f'{self._since_cycle:g} periods')
 
     # -- parameters ----------------------------------------------------------------------
     def _declare(self):
@@ -129,20 +145,39 @@ class GearSim(Node):
         self.declare_parameter('publish_rate', 50.0, d(
             'chunks (and messages per topic) per wall-clock second, Hz', (1.0, 1000.0)))
         self.declare_parameter('steps_per_period', 256, d(
-            'RK4 steps per forcing period (read-only after start)', integer_range=(4, 8192),
+            'RK4 steps per forcing period (read-only after start)',
+            integer_range=(4, MAX_STEPS_PER_PERIOD),
             read_only=True))
         self.declare_parameter('samples_per_period', 32, d(
             'published samples per forcing period; must divide steps_per_period',
-            integer_range=(1, 8192)))
-        self.declare_parameter('initial_state', Parameter.Type.DOUBLE_ARRAY, d(
-            'state z1..z6 used at start and by ~/reset; unset or empty: static equilibrium'))
+            integer_range=(1, MAX_SAMPLES_PER_PERIOD)))
+        self.declare_parameter(
+            'initial_state', Parameter.Type.DOUBLE_ARRAY,
+            d('state z1..z6 (in b_c, velocities per unit t) used at start and by ~/reset; '
+              f'each below {DIVERGENCE_LIMIT:g} in magnitude; empty: the static equilibrium'))
+        try:
+            self.get_parameter('initial_state')
+        except ParameterUninitializedException:
+            # Every parameter has a value (ros2 param dump asks for all of them at once).
+            self.set_parameters([Parameter('initial_state', Parameter.Type.DOUBLE_ARRAY, [])])
+        self.declare_parameter('warmup_periods', DEFAULT_WARMUP_PERIODS, d(
+            'forcing periods integrated off the clock before the first sample is published '
+            '(0: publish from the initial state); read-only after start',
+            integer_range=(0, 1000000), read_only=True))
+        self.declare_parameter('joint_state_rate', 10.0, d(
+            f'rate of {streams.JOINT_STATE_TOPIC} (sensor_msgs/JointState of the latest '
+            'sample), wall-clock Hz', (0.1, 100.0)))
+        self.declare_parameter('hardware_id', 'gear_twin', d(
+            'hardware_id of the /diagnostics status (the plant this twin stands for)',
+            read_only=True))
         self.declare_parameter('ramp_parameter', '', d(
             f'live ramp of one of {", ".join(RAMPABLE)} (empty: no ramp). Setting it starts the '
             'ramp from ramp_start to ramp_end over ramp_duration; at the end the parameter '
             'keeps ramp_end and ramp_parameter is cleared'))
-        self.declare_parameter('ramp_start', float(base.omega),
-                               d('ramp start value', (0.0, 20.0)))
-        self.declare_parameter('ramp_end', float(base.omega), d('ramp end value', (0.0, 20.0)))
+        self.declare_parameter('ramp_start', float(base.omega), d(
+            "ramp start value; must lie in the ramped parameter's own range", (0.0, 20.0)))
+        self.declare_parameter('ramp_end', float(base.omega), d(
+            "ramp end value; must lie in the ramped parameter's own range", (0.0, 20.0)))
         self.declare_parameter('ramp_duration', 10.0, d('ramp duration, wall-clock s',
                                                         (1e-3, 1e6)))
 
@@ -150,60 +185,93 @@ class GearSim(Node):
     def _checked_state(value):
         if value is None or len(value) == 0:
             return None
-        state = np.asarray([float(x) for x in value])
-        if state.shape != (6,) or not np.all(np.isfinite(state)):
-            raise ValueError('initial_state must be 6 finite numbers (z1..z6)')
-        return state
+        return check_state(value, DIVERGENCE_LIMIT, 'initial_state')
 
     def _start_state(self, params):
         return static_equilibrium(params) if self._initial_state is None else self._initial_state
 
-    def _ramp_settings(self, changes, model):
-        """Return the ramp settings after ``changes``; ValueError if an end point is invalid."""
+    def _warm_up(self, periods):
+        """Integrate ``periods`` forcing periods off the clock (simulated time moves on)."""
+        st = self._stepper
+        for _ in range(int(periods) // 100 + 1):
+            n = min(100, int(periods) - st.step_index // st.steps_per_period)
+            if n <= 0:
+                break
+            st.advance(n * st.steps_per_period)
+            if st.diverged()[0]:
+                st.reset(self._start_state(self._model), step_index=st.step_index)
+                self.get_logger().warning('diverged during the warm start: state reset')
+        n = st.step_index
+        self._t = n * float(st.h[0])
+        self._time_s = self._t / self._scales.omega_n_rad_s
+
+    def _settings(self, changes, steps_per_period, model):
+        """
+        Return the settings (model, spp, state, ramp) after ``changes`` (name -> value).
+
+        ValueError / TypeError name what is wrong. The model's own ranges are GearParams';
+        beyond them: the static equilibrium must be finite and within the divergence limit
+        (a subnormal k11 passes the range and makes it infinite), ``samples_per_period`` must
+        divide ``steps_per_period``, ``initial_state`` must be usable, a ramp's ends must lie in
+        the ramped parameter's range.
+        """
+        reason = common.validated(changes, {})
+        if reason:
+            raise ValueError(reason)
+
         def get(name):
             return changes[name] if name in changes else self.get_parameter(name).value
+        model = model.with_changes(**{name: common.model_value(name, get(name))
+                                      for name in FIELD_INFO})
+        check_state(static_equilibrium(model), DIVERGENCE_LIMIT,
+                    'the static equilibrium of these parameters')
+        spp = get('samples_per_period')
+        if steps_per_period % spp:
+            raise ValueError(f'samples_per_period must divide steps_per_period '
+                             f'({steps_per_period}), got {spp}')
+        state = self._checked_state(get('initial_state'))
         ramp = {'parameter': get('ramp_parameter'), 'start': float(get('ramp_start')),
                 'end': float(get('ramp_end')), 'duration_s': float(get('ramp_duration'))}
         if ramp['parameter'] not in ('',) + RAMPABLE:
             raise ValueError(f'ramp_parameter must be empty or one of {", ".join(RAMPABLE)}, '
                              f'got {ramp["parameter"]!r}')
         if ramp['parameter']:
+            low, high = FIELD_INFO[ramp['parameter']][1]
             for key in ('start', 'end'):
+                if not low <= ramp[key] <= high:
+                    raise ValueError(f'ramp_{key} must lie in the range of '
+                                     f'{ramp["parameter"]}, [{low:g}, {high:g}], got '
+                                     f'{ramp[key]:g}')
                 model.with_changes(**{ramp['parameter']: ramp[key]})
-        return ramp
+        return {'model': model, 'spp': spp, 'state': state, 'ramp': ramp}
 
     def _on_set_parameters(self, parameters):
-        """Validate every change (GearParams does the model's); store it for the next chunk."""
+        """Validate a change set (GearParams does the model's); nothing changes here."""
         changes = {p.name: p.value for p in parameters}
         try:
-            for name, v in changes.items():
-                if isinstance(v, float) and not math.isfinite(v):
-                    raise ValueError(f'{name} must be finite, got {v!r}')
-            model_changes = {name: common.model_value(name, v) for name, v in changes.items()
-                             if name in FIELD_INFO}
-            model = self._model.with_changes(**model_changes) if model_changes else self._model
-            spp = changes.get('samples_per_period', self._spp)
-            if self._stepper.steps_per_period % spp:
-                raise ValueError(f'samples_per_period must divide steps_per_period '
-                                 f'({self._stepper.steps_per_period}), got {spp}')
-            state = (self._checked_state(changes['initial_state'])
-                     if 'initial_state' in changes else self._initial_state)
-            ramp = self._ramp_settings(changes, model)
+            self._settings(changes, self._stepper.steps_per_period, self._base)
         except (ValueError, TypeError) as exc:
-            self.get_logger().warning(f'rejected parameter change {changes}: {exc}')
+            self.get_logger().warning(f'rejected parameter change {changes}: {exc}',
+                                      throttle_duration_sec=1.0)
             return SetParametersResult(successful=False, reason=str(exc))
-        if spp != self._spp:
-            self._layout_changed = True
-        self._model, self._spp, self._initial_state = model, spp, state
-        if ramp['parameter'] and ramp['parameter'] != self._ramp['parameter']:
-            self._ramp_started_wall = None            # (re)start at the next chunk
-        self._ramp = ramp
-        self._time_scale = changes.get('time_scale', self._time_scale)
-        if 'publish_rate' in changes:
-            self.destroy_timer(self._timer)
-            self._timer = self.create_timer(1.0 / changes['publish_rate'], self._tick)
-        self._dirty = True
         return SetParametersResult(successful=True)
+
+    def _on_parameters_set(self, parameters):
+        """Apply an accepted change set (post-set: every on-set callback agreed); next chunk."""
+        names = {p.name for p in parameters}
+        s = self._settings({}, self._stepper.steps_per_period, self._base)
+        if s['spp'] != self._spp:
+            self._layout_changed = True
+        self._model, self._spp, self._initial_state = s['model'], s['spp'], s['state']
+        if s['ramp']['parameter'] and s['ramp']['parameter'] != self._ramp['parameter']:
+            self._ramp_started_wall = None            # (re)start at the next chunk
+        self._ramp = s['ramp']
+        self._time_scale = self.get_parameter('time_scale').value
+        if 'publish_rate' in names:
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(1.0 / self.get_parameter('publish_rate').value,
+                                            self._tick)
+        self._dirty = True
 
     def _on_reset(self, request, response):
         self._reset_requested = True
@@ -321,6 +389,23 @@ class GearSim(Node):
             pub[streams.FORCE_TOPIC].publish(
                 common.batch_message(streams.FORCE, np.column_stack([time_s, f])))
         self._stats['samples'] += z.shape[0]
+        self._publish_joint_state(z[-1], time_s[-1])
+
+    def _publish_joint_state(self, z, time_s):
+        """Publish the latest sample as sensor_msgs/JointState, at most joint_state_rate Hz."""
+        now = time.monotonic()
+        if (self._joint_pub.get_subscription_count() == 0
+                or now - self._last_joint_pub
+                < 1.0 / self.get_parameter('joint_state_rate').value):
+            return
+        self._last_joint_pub = now
+        b_c, w_n = self._scales.b_c_m, self._scales.omega_n_rad_s
+        msg = JointState(name=list(JOINT_NAMES),
+                         position=[float(z[i]) * b_c for i in (Z1, Z3, Z5)],
+                         velocity=[float(z[i]) * b_c * w_n for i in (Z2, Z4, Z6)])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = f'{self.get_namespace().rstrip("/")}/gear'.lstrip('/')
+        self._joint_pub.publish(msg)
 
     def _on_divergence(self):
         self._totals['divergences'] += 1
@@ -381,7 +466,8 @@ class GearSim(Node):
         }
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [common.status(self._status_name, level, message, values)]
+        arr.status = [common.status(self._status_name, level, message, values,
+                                    self._hardware_id)]
         self._diag_pub.publish(arr)
         self._stats = {'busy_s': 0.0, 'cpu_s': 0.0, 'sim_s': 0.0, 'samples': 0}
         self._interval_overruns, self._interval_divergence = 0, None
@@ -389,6 +475,7 @@ class GearSim(Node):
 
 
 def main(args=None):
+    """Run gear_sim; ``args``: the full argv (default sys.argv)."""
     return common.run(GearSim, args)
 
 

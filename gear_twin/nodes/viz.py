@@ -20,8 +20,8 @@ BATCH_TOPICS = (streams.STATE_TOPIC, streams.POINCARE_TOPIC, streams.FORCE_TOPIC
 
 class GearViz(Node):
 
-    def __init__(self):
-        super().__init__('gear_viz')
+    def __init__(self, overrides=()):
+        super().__init__('gear_viz', parameter_overrides=list(overrides))
         d = common.descriptor
         self.declare_parameter('rrd', '', d("save to this .rrd; '' = serve the web viewer",
                                             read_only=True))
@@ -40,6 +40,7 @@ class GearViz(Node):
             self.get_logger().info(f"web viewer on http://localhost:{g('web_port')} "
                                    f'(stream {uri})')
         self._logger = rerun_log.TwinLogger(self._rec, g('spectrum_periods'))
+        self._reject = common.RateLimitedLog(self.get_logger())
         for topic in BATCH_TOPICS:
             self.create_subscription(Float64MultiArray, topic, self._on(topic), common.BATCH_QOS)
         self.create_subscription(String, streams.PARAMS_TOPIC, self._on(streams.PARAMS_TOPIC),
@@ -53,8 +54,8 @@ class GearViz(Node):
         def log(msg):
             try:
                 self._logger.log(topic, msg)
-            except ValueError as exc:
-                self.get_logger().error(f'{topic} not logged: {exc}', once=True)
+            except (ValueError, TypeError, KeyError, IndexError) as exc:
+                self._reject(topic, f'{topic} message not logged: {exc}')
         return log
 
     def destroy_node(self):
@@ -63,6 +64,7 @@ class GearViz(Node):
 
 
 def main(args=None):
+    """Run gear_viz; ``args``: the full argv (default sys.argv)."""
     return common.run(GearViz, args)
 
 

@@ -2,8 +2,9 @@
 ``TwinProbe``: an rclpy node, spun in a background thread, that records the twin's topics.
 
 Used by the process tests and the benchmarks (and handy in a notebook): it records every
-message of the batch topics, /gear/params, /gear/regime and /diagnostics with its arrival time,
-and calls /gear_sim's services.
+message of one twin's batch topics, gear/params, gear/regime (in ``namespace``) and /diagnostics
+(all of it) with its arrival time, calls the twin's gear_sim services, and reads any node's
+parameters the way ``ros2 param dump`` does.
 """
 
 import json
@@ -13,7 +14,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64MultiArray, String
@@ -21,6 +22,7 @@ from std_srvs.srv import Trigger
 
 from ..core import streams
 from ..nodes import common
+from ..nodes.sim import NODE_NAME as SIM_NODE
 
 BATCH_TOPICS = ('state', 'displacement', 'force', 'poincare')
 
@@ -52,26 +54,37 @@ def parameter_value(value):
 
 
 class TwinProbe:
-    """Record every message of the twin's topics (own context, domain ``domain_id``)."""
+    """
+    Record every message of the twin in ``namespace`` (own context, domain ``domain_id``).
 
-    def __init__(self, domain_id, name='gear_twin_probe'):
+    The probe node itself lives in ``namespace`` too, so the twin's relative topic names
+    resolve as the twin's nodes resolve them.
+    """
+
+    def __init__(self, domain_id, name='gear_twin_probe', namespace='/'):
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node(name, context=self.context)
+        self.namespace = '/' + namespace.strip('/')
+        self.node = rclpy.create_node(name, context=self.context, namespace=self.namespace)
         self.lock = threading.Lock()
         self.batches = {topic: [] for topic in BATCH_TOPICS}
         self.params, self.diagnostics, self.regimes = [], [], []
         for topic in self.batches:
-            self.node.create_subscription(Float64MultiArray, streams.TOPIC_PREFIX + topic,
+            self.node.create_subscription(Float64MultiArray,
+                                          streams.resolve(streams.TOPIC_PREFIX + topic,
+                                                          self.namespace),
                                           self._recorder(self.batches[topic]), common.BATCH_QOS)
-        self.node.create_subscription(String, streams.PARAMS_TOPIC, self._recorder(self.params),
-                                      common.LATCHED_QOS)
+        self.node.create_subscription(String, streams.resolve(streams.PARAMS_TOPIC,
+                                                              self.namespace),
+                                      self._recorder(self.params), common.LATCHED_QOS)
         self.node.create_subscription(DiagnosticArray, streams.DIAGNOSTICS_TOPIC,
                                       self._recorder(self.diagnostics), 50)
-        self.node.create_subscription(DiagnosticStatus, streams.REGIME_TOPIC,
+        self.node.create_subscription(DiagnosticStatus, streams.resolve(streams.REGIME_TOPIC,
+                                                                        self.namespace),
                                       self._recorder(self.regimes), common.LATCHED_QOS)
-        self.set_client = self.node.create_client(SetParameters, '/gear_sim/set_parameters')
-        self.reset_client = self.node.create_client(Trigger, '/gear_sim/reset')
+        self.sim = streams.resolve(SIM_NODE, self.namespace)
+        self.set_client = self.node.create_client(SetParameters, self.sim + '/set_parameters')
+        self.reset_client = self.node.create_client(Trigger, self.sim + '/reset')
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.running = True
@@ -121,6 +134,37 @@ class TwinProbe:
                                                                  value=parameter_value(value))])
         (result,) = self.call(self.set_client, request).results
         return result
+
+    def set_parameters(self, node, parameters):
+        """Set parameters (name -> value) of any node in one request; return the results."""
+        client = self.node.create_client(SetParameters, node + '/set_parameters')
+        try:
+            request = SetParameters.Request(parameters=[
+                ParameterMsg(name=n, value=v if isinstance(v, ParameterValue)
+                             else parameter_value(v)) for n, v in parameters.items()])
+            return self.call(client, request).results
+        finally:
+            self.node.destroy_client(client)
+
+    def dump_parameters(self, node):
+        """
+        Return {name: ParameterValue} of every parameter of ``node`` (a fully qualified name).
+
+        As ``ros2 param dump`` does it: ListParameters, then one GetParameters for all the
+        names. rclpy answers an empty list when any name has no value, so an empty answer
+        for a non-empty list raises AssertionError.
+        """
+        lister = self.node.create_client(ListParameters, node + '/list_parameters')
+        getter = self.node.create_client(GetParameters, node + '/get_parameters')
+        try:
+            names = list(self.call(lister, ListParameters.Request()).result.names)
+            values = self.call(getter, GetParameters.Request(names=names)).values
+        finally:
+            self.node.destroy_client(lister)
+            self.node.destroy_client(getter)
+        assert len(values) == len(names), \
+            f'{node}: GetParameters answered {len(values)} values for {len(names)} names'
+        return dict(zip(names, values))
 
     def close(self):
         """Stop spinning and shut the probe's context down."""

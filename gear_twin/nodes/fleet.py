@@ -1,0 +1,232 @@
+"""
+A fleet of twins: N sim + monitor pairs in namespaces ``gear_1 .. gear_N`` and one recorder.
+
+``compose`` is the fleet's composition (node names, namespaces, parameters), a pure function
+with no ROS or launch import: ``launch/fleet.launch.py`` turns its ``NodeSpec``s into launch_ros
+``Node`` actions, ``gear-twin fleet --count N`` (``main``) starts the same processes without
+launch and stops them all on SIGINT / SIGTERM (or when a sim exits, as the launch file does):
+sims and monitors first, the recorder last, so that it records to the end and closes its file.
+"""
+
+import argparse
+from dataclasses import dataclass, field
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from ..core.params import FIELD_INFO
+
+NAMESPACE_PREFIX = 'gear_'
+DEFAULT_OMEGA_RANGE = (2.3, 3.0)
+"""omega spread over the seed's chaotic band into its period-1 range (README, "The model")."""
+STOP_TIMEOUT_S = 20.0
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One process of the fleet: which executable, under which name and namespace, with what."""
+
+    executable: str          # setup.py console script / gear_twin.nodes module: sim, monitor ...
+    name: str                # node name
+    namespace: str           # absolute, '/' for the root
+    parameters: dict = field(default_factory=dict)
+    arguments: tuple = ()    # the executable's own options (before --ros-args)
+
+    @property
+    def module(self):
+        return f'gear_twin.nodes.{self.executable}'
+
+    @property
+    def fully_qualified_name(self):
+        return self.namespace.rstrip('/') + '/' + self.name
+
+    def ros_args(self):
+        """Return ``--ros-args`` with the namespace, node name and parameters of this node."""
+        args = ['--ros-args', '-r', f'__node:={self.name}']
+        if self.namespace != '/':
+            args += ['-r', f'__ns:={self.namespace}']
+        for name, value in self.parameters.items():
+            args += ['-p', f'{name}:={yaml_value(value)}']
+        return args
+
+    def command(self, python=None):
+        """Return the argv that runs this node (``python -m gear_twin.nodes.<x> ...``)."""
+        return [python or sys.executable, '-m', self.module, *self.arguments, *self.ros_args()]
+
+
+def yaml_value(value):
+    """
+    Return ``value`` as a ``-p name:=value`` literal that rcl reads back with the same type.
+
+    >>> [yaml_value(v) for v in (2, 2.0, 1e-05, True, 'twin', [1.0, 2.0])]
+    ['2', '2.0', '1.0e-05', 'true', 'twin', '[1.0, 2.0]']
+    """
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        text = repr(value)
+        mantissa, e, exponent = text.partition('e')
+        return (mantissa if '.' in mantissa else mantissa + '.0') + e + exponent
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(yaml_value(v) for v in value) + ']'
+    return str(value)
+
+
+def omegas_for(count, omegas=None, omega_range=None):
+    """
+    Return the ``count`` forcing frequencies of the fleet's twins.
+
+    ``omegas`` (one per twin, or one for all), else ``omega_range`` (low, high) spread evenly,
+    ends included (default ``DEFAULT_OMEGA_RANGE``).
+    """
+    if count < 1:
+        raise ValueError(f'count must be >= 1, got {count}')
+    low, high = FIELD_INFO['omega'][1]
+    if omegas:
+        values = [float(w) for w in omegas]
+        if len(values) == 1:
+            values *= count
+        if len(values) != count:
+            raise ValueError(f'give one omega or {count} (one per twin), got {len(values)}')
+    else:
+        lo, hi = omega_range or DEFAULT_OMEGA_RANGE
+        values = [lo + (hi - lo) * i / (count - 1) if count > 1 else lo for i in range(count)]
+    for w in values:
+        if not low <= w <= high:
+            raise ValueError(f'omega must be in [{low:g}, {high:g}], got {w:g}')
+    return values
+
+
+def compose(count, omegas=None, omega_range=None, sim_parameters=None,
+            monitor_parameters=None, record=True, record_arguments=(),
+            prefix=NAMESPACE_PREFIX):
+    """
+    Return the fleet's ``NodeSpec``s, in start order.
+
+    Per twin i = 1..count, ``gear_sim`` and ``gear_monitor`` in namespace ``/<prefix>i`` (omega
+    from ``omegas_for``, ``hardware_id`` = the namespace's name), then one ``gear_recorder`` in
+    the root namespace recording every twin (its default selection) when ``record``.
+    ``sim_parameters`` / ``monitor_parameters`` apply to every twin.
+    """
+    specs = []
+    for i, omega in enumerate(omegas_for(count, omegas, omega_range), start=1):
+        ns = f'/{prefix}{i}'
+        hardware_id = ns.strip('/')
+        specs.append(NodeSpec('sim', 'gear_sim', ns, dict(sim_parameters or {}, omega=omega,
+                                                          hardware_id=hardware_id)))
+        specs.append(NodeSpec('monitor', 'gear_monitor', ns,
+                              dict(monitor_parameters or {}, hardware_id=hardware_id)))
+    if record:
+        specs.append(NodeSpec('record', 'gear_recorder', '/', {}, tuple(record_arguments)))
+    return specs
+
+
+def _child_signals():
+    # A child of a shell's background job inherits SIGINT ignored: restore the defaults.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def supervise(specs, python=None, stop_timeout_s=STOP_TIMEOUT_S):
+    """
+    Start every spec as a process; stop them all on SIGINT / SIGTERM or when a sim exits.
+
+    Children run in their own sessions (a terminal's Ctrl-C reaches this process only) and
+    get one SIGINT each: first sims and monitors, then the recorder. Returns 0 when a signal
+    stopped a fleet whose processes all exited 0, else the first non-zero exit status.
+    """
+    stop = []
+
+    def on_signal(signum, frame):
+        stop.append(signum)
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    procs = []
+    try:
+        for spec in specs:
+            procs.append((spec, subprocess.Popen(spec.command(python), preexec_fn=_child_signals,
+                                                 start_new_session=True)))
+        print(f'gear-twin fleet: {len(procs)} processes: '
+              + ', '.join(s.fully_qualified_name for s, _ in procs), flush=True)
+        reason = None
+        while reason is None:
+            if stop:
+                reason = 'signal'
+            for spec, proc in procs:
+                if spec.executable == 'sim' and proc.poll() is not None:
+                    reason = f'{spec.fully_qualified_name} exited ({proc.returncode})'
+                    break
+            time.sleep(0.1)
+        if reason != 'signal':
+            print(f'gear-twin fleet: {reason}: stopping the fleet', file=sys.stderr, flush=True)
+        first = [(s, p) for s, p in procs if s.executable != 'record']
+        last = [(s, p) for s, p in procs if s.executable == 'record']
+        codes = _stop(first, stop_timeout_s) + _stop(last, stop_timeout_s)
+    finally:
+        for spec, proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    failed = [c for c in codes if c != 0]
+    return failed[0] if failed else 0
+
+
+def _stop(procs, timeout_s):
+    for _, proc in procs:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + timeout_s
+    codes = []
+    for spec, proc in procs:
+        try:
+            codes.append(proc.wait(max(0.1, deadline - time.monotonic())))
+        except subprocess.TimeoutExpired:
+            print(f'gear-twin fleet: {spec.fully_qualified_name} did not stop: killed',
+                  file=sys.stderr, flush=True)
+            proc.kill()
+            codes.append(proc.wait())
+    return codes
+
+
+def parser(prog='gear-twin fleet'):
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.strip().splitlines()[0])
+    p.add_argument('--count', type=int, default=2, help='number of twins (default 2)')
+    p.add_argument('--omegas', type=float, nargs='+', default=None,
+                   help='omega of each twin (or one for all)')
+    p.add_argument('--omega-range', type=float, nargs=2, default=None, metavar=('LO', 'HI'),
+                   help='spread omega evenly over [LO, HI] (default %g %g)'
+                        % DEFAULT_OMEGA_RANGE)
+    p.add_argument('--time-scale', type=float, default=None,
+                   help="every sim's time_scale (default: the sim's, 0.004)")
+    p.add_argument('--samples-per-period', type=int, default=None,
+                   help="every sim's samples_per_period")
+    p.add_argument('--no-record', action='store_true', help='no recorder')
+    p.add_argument('--output', default=None, help="the recorder's --output")
+    return p
+
+
+def main(args=None):
+    """``gear-twin fleet``: ``args`` the full argv (program name first)."""
+    argv = list(sys.argv if args is None else args)
+    options = parser(os.path.basename(argv[0]) if argv else 'gear-twin fleet').parse_args(
+        argv[1:])
+    sim = {}
+    if options.time_scale is not None:
+        sim['time_scale'] = options.time_scale
+    if options.samples_per_period is not None:
+        sim['samples_per_period'] = options.samples_per_period
+    try:
+        specs = compose(options.count, options.omegas, options.omega_range, sim,
+                        record=not options.no_record,
+                        record_arguments=('--output', options.output) if options.output else ())
+    except ValueError as exc:
+        print(f'gear-twin fleet: error: {exc}', file=sys.stderr)
+        return 2
+    return supervise(specs)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,54 @@
+"""
+A fleet: ``ros2 launch gear_twin fleet.launch.py count:=4``.
+
+N twins (sim + monitor in namespaces gear_1..gear_N, omega from ``omegas:='2.3,2.5'`` or spread
+over ``omega_min``..``omega_max``) and one recorder for all (``record:=false``: none). The
+composition is ``gear_twin.nodes.fleet.compose``, the one ``gear-twin fleet --count N`` starts
+without launch. The launch shuts down when any sim exits.
+"""
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, \
+    RegisterEventHandler
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from gear_twin.nodes.fleet import compose, DEFAULT_OMEGA_RANGE
+
+
+def _fleet(context):
+    value = lambda name: LaunchConfiguration(name).perform(context)   # noqa: E731
+    omegas = [float(w) for w in value('omegas').replace(',', ' ').split()]
+    sim = {'time_scale': float(value('time_scale'))}
+    specs = compose(int(value('count')), omegas or None,
+                    (float(value('omega_min')), float(value('omega_max'))), sim,
+                    record=value('record').lower() in ('true', '1'))
+    actions = []
+    for spec in specs:
+        node = Node(package='gear_twin', executable=spec.executable, name=spec.name,
+                    namespace=spec.namespace, output='screen', parameters=[spec.parameters],
+                    arguments=list(spec.arguments))
+        actions.append(node)
+        if spec.executable == 'sim':
+            actions.append(RegisterEventHandler(OnProcessExit(target_action=node, on_exit=[
+                EmitEvent(event=Shutdown(reason=f'{spec.fully_qualified_name} exited'))])))
+    return actions
+
+
+def generate_launch_description():
+    return LaunchDescription([
+        DeclareLaunchArgument('count', default_value='2', description='number of twins'),
+        DeclareLaunchArgument('omegas', default_value='',
+                              description="omega per twin, e.g. '2.3,2.5' (or one for all)"),
+        DeclareLaunchArgument('omega_min', default_value=str(DEFAULT_OMEGA_RANGE[0]),
+                              description='lowest omega of an even spread'),
+        DeclareLaunchArgument('omega_max', default_value=str(DEFAULT_OMEGA_RANGE[1]),
+                              description='highest omega of an even spread'),
+        DeclareLaunchArgument('time_scale', default_value='0.004',
+                              description='every sim\'s time_scale (double)'),
+        DeclareLaunchArgument('record', default_value='true',
+                              description='one gear_recorder for the whole fleet'),
+        OpaqueFunction(function=_fleet),
+    ])

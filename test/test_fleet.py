@@ -1,0 +1,147 @@
+"""
+The fleet: its composition, the monitor's /gear/params check, ``gear-twin fleet`` as a process.
+
+The composition is ``nodes.fleet.compose`` (what fleet.launch.py and ``gear-twin fleet`` start);
+the process test runs two twins in two namespaces, one monitor each, one recorder: no
+cross-talk, distinct status names.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gear_twin.nodes.fleet import compose, omegas_for, yaml_value
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+GEAR_TWIN = os.path.join(os.path.dirname(sys.executable), 'gear-twin')
+DOMAIN_ID = 151 + os.getpid() % 50
+STARTUP_S = 120.0
+
+
+def test_compose_names_namespaces_and_parameters():
+    specs = compose(3, sim_parameters={'time_scale': 0.05}, monitor_parameters={'hop_periods': 8})
+    assert [s.fully_qualified_name for s in specs] == [
+        '/gear_1/gear_sim', '/gear_1/gear_monitor', '/gear_2/gear_sim', '/gear_2/gear_monitor',
+        '/gear_3/gear_sim', '/gear_3/gear_monitor', '/gear_recorder']
+    sims = [s for s in specs if s.executable == 'sim']
+    assert [s.parameters['omega'] for s in sims] == [2.3, 2.65, 3.0]      # the default spread
+    assert all(s.parameters['time_scale'] == 0.05 for s in sims)
+    assert [s.parameters['hardware_id'] for s in specs if s.executable == 'monitor'] == [
+        'gear_1', 'gear_2', 'gear_3']
+    assert all(s.parameters['hop_periods'] == 8 for s in specs if s.executable == 'monitor')
+    assert specs[-1].parameters == {}           # the recorder's default: every namespace
+    command = sims[1].command('python')
+    assert command[:3] == ['python', '-m', 'gear_twin.nodes.sim']
+    assert command[3:] == ['--ros-args', '-r', '__node:=gear_sim', '-r', '__ns:=/gear_2',
+                           '-p', 'time_scale:=0.05', '-p', 'omega:=2.65',
+                           '-p', 'hardware_id:=gear_2']
+    assert compose(2, omegas=[2.5], record=False)[2].parameters['omega'] == 2.5
+    recorder = compose(1, record_arguments=('--output', 'x.mcap'))[-1]
+    assert recorder.command('python')[3:5] == ['--output', 'x.mcap']
+
+
+@pytest.mark.parametrize('kwargs, words', [({'count': 0}, 'count'),
+                                           ({'count': 2, 'omegas': [2.3, 2.4, 2.5]}, 'one omega'),
+                                           ({'count': 2, 'omega_range': (2.0, 30.0)}, 'omega')])
+def test_compose_rejects_what_cannot_run(kwargs, words):
+    with pytest.raises(ValueError, match=words):
+        omegas_for(**kwargs)
+
+
+def test_yaml_values_keep_their_type():
+    # rcl reads 1e-05 as a string: a float literal needs its dot
+    assert [yaml_value(v) for v in (3, 0.05, 1e-05, 2e6, False, [0.0, 1.5])] == [
+        '3', '0.05', '1.0e-05', '2000000.0', 'false', '[0.0, 1.5]']
+
+
+def test_the_recorder_selects_every_namespace():
+    pytest.importorskip('rclpy')
+    from gear_twin.nodes.record import default_selection
+    assert all(map(default_selection, ('/gear/state', '/gear_1/gear/state', '/a/b/gear/regime',
+                                       '/diagnostics')))
+    assert not any(map(default_selection, ('/rosout', '/gearbox/state', '/parameter_events')))
+
+
+def test_the_monitor_checks_every_params_message():
+    pytest.importorskip('rclpy')
+    from gear_twin.core.presets import preset
+    from gear_twin.nodes.monitor import parse_params
+    good = {'params': preset('seed').as_dict(), 'steps_per_period': 256,
+            'samples_per_period': 32, 'epoch': 1, 'since_cycle': 0.0, 'omega_n_rad_s': 11950.0,
+            'b_c_m': 1e-5}
+    assert parse_params(json.dumps(good), 'data')['model'] == preset('seed')
+    for change, mode, words in (({'samples_per_period': 0}, 'twin', 'samples_per_period'),
+                                ({'samples_per_period': 7}, 'twin', 'does not divide'),
+                                ({'samples_per_period': 2}, 'data', 'divisible by 4'),
+                                ({'steps_per_period': True}, 'twin', 'steps_per_period'),
+                                ({'b_c_m': 0.0}, 'data', 'b_c_m'),
+                                ({'since_cycle': float('nan')}, 'twin', 'since_cycle'),
+                                ({'params': {'k11': -1.0}}, 'twin', 'k11'),
+                                ({'params': 3}, 'twin', 'mapping'),
+                                ({'epoch': '1'}, 'twin', 'epoch')):
+        with pytest.raises(ValueError, match=words):
+            parse_params(json.dumps(dict(good, **change)), mode)
+    for text, words in (('[]', 'JSON object'), ('{', 'not JSON'), ('{}', 'params')):
+        with pytest.raises(ValueError, match=words):
+            parse_params(text)
+
+
+@pytest.mark.ros
+def test_gear_twin_fleet_runs_two_twins_apart_and_stops_them_all(tmp_path):
+    """``gear-twin fleet --count 2 ...`` as README writes it; SIGINT stops every process."""
+    pytest.importorskip('rclpy')
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from gear_twin.io.bag import read_log
+    from gear_twin.nodes import common
+    from gear_twin.testing.probe import TwinProbe, wait_until
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONUNBUFFERED='1')
+    out = tmp_path / 'fleet.mcap'
+    log = open(tmp_path / 'fleet.log', 'w')
+    probes = {ns: TwinProbe(DOMAIN_ID, 'gear_twin_fleet_probe', namespace=ns)
+              for ns in ('/gear_1', '/gear_2')}
+    omegas = {'/gear_1': 3.0, '/gear_2': 2.7}
+    proc = subprocess.Popen([GEAR_TWIN, 'fleet', '--count', '2', '--omegas', '3.0', '2.7',
+                             '--time-scale', '0.05', '--samples-per-period', '16', '--output',
+                             str(out)], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        for ns, probe in probes.items():
+            wait_until(lambda: len(probe.batches['state']) >= 5 or proc.poll() is not None,
+                       STARTUP_S, f'{ns}/gear/state')
+            assert proc.poll() is None, (tmp_path / 'fleet.log').read_text()
+        for ns, probe in probes.items():
+            name = ns.strip('/')
+            status = wait_until(lambda: [
+                s for _, s in probe.statuses(f'{name}/gear_monitor: regime')
+                if s.level == DiagnosticStatus.OK], 60, f'{ns} OK')[-1]
+            values = {kv.key: kv.value for kv in status.values}
+            assert status.hardware_id == name and float(values['omega']) == omegas[ns]
+            assert probe.statuses(f'{name}/gear_sim: simulation')[-1][1].hardware_id == name
+            # no cross-talk: every sample and every announcement of this namespace is its own
+            rows = np.concatenate([common.read_batch(m)[1] for _, m in probe.batches['state']])
+            assert np.all(rows[:, 8] == omegas[ns])
+            assert probe.latest_params()['params']['omega'] == omegas[ns]
+            assert [r.name for _, r in probe.regimes] == [f'{name}/gear_monitor: regime'] * len(
+                probe.regimes)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(60) == 0, (tmp_path / 'fleet.log').read_text()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        log.close()
+        for probe in probes.values():
+            probe.close()
+    text = (tmp_path / 'fleet.log').read_text()
+    assert 'Traceback' not in text and 'not continuous' not in text, text
+    got, report = read_log(out)
+    topics = {m.topic for m in got}
+    assert {'/gear_1/gear/state', '/gear_2/gear/state', '/gear_1/gear/regime',
+            '/gear_2/gear/params', '/diagnostics'} <= topics, topics

@@ -1,0 +1,154 @@
+"""
+Fleet scale: how many twins keep up at the physical time scale on this machine (README figure).
+
+For each fleet size N, ``nodes.fleet.compose(N)`` (the processes of ``gear-twin fleet``) runs at
+``time_scale`` 1.0 with 4 samples per period and 10 chunks per second (README, "Time"), one
+recorder for all. After a settling time, for ``--seconds``: the CPU of every process (/proc,
+utime + stime, all threads) per wall second, each sim's real-time factor (its /diagnostics
+``real_time_factor``), and each monitor's lag behind its sim (forcing periods between the sim's
+``t`` and the monitor's last window end ``t_end``) at the start and the end of the interval. A
+fleet keeps up when every sim's mean real-time factor is >= 0.99 and no lag grew by more than
+two hops.
+``--profile`` runs the first twin's monitor under cProfile and prints where its time goes.
+
+Usage: ``python bench/bench_fleet.py [--sizes 1 2 4 8] [--seconds 60] [--profile]``. Prints a
+table and a final ``ratio`` line (CPU per twin at the largest size over that at N = 1).
+"""
+
+import argparse
+import math
+import os
+import pstats
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+from gear_twin.nodes.fleet import compose  # noqa: E402
+from gear_twin.testing.probe import TwinProbe, wait_until  # noqa: E402
+
+DOMAIN_ID = 181 + os.getpid() % 40
+TICKS = os.sysconf('SC_CLK_TCK')
+SIM = {'time_scale': 1.0, 'samples_per_period': 4, 'publish_rate': 10.0}
+HOP = 16
+
+
+def cpu_s(proc):
+    """Return utime + stime of the process (all its threads), s; 0 once it has gone."""
+    try:
+        with open(f'/proc/{proc.pid}/stat') as f:
+            fields = f.read().rsplit(')', 1)[1].split()
+    except FileNotFoundError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / TICKS
+
+
+def kv(status):
+    return {k.key: k.value for k in status.values}
+
+
+def latest(probe, name):
+    statuses = probe.statuses(name)
+    return kv(statuses[-1][1]) if statuses else None
+
+
+def lags(probe, n):
+    """Return {twin: monitor lag in forcing periods} (None where not known yet)."""
+    out = {}
+    for i in range(1, n + 1):
+        sim = latest(probe, f'gear_{i}/gear_sim: simulation')
+        mon = latest(probe, f'gear_{i}/gear_monitor: regime')
+        if sim is None or mon is None or 't_end' not in mon:
+            out[i] = None
+            continue
+        omega = float(sim['omega'])
+        out[i] = (float(sim['t']) - float(mon['t_end'])) * omega / (2 * math.pi)
+    return out
+
+
+def run_fleet(n, seconds, settle_s, profile_dir=None):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''))
+    specs = compose(n, sim_parameters=SIM, record_arguments=(
+        '--output', os.path.join(tempfile.mkdtemp(prefix='bench_fleet_'), 'fleet.mcap')))
+    probe = TwinProbe(DOMAIN_ID, 'bench_fleet_probe')
+    procs = []
+    try:
+        for spec in specs:
+            command = spec.command()
+            if profile_dir and spec.fully_qualified_name == '/gear_1/gear_monitor':
+                command = [sys.executable, '-m', 'cProfile', '-o',
+                           os.path.join(profile_dir, 'monitor.prof'), '-m', *command[2:]]
+            procs.append((spec, subprocess.Popen(command, cwd=ROOT, env=env,
+                                                 stdout=subprocess.DEVNULL,
+                                                 stderr=subprocess.DEVNULL)))
+        wait_until(lambda: all(v is not None for v in lags(probe, n).values()), 300,
+                   'every monitor analysing')
+        time.sleep(settle_s)
+        lag0, cpu0, t0 = lags(probe, n), [cpu_s(p) for _, p in procs], time.monotonic()
+        time.sleep(seconds)
+        lag1, cpu1, t1 = lags(probe, n), [cpu_s(p) for _, p in procs], time.monotonic()
+        # each sim's real-time factor over the interval: the mean of its 1 Hz statuses in it
+        rtfs = []
+        for i in range(1, n + 1):
+            got = [float(kv(s)['real_time_factor'])
+                   for t, s in probe.statuses(f'gear_{i}/gear_sim: simulation', t0) if t <= t1]
+            rtfs.append(sum(got) / len(got) if got else 0.0)
+    finally:
+        for _, p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for _, p in procs:
+            try:
+                p.wait(30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        probe.close()
+    wall = t1 - t0
+    by_kind = {}
+    for (spec, _), a, b in zip(procs, cpu0, cpu1):
+        by_kind.setdefault(spec.executable, []).append((b - a) / wall)
+    growth = [lag1[i] - lag0[i] for i in lag0]
+    return {'n': n, 'cpu': by_kind, 'rtf_min': min(rtfs),
+            'rtf_mean': sum(rtfs) / len(rtfs), 'lag_growth_max': max(growth),
+            'lag_end_max': max(lag1.values())}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    ap.add_argument('--sizes', type=int, nargs='+', default=[1, 2, 4, 8])
+    ap.add_argument('--seconds', type=float, default=60.0)
+    ap.add_argument('--settle', type=float, default=10.0, help='s before measuring')
+    ap.add_argument('--profile', action='store_true')
+    args = ap.parse_args()
+    print(f'machine: {os.cpu_count()} CPUs; sim {SIM}; monitor defaults (window 64, hop 16)')
+    print('  N  sim %/twin  monitor %/twin  recorder %  total %  rtf min  rtf mean  '
+          'lag growth (periods)  keeps up   (rtf: per-sim means over the interval)')
+    rows = []
+    for n in args.sizes:
+        profile_dir = tempfile.mkdtemp(prefix='bench_fleet_prof_') if args.profile else None
+        r = run_fleet(n, args.seconds, args.settle, profile_dir if n == args.sizes[0] else None)
+        sim = 100 * sum(r['cpu']['sim']) / n
+        mon = 100 * sum(r['cpu']['monitor']) / n
+        rec = 100 * sum(r['cpu'].get('record', [0.0]))
+        total = 100 * sum(sum(v) for v in r['cpu'].values())
+        ok = r['rtf_min'] >= 0.99 and r['lag_growth_max'] <= 2 * HOP
+        rows.append((n, (total - rec) / n))
+        print(f'{n:3d}  {sim:10.1f}  {mon:14.1f}  {rec:10.1f}  {total:7.1f}  {r["rtf_min"]:7.3f}'
+              f'  {r["rtf_mean"]:8.3f}  {r["lag_growth_max"]:20.1f}  {"yes" if ok else "no"}',
+              flush=True)
+        if profile_dir and n == args.sizes[0]:
+            path = os.path.join(profile_dir, 'monitor.prof')
+            if os.path.exists(path):
+                print('gear_1/gear_monitor under cProfile (own time, top 15):')
+                pstats.Stats(path).sort_stats('tottime').print_stats(15)
+    print(f'ratio: CPU per twin (sim + monitor) at N = {rows[-1][0]} / at N = {rows[0][0]}: '
+          f'{rows[-1][1] / max(rows[0][1], 1e-9):.2f}')
+
+
+if __name__ == '__main__':
+    main()

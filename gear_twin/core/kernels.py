@@ -26,7 +26,8 @@ exactly, and the forcing at a piece's stage times is computed from the phase dir
 Determinism: no fast-math flags at all (not even FMA contraction), so every floating-point
 operation is the IEEE one written here whatever the compilation context, and a lane's result is
 bit-identical in the serial and the parallel kernel, at any batch width and thread count (no
-reduction crosses lanes). Measured on the 2-core machine: no speed lost against 'contract'.
+reduction crosses lanes). Measured on the busy 2-core machine: one lane 31 against 36 M steps/s
+with 'contract' (the old kernel), 901 lanes within the noise.
 """
 
 import math

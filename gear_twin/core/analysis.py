@@ -15,10 +15,18 @@ MAX_PERIOD = 32
 
 def detect_period(section, scale, rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PERIOD):
     """
-    Smallest n <= max_period with |x_{j+n} - x_j| <= rtol * scale for every sample, else None.
+    Return the Poincare period: the smallest n <= max_period with x_{j+n} = x_j to tolerance.
 
-    ``section``: (n_samples, d) Poincare samples (one per forcing period); ``scale``: attractor
-    size (e.g. the z5 peak-to-peak range). Needs at least 2 n samples to call period n.
+    Parameters: ``section`` (n_samples, d) Poincare samples (one per forcing period);
+    ``scale`` the attractor's size (e.g. the z5 peak-to-peak range); ``rtol`` the tolerance as
+    a fraction of it; ``max_period`` the longest period tested.
+
+    Returns n with |x_{j+n} - x_j| <= rtol * scale for every sample (inf-norm), or None (also for
+    non-finite samples). Period n needs at least 2 n samples.
+
+    Reference: the stroboscopic (Poincare) map of a periodically forced system, e.g.
+    T. S. Parker, L. O. Chua, Practical Numerical Algorithms for Chaotic Systems (1989), ch. 3;
+    ChaosTools.jl ``orbitdiagram``.
     """
     x = np.asarray(section, dtype=float)
     if x.ndim == 1:
@@ -36,9 +44,12 @@ def detect_period(section, scale, rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PERIO
 
 def detect_periods(sections, scales, rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PERIOD):
     """
-    Return ``detect_period`` of many sections at once: (L,) periods, 0 where none.
+    Return ``detect_period`` of many sections at once.
 
-    ``sections`` (L, n, d) Poincare samples of L trajectories, ``scales`` (L,) their extents.
+    Parameters: ``sections`` (L, n, d) Poincare samples of L trajectories, ``scales`` (L,) their
+    extents; ``rtol``, ``max_period`` as in ``detect_period``.
+
+    Returns (L,) int periods, 0 where ``detect_period`` gives None.
     """
     x = np.asarray(sections, dtype=float)
     scales = np.asarray(scales, dtype=float)
@@ -56,10 +67,17 @@ def detect_periods(sections, scales, rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PE
 
 def laminar_mask(section, scale, rtol=2e-2, max_period=8):
     """
-    Per sample: True where the orbit nearly repeats itself with some period <= max_period.
+    Return per sample whether the orbit nearly repeats itself with some period <= max_period.
 
-    The first ``max_period`` samples are compared only with the periods their history allows.
-    Used to find the near-periodic (laminar) stretches of intermittent chaos.
+    Parameters: ``section`` (n, d) Poincare samples; ``scale`` the attractor's size; ``rtol``
+    the (loose) tolerance as a fraction of it; ``max_period`` the longest period tried.
+
+    Returns a boolean (n,) mask: True where |x_j - x_{j-n}| <= rtol * scale for some n (the first
+    ``max_period`` samples are compared with the periods their history allows). Used to find
+    the near-periodic (laminar) stretches of intermittent chaos.
+
+    Reference: Y. Pomeau, P. Manneville, Commun. Math. Phys. 74 (1980) 189 (laminar phases of
+    intermittency).
     """
     x = np.asarray(section, dtype=float)
     if x.ndim == 1:
@@ -75,7 +93,7 @@ def laminar_mask(section, scale, rtol=2e-2, max_period=8):
 
 
 def run_lengths(mask):
-    """Lengths of the runs of True in a boolean sequence."""
+    """Return the lengths of the runs of True in a boolean sequence (an int array)."""
     padded = np.concatenate([[False], np.asarray(mask, bool), [False]])
     edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
     return edges[1::2] - edges[::2]
@@ -83,10 +101,16 @@ def run_lengths(mask):
 
 def spectrum(x, samples_per_period):
     """
-    One-sided amplitude spectrum of x (Hann window, mean removed).
+    Return the one-sided amplitude spectrum of x (Hann window, mean removed).
 
-    Returns (frequency in multiples of omega, amplitude). x must cover whole forcing periods
-    sampled ``samples_per_period`` times each for the bins to fall on multiples of omega / P.
+    Parameters: ``x`` the series, covering whole forcing periods sampled ``samples_per_period``
+    times each (the bins then fall on multiples of omega / P).
+
+    Returns (frequency in multiples of omega, amplitude): a line cos(k omega t) of amplitude A
+    reads A at frequency k (0.5 and 0.25 mark period doubling).
+
+    Reference: scipy.signal.windows.hann; F. J. Harris, Proc. IEEE 66 (1978) 51 (windows and
+    amplitude correction).
     """
     x = np.asarray(x, dtype=float)
     window = signal.windows.hann(x.size, sym=False)
@@ -96,7 +120,14 @@ def spectrum(x, samples_per_period):
 
 
 def spectral_peaks(freq, amp, rel_height=1e-2, max_peaks=8):
-    """Return the strongest lines: (frequency / omega, amplitude), at most ``max_peaks``."""
+    """
+    Return the strongest lines of a spectrum: [(frequency / omega, amplitude), ...].
+
+    Parameters: ``freq``, ``amp`` from ``spectrum``; lines below ``rel_height`` times the
+    largest are ignored; at most ``max_peaks`` lines, in order of frequency.
+
+    Reference: scipy.signal.find_peaks.
+    """
     idx, _ = signal.find_peaks(amp, height=rel_height * amp.max() if amp.size else 0.0)
     idx = idx[np.argsort(amp[idx])[::-1][:max_peaks]]
     return [(float(freq[i]), float(amp[i])) for i in sorted(idx)]
@@ -104,10 +135,18 @@ def spectral_peaks(freq, amp, rel_height=1e-2, max_peaks=8):
 
 def zero_one_test(phi, n_c=100, seed=0):
     """
-    Gottwald-Melbourne 0-1 test (correlation method, 2009): ~0 regular, ~1 chaotic.
+    Return the 0-1 test for chaos K: about 0 for regular motion, about 1 for chaos.
 
-    ``phi``: a scalar observable sampled once per forcing period (e.g. Poincare z5). The median
-    over ``n_c`` random c in (pi/5, 4 pi/5) of corr(n, D_c(n)), n up to N/10.
+    Parameters: ``phi`` a scalar observable sampled once per forcing period (e.g. Poincare z5),
+    at least 20 finite samples; ``n_c`` random frequencies c in (pi/5, 4 pi/5), seeded by
+    ``seed``.
+
+    Returns K: the median over c of corr(n, D_c(n)), n up to N/10 (NaN for too few or non-finite
+    samples, 0 for a constant series). Reliable from a few hundred samples on
+    (``regime.ZERO_ONE_MIN_SAMPLES``).
+
+    Reference: G. A. Gottwald, I. Melbourne, SIAM J. Appl. Dyn. Syst. 8 (2009) 129-145
+    (correlation method); ChaosTools.jl ``testchaos01``.
     """
     phi = np.asarray(phi, dtype=float)
     N = phi.size
@@ -182,6 +221,10 @@ def settle_test(section, scale, chunk, stationary_span, rtol=DEFAULT_PERIOD_RTOL
 
     A chaotic transient longer than the span that resembles an attractor cannot be told from it:
     the test is a necessary condition, reported with the number of periods it took.
+
+    Reference: the project's own test (no standard one decides the end of a chaotic transient);
+    the recurrence measure is that of ``detect_period``, the stationarity check a two-sample
+    comparison of the halves.
     """
     x = np.asarray(section, dtype=float)
     if x.ndim == 1:

@@ -163,3 +163,22 @@ def test_point_ics_reports_every_attractor_with_its_basin():
     assert all({'basin_fraction', 'regime', 'period', 'lle', 'lle_stderr'} <= set(a)
                for a in atts)
     assert (out['regime'], out['period']) == (atts[0]['regime'], atts[0]['period'])
+
+
+def test_sweep_ics_writes_every_branch(tmp_path):
+    """gear-twin sweep --ics 6: per point its attractors in JSON, the other branches in the NPZ."""
+    proc = _cli('sweep', 'omega', '2.72', '2.76', '--points', '3', '--ics', '6', '--json',
+                '--no-progress', '--out', str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(proc.stdout)
+    assert len(rows) == 3
+    for row in rows:
+        assert sum(a['basin_fraction'] for a in row['attractors']) == pytest.approx(1.0)
+        assert (row['regime'], row['period']) == (row['attractors'][0]['regime'],
+                                                  row['attractors'][0]['period'])
+    data = np.load(tmp_path / 'sweep_omega.npz')
+    others = sum(len(r['attractors']) - 1 for r in rows)
+    assert data['branch_parameter'].size == data['branch_lle'].size == others
+    assert (tmp_path / 'sweep_omega.png').stat().st_size > 10_000
+    bad = _cli('sweep', 'omega', '2.72', '2.76', '--points', '3', '--ics', '6', '--mode', 'up')
+    assert bad.returncode == 2 and 'error' in bad.stderr

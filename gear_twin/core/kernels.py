@@ -21,7 +21,7 @@ velocity at both ends, O(h^4) accurate), the step is split there, the mode switc
 of the step integrated in the new mode (repeated for further crossings, at most MAX_CROSSINGS per
 step). The continuous right-hand side needs no saltation; the tangent equations follow the same
 split with each piece's constant slopes. The phase-locked grid is kept: the pieces fill one step
-exactly, and the forcing at a piece's stage times is computed from the phase directly.
+exactly, and the forcing at a piece's stage times comes from the table by angle addition.
 
 Determinism: no fast-math flags at all (not even FMA contraction), so every floating-point
 operation is the IEEE one written here whatever the compilation context, and a lane's result is
@@ -29,8 +29,6 @@ bit-identical in the serial and the parallel kernel, at any batch width and thre
 reduction crosses lanes). Measured on the busy 2-core machine: one lane 31 against 36 M steps/s
 with 'contract' (the old kernel), 901 lanes within the noise.
 """
-
-import math
 
 import numba as nb
 import numpy as np
@@ -52,13 +50,21 @@ def forcing_table(params, steps_per_period):
         [params.stiffness_variation(phase), np.cos(phase), np.sin(phase)], axis=1))
 
 
-def harmonics_table(lane_params):
-    """(L, H, 2) (amplitude, phase) of each lane's stiffness harmonics, zero-padded to H."""
+def harmonics_table(lane_params, steps_per_period):
+    """
+    Return (L, N, H, 3): a_r, cos(r phi_k + phi_r), sin(r phi_k + phi_r) at the step phases.
+
+    phi_k = 2 pi k / N; H harmonics (zero-padded). With them ``_forcing`` evaluates the forcing
+    between table phases by angle addition, without trigonometric calls.
+    """
     width = max(1, max(len(p.stiffness_harmonics) for p in lane_params))
-    out = np.zeros((len(lane_params), width, 2))
+    phase = 2.0 * np.pi * np.arange(steps_per_period) / steps_per_period
+    out = np.zeros((len(lane_params), steps_per_period, width, 3))
     for lane, p in enumerate(lane_params):
-        for r, pair in enumerate(p.stiffness_harmonics):
-            out[lane, r] = pair
+        for r, (a, phi) in enumerate(p.stiffness_harmonics):
+            out[lane, :, r, 0] = a
+            out[lane, :, r, 1] = np.cos((r + 1) * phase + phi)
+            out[lane, :, r, 2] = np.sin((r + 1) * phase + phi)
     return out
 
 
@@ -203,12 +209,31 @@ def _slopes(P, m):
 
 
 @nb.njit(inline='always')
-def _forcing(harm, phase):
-    """Return (g, cos, sin) at a forcing phase (radians): the table's values, computed."""
+def _cos_sin_small(x):
+    """Return (cos x, sin x) for |x| <= pi / 2 by their Taylor series (error < 2e-17)."""
+    x2 = x * x
+    c, s = 1.0, 1.0
+    for n in range(11, 0, -1):                  # Horner: terms up to x^22 and x^23
+        c = 1.0 - x2 / ((2 * n - 1) * (2 * n)) * c
+        s = 1.0 - x2 / ((2 * n) * (2 * n + 1)) * s
+    return c, x * s
+
+
+@nb.njit(inline='always')
+def _forcing(harm_k, c_k, s_k, delta):
+    """
+    Return (g, cos, sin) at the phase phi_k + delta, 0 <= delta <= 2 pi / N (N >= 4).
+
+    harm_k: ``harmonics_table`` at step k; c_k, s_k: cos and sin of phi_k (the forcing table).
+    Angle addition with cos / sin of delta from ``_cos_sin_small``: no trigonometric calls.
+    """
+    cd, sd = _cos_sin_small(delta)
     g = 1.0
-    for r in range(harm.shape[0]):
-        g += harm[r, 0] * math.cos((r + 1) * phase + harm[r, 1])
-    return g, math.cos(phase), math.sin(phase)
+    cr, sr = cd, sd                             # cos(r delta), sin(r delta), r = 1, 2, ...
+    for r in range(harm_k.shape[0]):
+        g += harm_k[r, 0] * (harm_k[r, 1] * cr - harm_k[r, 2] * sr)
+        cr, sr = cr * cd - sr * sd, sr * cd + cr * sd
+    return g, c_k * cd - s_k * sd, s_k * cd + c_k * sd
 
 
 @nb.njit(inline='always')
@@ -314,13 +339,13 @@ def _kink_step(P, harm, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2, m, md, t
     theta, which, new = _crossing(P, y, trial, m, h)
     tau, rem = 0.0, h
     a, b, c = f0, f1, f2
-    dphase = 2.0 * np.pi / (n_per * h)              # = omega
-    phase0 = 2.0 * np.pi * kp / n_per
+    w = 2.0 * np.pi / (n_per * h)                   # = omega
+    hk = harm[kp]
     for _ in range(MAX_CROSSINGS):
         if theta > 0.0:
-            a = _forcing(harm, phase0 + dphase * tau)
-            b = _forcing(harm, phase0 + dphase * (tau + 0.5 * theta))
-            c = _forcing(harm, phase0 + dphase * (tau + theta))
+            a = _forcing(hk, f0[1], f0[2], w * tau)
+            b = _forcing(hk, f0[1], f0[2], w * (tau + 0.5 * theta))
+            c = _forcing(hk, f0[1], f0[2], w * (tau + theta))
             y = _rk4(P, md, y, theta, a, b, c)
             if tangent:
                 u, v, mv = _rk4_tangent(P, md, u, v, mv, theta, a[0], b[0], c[0])
@@ -330,8 +355,8 @@ def _kink_step(P, harm, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2, m, md, t
         md = _slopes(P, m)
         if rem <= 0.0:
             return y, u, v, mv
-        a = _forcing(harm, phase0 + dphase * tau)
-        b = _forcing(harm, phase0 + dphase * (tau + 0.5 * rem))
+        a = _forcing(hk, f0[1], f0[2], w * tau)
+        b = _forcing(hk, f0[1], f0[2], w * (tau + 0.5 * rem))
         c = f2
         trial = _rk4(P, md, y, rem, a, b, c)
         theta, which, new = _crossing(P, y, trial, m, rem)
@@ -466,8 +491,8 @@ def advance(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth,
 
     Z (6, L) state, in/out.  Q (m, 6, L) tangent vectors, m = 0 (none) or N_TANGENT, in/out.
     P (N_PARAMS, L) parameters; h (L,) step sizes 2 pi / (omega N);
-    tabs (L, 2N, 3) each lane's forcing table (``forcing_table``); harms (L, H, 2) each lane's
-    stiffness harmonics (``harmonics_table``) for the forcing between table phases.
+    tabs (L, 2N, 3) each lane's forcing table (``forcing_table``); harms (L, N, H, 3) each lane's
+    stiffness harmonics at the step phases (``harmonics_table``) for the forcing between them.
     Tangent vectors are orthonormalised after every global step k with (k + 1) % renorm_every == 0,
     the log norms stored in log_growth (n_renorm, m, L) in order.
     The state after step k is stored in rec (n_rec, 6, L) when (k + 1) % rec_every == 0.

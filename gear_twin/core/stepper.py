@@ -95,7 +95,8 @@ class GearStepper:
                         p, self.steps_per_period)
             self.tabs = np.ascontiguousarray(np.stack([tables[h] for h in harmonics]))
             self._tab_harmonics = harmonics
-            self.harms = np.ascontiguousarray(kernels.harmonics_table(self.lane_params))
+            self.harms = np.ascontiguousarray(kernels.harmonics_table(self.lane_params,
+                                                                      self.steps_per_period))
 
     @property
     def params(self):

@@ -128,10 +128,11 @@ in the printed units; a source that normalised the frequency study by its own ba
 print b = 1 there. Its omega = 2.3 point then coincides with the backlash study's first point,
 and both are published period-1."""
 COMPOSITES = ('fat-whole+shared-bc',)
-"""Combinations searched as hypotheses of their own. 'fat-whole+shared-bc': the backlash study
-shows chaos inside the published window only without the epsilon term (issue 11), and
-'shared-bc' makes the frequency study's omega = 2.3 the same point as the backlash study's
-b = 0.06; together both published lines are read in one consistent model."""
+"""Combinations searched as hypotheses of their own. 'fat-whole+shared-bc': at the printed
+forcing scale the backlash study shows chaos inside the published window only without the
+epsilon term (issue 11), and 'shared-bc' makes the frequency study's omega = 2.3 the same
+point as the backlash study's b = 0.06; together both published lines are read in one
+consistent model."""
 HYPOTHESES = tuple(HYPOTHESIS_INFO) + COMPOSITES
 
 

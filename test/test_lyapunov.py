@@ -127,8 +127,8 @@ def test_converged_settings_reach_the_long_run_exponent_at_a_chaotic_point():
     """
     At omega 2.52 CONVERGED lands within 3 % of a 100 000-period run, inside 3 sigma.
 
-    Measured: 0.1306 +- 0.0015 (20 000 periods) against 0.1326 +- 0.0007 (100 000 periods);
-    the default 200-period record read 0.142 +- 0.013 (its standard error says so).
+    Measured: 0.1345 +- 0.0016 (20 000 periods) against 0.1329 +- 0.0007 (100 000 periods);
+    the default 200-period record read 0.100 +- 0.008 (its standard error says it is short).
     """
     p = preset().with_changes(omega=2.52)
     (conv,) = analyse_points([p], CONVERGED)

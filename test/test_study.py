@@ -111,7 +111,7 @@ def test_settling_and_two_coexisting_attractors():
     Both are attractors by an independent check: their Floquet exponents (DOP853 monodromy
     matrix of one and of three periods) are all negative. Each start settled by the settle test
     (period found) well before the maximum; the basin fractions add up to 1. Measured: period-1
-    8/12, period-3 2/12 (and chaotic transients from 2 starts that look settled after 1000).
+    9/12, period-3 2/12 (and a chaotic transient from 1 start that looks settled after 1000).
     """
     import reference_model
     p = preset().with_changes(omega=2.74)

@@ -133,7 +133,7 @@ def test_stream_exponent_is_negative_on_the_period_1_branch_next_to_period_doubl
     Windows that restart the tangent vectors from the same seed read lambda_1 = +0.0039 there
     (the issue's false positive); carried along the stream, every window reads negative and
     agrees with the Floquet exponent of the orbit (DOP853 monodromy) within 3 standard errors.
-    Measured: -0.0019 .. -0.0029 with standard errors 0.0004 .. 0.0017, Floquet -0.00220.
+    Measured: -0.0019 .. -0.0029 with standard errors 0.0001 .. 0.0017, Floquet -0.00220.
     """
     from gear_twin.core.window import WindowTracker
     p = preset().with_changes(omega=2.728)

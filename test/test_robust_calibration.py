@@ -11,7 +11,7 @@ import pytest
 from gear_twin.core import calibration
 from gear_twin.core.presets import preset
 from gear_twin.core.stepper import static_equilibrium
-from gear_twin.core.study import StudySettings, sweep
+from gear_twin.core.study import StudySettings, analyse_points, initial_conditions, sweep
 from gear_twin.offline import campaign
 
 TINY = StudySettings(transient_periods=20, record_periods=20, steps_per_period=64)
@@ -71,17 +71,16 @@ def test_nudges_are_seeded_small_and_common_to_all_candidates():
     assert calibration.nudged(CAND, 1, calibration.Robustness(nudge_size=0.0)) == CAND
 
 
-def test_initial_states_are_seeded_and_span_the_gap():
+def test_seeded_starts_are_the_cores_attractor_search_starts():
     p = preset().with_changes(backlash=0.8, omega=2.5)
-    assert np.array_equal(calibration.initial_state(p, 0, 1), static_equilibrium(p))
-    starts = [calibration.initial_state(p, k, 1) for k in (1, 2, 3)]
-    for k, z in enumerate(starts, start=1):
-        assert np.array_equal(z, calibration.initial_state(p, k, 1))
-        assert np.array_equal(z[:4], static_equilibrium(p)[:4])      # bearings at equilibrium
-        assert abs(z[4]) <= calibration.IC_SPAN * 0.8
-        assert abs(z[5]) <= calibration.IC_SPAN * 0.8 * 2.5
-    assert len({tuple(z) for z in starts}) == 3
-    assert not np.array_equal(calibration.initial_state(p, 1, 2), starts[0])
+    rb = calibration.Robustness(initial_conditions=3, seed=5)
+    z = calibration.seeded_starts(p, rb)
+    assert z.shape == (6, 3)
+    assert np.array_equal(z, initial_conditions(p, 4, 5)[:, 1:])
+    assert not np.any(np.all(z == static_equilibrium(p)[:, None], axis=0))
+    assert len({tuple(c) for c in z.T}) == 3
+    assert not np.array_equal(calibration.seeded_starts(
+        p, calibration.Robustness(initial_conditions=3, seed=6)), z)
 
 
 def test_summary_statistics():
@@ -108,6 +107,13 @@ def test_robust_record_on_a_small_grid(small_grid):
     (plain,) = calibration.evaluate([calibration.nudged(CAND, 0, rb)], TINY)
     assert rec['sweeps']['fresh'] == plain['sweeps']
     assert rec['samples']['fresh'] == [s['predicted'] for s in plain['samples']]
+    # Its seeded branch starts every lane from seeded_starts.
+    ls = calibration.lanes(calibration.nudged(CAND, 0, rb).params(preset()))
+    ic1 = analyse_points(ls, TINY, state=np.stack([calibration.seeded_starts(q, rb)[:, 0]
+                                                   for q in ls], axis=1))
+    n_freq = calibration.GRID_POINTS['frequency']
+    assert rec['sweeps']['ic1']['frequency'] == [calibration.label(r.regime, r.period)
+                                                 for r in ic1[:n_freq]]
     # Its continuation branch is study.sweep along the line of grid and sample points.
     study = calibration.STUDIES[1]
     p = calibration.nudged(CAND, 0, rb).params(preset())

@@ -33,7 +33,7 @@ import numpy as np
 from .presets import calibrated, preset
 from .published import BACKLASH_STUDY, STUDIES, agreement, label
 from .stepper import static_equilibrium
-from .study import StudySettings, analyse_points
+from .study import StudySettings, analyse_points, initial_conditions
 
 SPACES = ('grid', 'sobol')
 SOBOL_POINTS = 128
@@ -315,7 +315,7 @@ class Robustness:
     ``numpy.random.default_rng([seed, j])`` for nudge j (the same factors for every candidate:
     common random numbers); ``nudge_size`` 0 gives identical copies. Each copy is scored on the
     branches: 'fresh' (static equilibrium), 'ic1' .. 'ic<initial_conditions>' (seeded starts,
-    ``initial_state``), and 'up', 'down' when ``continuation`` (each point starting from the
+    ``seeded_starts``), and 'up', 'down' when ``continuation`` (each point starting from the
     previous point's final state, as ``study.sweep``). A copy's score is the mean over its
     branches; the candidate reports mean, standard error and quartiles over the copies.
     ``z``: the confidence multiple of ``rank``.
@@ -362,26 +362,17 @@ def nudged(candidate, j, robustness):
                      c.forcing_scale * f[3])
 
 
-IC_SPAN = 1.5
-"""Seeded starts: z5 = IC_SPAN b u5, z6 = IC_SPAN b omega u6 (u uniform in [-1, 1]): from back-
-flank contact through the free gap to drive-flank contact, at velocities of the same scale."""
-
-
-def initial_state(params, k, seed):
+def seeded_starts(params, robustness):
     """
-    Return seeded initial state ``k`` >= 1 for ``params`` (k = 0: the static equilibrium).
+    Return the states (6, initial_conditions) of the 'ic1' .. 'icK' branches for ``params``.
 
-    The bearings start at their static equilibrium at rest; the mesh coordinate at
-    z5 = IC_SPAN b u5, z6 = IC_SPAN b omega u6, with (u5, u6) uniform in [-1, 1] from
-    ``numpy.random.default_rng([seed, k])``: the same relative start at every grid point.
+    ``study.initial_conditions`` (the core's attractor-search box: z5 within 2 b of the static
+    equilibrium, z6 within +-1, the bearings near theirs) with ``robustness.seed``, less its
+    start 0 (the static equilibrium, the 'fresh' branch). The same seed at every point gives
+    the same relative start along a study line.
     """
-    z = static_equilibrium(params)
-    if k == 0:
-        return z
-    u5, u6 = np.random.default_rng([seed, k]).uniform(-1.0, 1.0, 2)
-    scale = IC_SPAN * params.backlash
-    z[4], z[5] = scale * u5, scale * params.omega * u6
-    return z
+    n = robustness.initial_conditions
+    return initial_conditions(params, n + 1, robustness.seed)[:, 1:]
 
 
 def _line_order(study):
@@ -475,9 +466,12 @@ def evaluate_robust(candidates, settings=SEARCH_SETTINGS, robustness=Robustness(
     batch, owners = [], []
     for n, (_, _, h, p) in enumerate(runs):
         ls = lanes(p, h)
-        for k in range(rb.initial_conditions + 1):
-            batch += [(q, initial_state(q, k, rb.seed)) for q in ls]
-            owners.append((n, 'fresh' if k == 0 else f'ic{k}', len(ls)))
+        starts = [seeded_starts(q, rb) for q in ls]
+        batch += [(q, static_equilibrium(q)) for q in ls]
+        owners.append((n, 'fresh', len(ls)))
+        for k in range(rb.initial_conditions):
+            batch += [(q, z[:, k]) for q, z in zip(ls, starts)]
+            owners.append((n, f'ic{k + 1}', len(ls)))
     if batch:
         results = analyse_points([q for q, _ in batch], settings,
                                  state=np.stack([z for _, z in batch], axis=1))

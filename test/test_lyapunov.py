@@ -55,10 +55,11 @@ def test_henon_largest_exponent():
 @pytest.mark.parametrize('omega', [2.22, 3.0])
 def test_gear_tangent_and_two_trajectory_estimates_agree(omega):
     """
-    Agree to 1.5e-3 from the same start over 1000 periods (no tangent transient for either).
+    Agree to 1e-3 from the same start over 1000 periods (no tangent transient for either).
 
     The two differ by O(1/T): their vectors start in different directions and the tangent
-    system measures growth in the energy norm, Wolf's pair in the Euclidean one.
+    system measures growth in the energy norm, Wolf's pair in the Euclidean one (measured
+    6.3e-4 at omega 2.22, 2.5e-4 at 3.0).
     """
     p = preset().with_changes(omega=omega)
     warm = analyse_points([p], StudySettings(transient_periods=600, record_periods=20))[0]
@@ -66,7 +67,7 @@ def test_gear_tangent_and_two_trajectory_estimates_agree(omega):
                                                tangent_transient_periods=0),
                             state=warm.final_state)
     wolf = wolf_lle(p, warm.final_state, 1000)
-    assert abs(res.lle - wolf) < 1.5e-3
+    assert abs(res.lle - wolf) < 1e-3
 
 
 def _henon_growths(n, x=(0.1, 0.1), transient=1000):

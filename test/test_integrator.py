@@ -45,12 +45,12 @@ def test_located_kinks_match_dop853_on_the_attractor(omega, clearances):
 
 
 def test_located_kinks_match_dop853_off_the_attractor():
-    """From a strongly perturbed start (impacts on both flanks), two forcing periods."""
+    """From a strongly perturbed start (impacts on both flanks), two periods: the same bars."""
     p = preset().with_changes(omega=2.3)
     z0 = static_equilibrium(p) + np.array([0.05, 0.0, -0.05, 0.0, -1.5, 0.5])
     assert np.max(np.abs(reference_model.solve(p, z0, [0.1])[0] - z0)) > 0  # a real run
     e64, e256 = _errors(p, z0, (64, 256), periods=2)
-    assert e64 < 1e-4 and e256 < 1e-6, (e64, e256)
+    assert e64 < 1e-5 and e256 < 2e-8, (e64, e256)     # measured 1.0e-6, 4.1e-9
 
 
 def test_step_halving_converges_at_fourth_order_across_the_kinks():

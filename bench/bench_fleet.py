@@ -8,7 +8,8 @@ utime + stime, all threads) per wall second, each sim's real-time factor (its /d
 ``real_time_factor``), and each monitor's lag behind its sim (forcing periods between the sim's
 ``t`` and the monitor's last window end ``t_end``) at the start and the end of the interval. A
 fleet keeps up when every sim's mean real-time factor is >= 0.99 and no lag grew by more than
-two hops.
+half a second of stream (the 1 Hz statuses and 10 Hz batches make the lag itself jitter by
+about one batch, ~440 periods).
 ``--profile`` runs the first twin's monitor under cProfile and prints where its time goes.
 
 Usage: ``python bench/bench_fleet.py [--sizes 1 2 4 8] [--seconds 60] [--profile]``. Prints a
@@ -33,7 +34,8 @@ from gear_twin.testing.probe import TwinProbe, wait_until  # noqa: E402
 DOMAIN_ID = 181 + os.getpid() % 40
 TICKS = os.sysconf('SC_CLK_TCK')
 SIM = {'time_scale': 1.0, 'samples_per_period': 4, 'publish_rate': 10.0}
-HOP = 16
+MESH_HZ = 4375.0
+"""Forcing periods per wall second at the default omega 2.3 and time_scale 1.0 (README)."""
 
 
 def cpu_s(proc):
@@ -56,16 +58,26 @@ def latest(probe, name):
 
 
 def lags(probe, n):
-    """Return {twin: monitor lag in forcing periods} (None where not known yet)."""
+    """
+    Return {twin: monitor lag in forcing periods} (None where not known yet).
+
+    The lag when the monitor's last status arrived: the sim's cycle then (from its last 1 Hz
+    status, carried forward at the sim's pace, mesh_frequency_hz x time_scale periods per wall
+    second) minus the cycle of the monitor's last window end.
+    """
     out = {}
     for i in range(1, n + 1):
-        sim = latest(probe, f'gear_{i}/gear_sim: simulation')
-        mon = latest(probe, f'gear_{i}/gear_monitor: regime')
-        if sim is None or mon is None or 't_end' not in mon:
+        sims = probe.statuses(f'gear_{i}/gear_sim: simulation')
+        mons = [(t, kv(s)) for t, s in probe.statuses(f'gear_{i}/gear_monitor: regime')
+                if any(k.key == 't_end' for k in s.values)]
+        if not sims or not mons:
             out[i] = None
             continue
+        (t_sim, sim), (t_mon, mon) = (sims[-1][0], kv(sims[-1][1])), mons[-1]
         omega = float(sim['omega'])
-        out[i] = (float(sim['t']) - float(mon['t_end'])) * omega / (2 * math.pi)
+        pace = float(sim['mesh_frequency_hz']) * float(sim['time_scale'])
+        sim_cycle = float(sim['t']) * omega / (2 * math.pi) + (t_mon - t_sim) * pace
+        out[i] = sim_cycle - float(mon['t_end']) * omega / (2 * math.pi)
     return out
 
 
@@ -130,22 +142,22 @@ def main():
           'lag growth (periods)  keeps up   (rtf: per-sim means over the interval)')
     rows = []
     for n in args.sizes:
-        profile_dir = tempfile.mkdtemp(prefix='bench_fleet_prof_') if args.profile else None
-        r = run_fleet(n, args.seconds, args.settle, profile_dir if n == args.sizes[0] else None)
+        r = run_fleet(n, args.seconds, args.settle)
         sim = 100 * sum(r['cpu']['sim']) / n
         mon = 100 * sum(r['cpu']['monitor']) / n
         rec = 100 * sum(r['cpu'].get('record', [0.0]))
         total = 100 * sum(sum(v) for v in r['cpu'].values())
-        ok = r['rtf_min'] >= 0.99 and r['lag_growth_max'] <= 2 * HOP
+        ok = r['rtf_min'] >= 0.99 and r['lag_growth_max'] <= 0.5 * MESH_HZ
         rows.append((n, (total - rec) / n))
         print(f'{n:3d}  {sim:10.1f}  {mon:14.1f}  {rec:10.1f}  {total:7.1f}  {r["rtf_min"]:7.3f}'
               f'  {r["rtf_mean"]:8.3f}  {r["lag_growth_max"]:20.1f}  {"yes" if ok else "no"}',
               flush=True)
-        if profile_dir and n == args.sizes[0]:
-            path = os.path.join(profile_dir, 'monitor.prof')
-            if os.path.exists(path):
-                print('gear_1/gear_monitor under cProfile (own time, top 15):')
-                pstats.Stats(path).sort_stats('tottime').print_stats(15)
+    if args.profile:         # a separate run: the profiler slows the monitor down
+        profile_dir = tempfile.mkdtemp(prefix='bench_fleet_prof_')
+        run_fleet(1, args.seconds, args.settle, profile_dir)
+        print('gear_1/gear_monitor under cProfile (own time, top 15), a separate run of N = 1:')
+        pstats.Stats(os.path.join(profile_dir, 'monitor.prof')).sort_stats('tottime').print_stats(
+            15)
     print(f'ratio: CPU per twin (sim + monitor) at N = {rows[-1][0]} / at N = {rows[0][0]}: '
           f'{rows[-1][1] / max(rows[0][1], 1e-9):.2f}')
 

@@ -130,6 +130,11 @@ def test_gear_twin_fleet_runs_two_twins_apart_and_stops_them_all(tmp_path):
             assert probe.latest_params()['params']['omega'] == omegas[ns]
             assert [r.name for _, r in probe.regimes] == [f'{name}/gear_monitor: regime'] * len(
                 probe.regimes)
+        node = probes['/gear_1'].node
+        for topic in ('/gear_1/gear/regime', '/gear_2/gear/regime'):
+            wait_until(lambda: 'gear_recorder' in [
+                e.node_name for e in node.get_subscriptions_info_by_topic(topic)], 30,
+                f'the recorder subscribing {topic}')
         proc.send_signal(signal.SIGINT)
         assert proc.wait(60) == 0, (tmp_path / 'fleet.log').read_text()
     finally:

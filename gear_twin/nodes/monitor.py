@@ -28,7 +28,10 @@ Outputs:
   exponents per unit of nondimensional time)
 - ``/gear/residual``: batch ``t,residual,residual_rel`` (one row per newly analysed period:
   max |z_pred - z| in units of b_c, and relative to the window's z5 range)
-- ``/gear/regime``: diagnostic_msgs/DiagnosticStatus, transient_local, one per window
+- ``/gear/regime``: diagnostic_msgs/DiagnosticStatus, transient_local, one per window (at most
+  one per received batch: the latest window; at the physical time scale a batch completes many)
+
+The windows one received batch completes go out in one message per topic.
 - ``/diagnostics``: ``<namespace>/gear_monitor: regime`` (the name on /gear/regime too) at 1 Hz
   and at once on change: OK periodic, WARN quasi-periodic or intermittent, ERROR chaotic, STALE
   no data, no regime yet, or no window since the last window reset (e.g. a divergence loop);
@@ -278,10 +281,11 @@ class GearMonitor(Node):
             return
         self._log_resets()
         for event in events:
-            self._last = event
-            self._publish_window(event)
             if event.alert_changed:
                 self.get_logger().info(f'regime alert: {event.alert}')
+        if events:
+            self._last = events[-1]
+            self._publish_windows(events)
             if self._level()[0] != self._published_level:
                 self._publish_diagnostics()     # at once on every change of level
 
@@ -296,29 +300,36 @@ class GearMonitor(Node):
             self._publish_diagnostics()
 
     # -- output --------------------------------------------------------------------------
-    def _publish_window(self, event):
-        result = event.result
-        self._lle_pub.publish(common.batch_message(
-            ('t', 'lle1', 'lle2', 'lle_mesh'),
-            np.array([[event.t_end, result.lle, result.lle2, result.lle_mesh]])))
+    def _publish_windows(self, events):
+        """
+        Publish the windows that one received batch completed: one message per topic.
+
+        At the physical time scale a batch completes tens of windows; one gear/lle and one
+        gear/residual message carry all their rows, gear/regime the latest window.
+        """
+        self._lle_pub.publish(common.batch_message(streams.LLE, np.array(
+            [[e.t_end, e.result.lle, e.result.lle2, e.result.lle_mesh] for e in events])))
         if self._mode == 'twin':
-            self._publish_residual(event)
+            rows = [r for r in map(self._new_residuals, events) if r is not None]
+            if rows:
+                self._residual_pub.publish(common.batch_message(streams.RESIDUAL,
+                                                                np.concatenate(rows)))
         level, message = self._level()
         self._regime_pub.publish(common.status(self._status_name, level, message,
                                                self._values(), self._hardware_id))
 
-    def _publish_residual(self, event):
-        """Publish the one-period prediction gaps of the periods not published yet."""
+    def _new_residuals(self, event):
+        """Return the rows (t, residual, residual_rel) of the periods not published yet."""
         result = event.result
         on_section = event.rows[event.section[1:]]
-        new = on_section[:, 7] > self._last_residual_cycle + CYCLE_TOL
-        if new.any():
-            scale = result.scale if result.scale > 0 else 1.0
-            res = result.residual[new]
-            self._residual_pub.publish(common.batch_message(
-                ('t', 'residual', 'residual_rel'),
-                np.column_stack([on_section[new, 0], res, res / scale])))
-            self._last_residual_cycle = on_section[-1, 7]
+        cycle = streams.STATE['cycle']
+        new = on_section[:, cycle] > self._last_residual_cycle + CYCLE_TOL
+        if not new.any():
+            return None
+        scale = result.scale if result.scale > 0 else 1.0
+        res = result.residual[new]
+        self._last_residual_cycle = on_section[-1, cycle]
+        return np.column_stack([on_section[new, streams.STATE['t']], res, res / scale])
 
     def _values(self):
         tracker = self._tracker

@@ -11,8 +11,13 @@ seeded starts, up and down continuation) with the search settings, on a 2-worker
 
 Run: ``nice -n 19 ./run python calibration/run_issue11.py [WORKERS]``; writes
 ``calibration/robust-issue11.jsonl`` (resumable) and ``calibration/robust-issue11.md``.
+
+Refinement: ``... run_issue11.py WORKERS refine NUDGES`` re-scores tier 1 of that ranking and
+the ``seed`` preset with NUDGES nudges (same size, branches and seed) into
+``calibration/robust-issue11-n<NUDGES>.jsonl`` / ``.md``.
 """
 
+from dataclasses import replace
 import os
 import sys
 import time
@@ -43,18 +48,27 @@ def candidates():
     return unique
 
 
-def main(workers=2):
+def refined(nudges):
+    """Return (candidates, Robustness) of the refinement: tier 1 and the seed, more nudges."""
+    first = campaign.ranking(campaign.load(os.path.join(HERE, 'robust-issue11.jsonl')))
+    cands = [campaign.candidate_of(r) for r in first if r['tier'] == 1]
+    cands += [c for c in PRESETS[:1] if c not in cands]
+    return cands, replace(ROBUSTNESS, nudges=nudges)
+
+
+def main(workers=2, refine=None):
     """Run the robust scores and write the markdown summary."""
-    path = os.path.join(HERE, 'robust-issue11.jsonl')
-    cands = candidates()
+    name = 'robust-issue11' if refine is None else f'robust-issue11-n{refine}'
+    path = os.path.join(HERE, name + '.jsonl')
+    cands, rb = (candidates(), ROBUSTNESS) if refine is None else refined(refine)
     t0 = time.perf_counter()
     records = campaign.run([], path, workers=workers, chunk=1, settings=SEARCH_SETTINGS,
-                           candidates=cands, robustness=ROBUSTNESS,
+                           candidates=cands, robustness=rb,
                            progress=lambda n: print('.', end='', flush=True))
     wall = time.perf_counter() - t0
     core = records[0].get('core', {}) if records else {}
     ranked = campaign.ranking(records)
-    lines = [f'# Robust scores, issue 11 ({len(records)} candidates, {ROBUSTNESS.tag})', '',
+    lines = [f'# Robust scores, issue 11 ({len(records)} candidates, {rb.tag})', '',
              f"Core: commit {core.get('commit')}, uncommitted core diff "
              f"{core.get('core_diff_sha1')}; settings {SEARCH_SETTINGS}; "
              f'{wall:.0f} s this invocation on {workers} workers.', '',
@@ -66,10 +80,11 @@ def main(workers=2):
         lines.append(f"| {r['rank']} | {r['tier']} ({r['tier_size']}) | {r['score']:.3f} +- "
                      f"{r['score_stderr']:.3f} | {r['score_q25']:.3f}-{r['score_q75']:.3f} | "
                      f"{r['score_min']:.3f}-{r['score_max']:.3f} | {r['key'].split('|')[0]} |")
-    with open(os.path.join(HERE, 'robust-issue11.md'), 'w') as f:
+    with open(os.path.join(HERE, name + '.md'), 'w') as f:
         f.write('\n'.join(lines) + '\n')
     print(f'\n{len(records)} records, {wall:.0f} s')
 
 
 if __name__ == '__main__':
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 2)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 2,
+         int(sys.argv[3]) if len(sys.argv) > 3 and sys.argv[2] == 'refine' else None)

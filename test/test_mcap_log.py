@@ -491,7 +491,7 @@ def test_rrd_exports_pass_rerun_verify(tmp_path, messages):
 
 
 def test_rerun_text_log_level_of_a_diagnostic_status():
-    """rclpy carries DiagnosticStatus.level as bytes: a WARN must not be logged as INFO."""
+    """A DiagnosticStatus level arrives as bytes from rclpy: a WARN must not become INFO."""
     from gear_twin.io.rerun_log import text_log_level
     status = common.status('gear_monitor: regime', DiagnosticStatus.WARN, 'intermittent', {})
     assert isinstance(status.level, bytes)

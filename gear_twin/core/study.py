@@ -377,14 +377,17 @@ def _section_periods(lanes, z5_ranges, s):
     for lane in lanes:
         samples = np.concatenate(lane.buffer) if lane.buffer else np.empty((0, 2))
         lane.buffer = [samples[-s.stationary_periods:]]
-    n = min(lane.buffer[0].shape[0] for lane in lanes)
-    chunk = min(n, SETTLE_CHUNK)
-    x = np.stack([lane.buffer[0][-chunk:] for lane in lanes]) if chunk else None
     scales = np.array([_scale(z5_ranges[:, j], lane.buffer[0]) for j, lane in enumerate(lanes)])
-    found = detect_periods(x, scales, s.period_rtol, s.max_period) if chunk else \
-        np.zeros(len(lanes), int)
-    for lane, p in zip(lanes, found):
-        out[lane.index] = int(p) if p else None
+    # One call per chunk length: a lane's test reads its own samples only, whatever its batch.
+    by_chunk = {}
+    for j, lane in enumerate(lanes):
+        by_chunk.setdefault(min(lane.buffer[0].shape[0], SETTLE_CHUNK), []).append(j)
+    for chunk, members in by_chunk.items():
+        found = detect_periods(np.stack([lanes[j].buffer[0][-chunk:] for j in members]),
+                               scales[members], s.period_rtol, s.max_period) if chunk else \
+            np.zeros(len(members), int)
+        for j, p in zip(members, found):
+            out[lanes[j].index] = int(p) if p else None
     return out
 
 

@@ -414,6 +414,36 @@ def test_divergence_is_reported_and_reset_and_the_node_lives_on(twin, tmp_path):
         assert stop(proc, signal.SIGINT) == 0
 
 
+def test_a_divergence_loop_does_not_keep_the_old_ok(twin, tmp_path):
+    """A periodic twin in /div, then k11 = 900 live: the sim diverges at every chunk."""
+    client, _ = twin
+    probe = TwinProbe(DOMAIN_ID, 'gear_twin_div_probe', namespace='/div')
+    name = 'div/gear_monitor: regime'
+    try:
+        with running('sim', ['-r', '__ns:=/div', '-p', 'steps_per_period:=16',
+                             '-p', 'samples_per_period:=16', *SIM_ARGS[:4]],
+                     str(tmp_path)) as sim, \
+                running('monitor', ['-r', '__ns:=/div', *MONITOR_ARGS], str(tmp_path)) as mon:
+            wait_for(lambda: [s for _, s in probe.statuses(name)
+                              if s.level == DiagnosticStatus.OK] or sim.poll() is not None
+                     or mon.poll() is not None, STARTUP_S, 'OK in /div')
+            assert sim.poll() is None and mon.poll() is None, log_of(sim) + log_of(mon)
+            assert probe.set_parameter('k11', 900.0).successful
+            t1 = time.monotonic()
+            wait_for(lambda: [s for _, s in probe.statuses('div/gear_sim: simulation', t1)
+                              if 'diverged' in s.message], 10, 'the divergence')
+            t2 = time.monotonic()
+            status = wait_for(lambda: [s for _, s in probe.statuses(name, t2)
+                                       if s.level == DiagnosticStatus.STALE], 10, 'STALE')[-1]
+            assert 'no window since the window reset' in status.message, status.message
+            time.sleep(2.0)     # the 1 Hz statuses of the loop: none goes back to the old OK
+            assert not [s for _, s in probe.statuses(name, t2 + 0.5)
+                        if s.level == DiagnosticStatus.OK]
+            assert stop(mon, signal.SIGINT) == 0 and stop(sim, signal.SIGINT) == 0
+    finally:
+        probe.close()
+
+
 @pytest.mark.parametrize('node, args, word', [
     ('sim', ['-p', 'omega:=-1.0'], 'omega'),
     ('sim', ['-p', 'time_scale:=1'], 'time_scale'),

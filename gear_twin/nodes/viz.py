@@ -4,6 +4,9 @@
 Parameters: ``rrd`` (path: save an .rrd, closed cleanly on SIGINT / SIGTERM; '' = serve the web
 viewer over gRPC, headless-friendly: open the printed address in a browser), ``web_port``
 (9090), ``grpc_port`` (9876), ``spectrum_periods`` (forcing periods per spectrum, 64).
+
+The served viewer listens on every interface: the Rerun SDK (0.41) has no bind address, so a
+warning says so; on a shared network write an ``rrd`` instead.
 """
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -39,6 +42,9 @@ class GearViz(Node):
             self._rec, uri = rerun_log.serve(web_port=g('web_port'), grpc_port=g('grpc_port'))
             self.get_logger().info(f"web viewer on http://localhost:{g('web_port')} "
                                    f'(stream {uri})')
+            self.get_logger().warning(
+                f"ports {g('web_port')} and {g('grpc_port')} listen on every interface (the "
+                'Rerun SDK has no bind address): reachable from other hosts')
         self._logger = rerun_log.TwinLogger(self._rec, g('spectrum_periods'))
         self._reject = common.RateLimitedLog(self.get_logger())
         for topic in BATCH_TOPICS:

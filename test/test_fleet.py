@@ -150,3 +150,18 @@ def test_gear_twin_fleet_runs_two_twins_apart_and_stops_them_all(tmp_path):
     topics = {m.topic for m in got}
     assert {'/gear_1/gear/state', '/gear_2/gear/state', '/gear_1/gear/regime',
             '/gear_2/gear/params', '/diagnostics'} <= topics, topics
+
+
+@pytest.mark.ros
+def test_gear_twin_fleet_stops_everything_when_a_sim_exits(tmp_path):
+    """A sim that cannot start (time_scale out of range) ends the fleet, as the launch does."""
+    pytest.importorskip('rclpy')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+    proc = subprocess.run([GEAR_TWIN, 'fleet', '--count', '1', '--time-scale', '100',
+                           '--no-record'], cwd=ROOT, env=env, capture_output=True, text=True,
+                          timeout=STARTUP_S)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 2, out
+    assert '/gear_1/gear_sim exited (2): stopping the fleet' in out and 'time_scale' in out
+    assert 'Traceback' not in out, out

@@ -124,8 +124,9 @@ def compose(count, omegas=None, omega_range=None, sim_parameters=None,
 
 
 def _child_signals():
-    # A child of a shell's background job inherits SIGINT ignored: restore the defaults.
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    # SIGINT ignored until the node's common.run installs its handler: a SIGINT while the child
+    # still imports ends nothing (no KeyboardInterrupt traceback); _stop repeats it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
@@ -174,20 +175,23 @@ def supervise(specs, python=None, stop_timeout_s=STOP_TIMEOUT_S):
     return failed[0] if failed else 0
 
 
-def _stop(procs, timeout_s):
-    for _, proc in procs:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
+def _stop(procs, timeout_s, repeat_s=1.0):
+    """SIGINT every process (again every ``repeat_s``: one still starting ignores it)."""
     deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and any(p.poll() is None for _, p in procs):
+        for _, proc in procs:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        end = min(deadline, time.monotonic() + repeat_s)
+        while time.monotonic() < end and any(p.poll() is None for _, p in procs):
+            time.sleep(0.05)
     codes = []
     for spec, proc in procs:
-        try:
-            codes.append(proc.wait(max(0.1, deadline - time.monotonic())))
-        except subprocess.TimeoutExpired:
+        if proc.poll() is None:
             print(f'gear-twin fleet: {spec.fully_qualified_name} did not stop: killed',
                   file=sys.stderr, flush=True)
             proc.kill()
-            codes.append(proc.wait())
+        codes.append(proc.wait())
     return codes
 
 

@@ -169,6 +169,28 @@ def test_batches_have_the_documented_layout_and_continuous_time(twin):
     assert np.allclose(sec[:, 7], np.round(sec[:, 7]))
 
 
+def test_warm_start_and_the_joint_state_topic(twin):
+    """The stream starts after warmup_periods (1000); gear/joint_states carries the sample."""
+    client, _ = twin
+    info = latest_params(client)
+    assert info['epoch'] == 0 and info['since_cycle'] == 1000.0      # warmup_periods default
+    _, first = common.read_batch(client.batches['state'][0][1])
+    assert first[0, streams.STATE['cycle']] >= 1000.0
+    from sensor_msgs.msg import JointState
+    got = []
+    sub = client.node.create_subscription(JointState, streams.JOINT_STATE_TOPIC, got.append, 10)
+    try:
+        wait_for(lambda: len(got) >= 3, 20, 'gear/joint_states')
+    finally:
+        client.node.destroy_subscription(sub)
+    msg = got[-1]
+    assert list(msg.name) == ['y_g1', 'y_g2', 'p'] and len(msg.velocity) == 3
+    b_c = info['b_c_m']
+    # p (m) is z5 b_c: within the few backlash widths the orbit spans
+    assert all(math.isfinite(x) for x in list(msg.position) + list(msg.velocity))
+    assert abs(msg.position[2]) < 10 * b_c and msg.header.stamp.sec > 0
+
+
 def test_periodic_setting_gives_ok(twin):
     client, _ = twin
     t0 = time.monotonic()

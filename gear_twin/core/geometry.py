@@ -7,8 +7,20 @@ Mean mesh stiffness follows ISO 6336-1:2019 method B (single-tooth stiffness c',
 c_gamma_alpha = c' (0.75 eps_alpha + 0.25)) for standard spur gears (x = 0, solid blanks).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import math
+from typing import TYPE_CHECKING, Optional, Sequence, Union
+
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
+
+    from .params import GearParams
+
+    Value = Union[float, NDArray[np.float64]]
+    """A scalar or an array of values (the unit conversions are elementwise)."""
 
 
 @dataclass(frozen=True)
@@ -23,45 +35,45 @@ class GearPairDesign:
     density_kg_m3: float = 7850.0
 
     @property
-    def pitch_radius_1_m(self):
+    def pitch_radius_1_m(self) -> float:
         return 0.5 * self.module_m * self.teeth_1
 
     @property
-    def pitch_radius_2_m(self):
+    def pitch_radius_2_m(self) -> float:
         return 0.5 * self.module_m * self.teeth_2
 
     @property
-    def base_radius_1_m(self):
+    def base_radius_1_m(self) -> float:
         return self.pitch_radius_1_m * math.cos(math.radians(self.pressure_angle_deg))
 
     @property
-    def base_radius_2_m(self):
+    def base_radius_2_m(self) -> float:
         return self.pitch_radius_2_m * math.cos(math.radians(self.pressure_angle_deg))
 
     @property
-    def mass_1_kg(self):
+    def mass_1_kg(self) -> float:
         return self.density_kg_m3 * math.pi * self.pitch_radius_1_m ** 2 * self.face_width_m
 
     @property
-    def mass_2_kg(self):
+    def mass_2_kg(self) -> float:
         return self.density_kg_m3 * math.pi * self.pitch_radius_2_m ** 2 * self.face_width_m
 
     @property
-    def inertia_1_kg_m2(self):
+    def inertia_1_kg_m2(self) -> float:
         return 0.5 * self.mass_1_kg * self.pitch_radius_1_m ** 2
 
     @property
-    def inertia_2_kg_m2(self):
+    def inertia_2_kg_m2(self) -> float:
         return 0.5 * self.mass_2_kg * self.pitch_radius_2_m ** 2
 
     @property
-    def equivalent_mass_kg(self):
+    def equivalent_mass_kg(self) -> float:
         """m_c = I1 I2 / (I1 rb2^2 + I2 rb1^2): the pair's mass along the line of action."""
         i1, i2 = self.inertia_1_kg_m2, self.inertia_2_kg_m2
         return i1 * i2 / (i1 * self.base_radius_2_m ** 2 + i2 * self.base_radius_1_m ** 2)
 
     @property
-    def contact_ratio(self):
+    def contact_ratio(self) -> float:
         """Transverse contact ratio eps_alpha for standard addendum h_a = m."""
         alpha = math.radians(self.pressure_angle_deg)
         ra1 = self.pitch_radius_1_m + self.module_m
@@ -72,7 +84,7 @@ class GearPairDesign:
         return path / (math.pi * self.module_m * math.cos(alpha))
 
     @property
-    def single_tooth_stiffness_n_mm_um(self):
+    def single_tooth_stiffness_n_mm_um(self) -> float:
         """
         ISO 6336-1 c' = c'_th C_M C_R C_B cos(beta), N/(mm um); x = 0, C_M = 0.8, C_R = C_B = 1.
 
@@ -83,13 +95,13 @@ class GearPairDesign:
         return 0.8 / q
 
     @property
-    def mesh_stiffness_n_m(self):
+    def mesh_stiffness_n_m(self) -> float:
         """Mean mesh stiffness k_hm = c_gamma_alpha * b, N/m."""
         c_gamma = self.single_tooth_stiffness_n_mm_um * (0.75 * self.contact_ratio + 0.25)
         return c_gamma * (self.face_width_m * 1e3) * 1e6
 
 
-def seed_design():
+def seed_design() -> GearPairDesign:
     """Return the source's pair: 43/39 teeth, module 3.2 mm, 20 deg, face width 52 mm, steel."""
     return GearPairDesign()
 
@@ -107,28 +119,28 @@ class Scales:
     b_c_m: float
     m_c_kg: float
 
-    def time_s(self, t):
+    def time_s(self, t: Value) -> Value:
         return t / self.omega_n_rad_s
 
-    def displacement_m(self, z):
+    def displacement_m(self, z: Value) -> Value:
         return z * self.b_c_m
 
-    def velocity_m_s(self, dz):
+    def velocity_m_s(self, dz: Value) -> Value:
         return dz * self.b_c_m * self.omega_n_rad_s
 
-    def force_n(self, f):
+    def force_n(self, f: Value) -> Value:
         return f * self.m_c_kg * self.b_c_m * self.omega_n_rad_s ** 2
 
-    def mesh_frequency_hz(self, omega):
+    def mesh_frequency_hz(self, omega: Value) -> Value:
         return omega * self.omega_n_rad_s / (2.0 * math.pi)
 
-    def omega_from_mesh_frequency_hz(self, f_hz):
+    def omega_from_mesh_frequency_hz(self, f_hz: Value) -> Value:
         return 2.0 * math.pi * f_hz / self.omega_n_rad_s
 
-    def stiffness_n_m(self, k, mass_kg):
+    def stiffness_n_m(self, k: Value, mass_kg: float) -> Value:
         return k * mass_kg * self.omega_n_rad_s ** 2
 
-    def damping_n_s_m(self, zeta, mass_kg):
+    def damping_n_s_m(self, zeta: Value, mass_kg: float) -> Value:
         return 2.0 * zeta * mass_kg * self.omega_n_rad_s
 
 
@@ -141,7 +153,8 @@ b_c = 10 um: the project's choice (the source gives none); epsilon = 0.1 is then
 transmission error and b = 1 a 10 um half backlash, both usual for a precision-ground pair."""
 
 
-def seed_scales(design=None, k33=None, b_c_m=B_C_SEED_M):
+def seed_scales(design: Optional[GearPairDesign] = None, k33: Optional[float] = None,
+                b_c_m: float = B_C_SEED_M) -> Scales:
     """Return the scales for k33 (default: the seed's): omega_n = sqrt(k_hm / (k33 m_c))."""
     k33 = SEED_K33 if k33 is None else k33
     design = design or seed_design()
@@ -149,7 +162,8 @@ def seed_scales(design=None, k33=None, b_c_m=B_C_SEED_M):
     return Scales(math.sqrt(design.mesh_stiffness_n_m / (k33 * m_c)), b_c_m, m_c)
 
 
-def physical_constants(params, design=None, scales=None):
+def physical_constants(params: GearParams, design: Optional[GearPairDesign] = None,
+                       scales: Optional[Scales] = None) -> dict[str, float]:
     """
     Express the nondimensional ``params`` in SI units for ``design`` and ``scales``.
 
@@ -176,9 +190,10 @@ def physical_constants(params, design=None, scales=None):
     }
 
 
-def nondimensional_constants(design, scales, mesh_stiffness_n_m, bearing_stiffness_n_m,
-                             mesh_damping_n_s_m, bearing_damping_n_s_m, mean_force_n,
-                             backlash_m):
+def nondimensional_constants(design: GearPairDesign, scales: Scales, mesh_stiffness_n_m: float,
+                             bearing_stiffness_n_m: Sequence[float], mesh_damping_n_s_m: float,
+                             bearing_damping_n_s_m: Sequence[float], mean_force_n: float,
+                             backlash_m: float) -> dict[str, float]:
     """Inverse mapping: SI values to the model's k, zeta, f_m and b (bearings: (gear1, gear2))."""
     m1, m2, mc = design.mass_1_kg, design.mass_2_kg, scales.m_c_kg
     w2 = scales.omega_n_rad_s ** 2

@@ -30,10 +30,13 @@ reduction crosses lanes). Measured on the busy 2-core machine: one lane 31 again
 with 'contract' (the old kernel), 901 lanes within the noise.
 """
 
+from typing import Sequence
+
 import numba as nb
 import numpy as np
+from numpy.typing import NDArray
 
-from .params import (P_B, P_B1, P_B2, P_EPS, P_FAT, P_FB1, P_FB2, P_FM, P_K11,
+from .params import (GearParams, P_B, P_B1, P_B2, P_EPS, P_FAT, P_FB1, P_FB2, P_FM, P_K11,
                      P_K13, P_K22, P_K23, P_K33, P_OMEGA, P_ZETA11, P_ZETA13, P_ZETA22,
                      P_ZETA23, P_ZETA33)
 
@@ -43,14 +46,15 @@ MAX_CROSSINGS = 6
 TAB_G, TAB_COS, TAB_SIN = 0, 1, 2
 
 
-def forcing_table(params, steps_per_period):
+def forcing_table(params: GearParams, steps_per_period: int) -> NDArray[np.float64]:
     """(2N, 3) table of g, cos, sin at the half-step phases 2 pi j / (2N), j = 0 .. 2N-1."""
     phase = np.pi * np.arange(2 * steps_per_period) / steps_per_period
     return np.ascontiguousarray(np.stack(
         [params.stiffness_variation(phase), np.cos(phase), np.sin(phase)], axis=1))
 
 
-def harmonics_table(lane_params, steps_per_period):
+def harmonics_table(lane_params: Sequence[GearParams],
+                    steps_per_period: int) -> NDArray[np.float64]:
     """
     Return (L, N, H, 3): a_r, cos(r phi_k + phi_r), sin(r phi_k + phi_r) at the step phases.
 

@@ -21,10 +21,14 @@ transmission error e(t) = epsilon cos(omega t) folded into the forcing through p
 (the ``-e''`` term; the source does not say how e enters, this is the project's choice).
 """
 
+from __future__ import annotations
+
 from dataclasses import asdict, dataclass, field, fields, replace
 import math
+from typing import Any, Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 # Indices into the packed parameter vector consumed by the compiled kernels.
 (P_ZETA11, P_ZETA22, P_ZETA13, P_ZETA23, P_ZETA33,
@@ -110,7 +114,7 @@ class GearParams:
     epsilon: float = 0.1
     stiffness_harmonics: tuple = field(default=((0.2, 0.0),))
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         """Validate every field; raise ValueError naming the offending one."""
         for f in fields(self):
             value = getattr(self, f.name)
@@ -139,7 +143,7 @@ class GearParams:
                              '(the mesh stiffness must stay positive)')
         object.__setattr__(self, 'stiffness_harmonics', harmonics)
 
-    def with_changes(self, **changes):
+    def with_changes(self, **changes: Any) -> GearParams:
         """Return a validated copy with ``changes`` applied (unknown names raise ValueError)."""
         known = {f.name for f in fields(self)}
         unknown = set(changes) - known
@@ -147,14 +151,14 @@ class GearParams:
             raise ValueError(f'unknown parameter(s): {", ".join(sorted(unknown))}')
         return replace(self, **changes)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         """Plain-dict view (harmonics as lists) for JSON and ROS parameters."""
         d = asdict(self)
         d['stiffness_harmonics'] = [list(p) for p in self.stiffness_harmonics]
         return d
 
     @classmethod
-    def from_dict(cls, d):
+    def from_dict(cls, d: Mapping[str, Any]) -> GearParams:
         """
         Rebuild GearParams from its ``as_dict`` form (as carried in /gear/params).
 
@@ -174,7 +178,7 @@ class GearParams:
                              'pairs') from None
         return cls(**d)
 
-    def packed(self):
+    def packed(self) -> NDArray[np.float64]:
         """Return the parameter vector (length N_PARAMS) read by the compiled kernels."""
         p = np.zeros(N_PARAMS)
         p[P_ZETA11], p[P_ZETA22] = self.zeta11, self.zeta22
@@ -190,7 +194,7 @@ class GearParams:
         p[P_OMEGA] = self.omega
         return p
 
-    def stiffness_variation(self, phase):
+    def stiffness_variation(self, phase: ArrayLike) -> NDArray[np.float64]:
         """g(phase) = 1 + sum_r a_r cos(r phase + phi_r); phase = omega t in radians."""
         phase = np.asarray(phase, dtype=float)
         g = np.ones_like(phase)
@@ -198,7 +202,7 @@ class GearParams:
             g += a * np.cos(r * phase + phi)
         return g
 
-    def linear_stiffness_matrix(self):
+    def linear_stiffness_matrix(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """In-contact linearisation: z'' = -C z' - K z (+ forcing), for q = (z1, z3, z5)."""
         K = np.array([[self.k11, 0.0, self.k13],
                       [0.0, self.k22, -self.k23],
@@ -212,7 +216,7 @@ class GearParams:
 assert set(FIELD_INFO) == {f.name for f in fields(GearParams)}
 
 
-def check_state(state, limit, what='state'):
+def check_state(state: ArrayLike, limit: float, what: str = 'state') -> NDArray[np.float64]:
     """
     Return ``state`` as a (6,) float array of z1..z6; ValueError unless it is usable.
 

@@ -7,11 +7,14 @@ the core below this module knows a preset. ``calibrated`` maps the calibration's
 calls it.
 """
 
+from __future__ import annotations
+
 from .geometry import SEED_K33, seed_design
 from .params import GearParams
 
 
-def calibrated(base, k33, bearing_ratio, kappa, forcing_scale=1.0):
+def calibrated(base: GearParams, k33: float, bearing_ratio: float, kappa: float,
+               forcing_scale: float = 1.0) -> GearParams:
     """
     Return ``base`` with the calibration's coordinates applied.
 
@@ -78,7 +81,7 @@ _PRESET_FACTORIES = {'seed': _seed, 'seed-forcing-scaled': _seed_forcing_scaled}
 PRESET_NAMES = tuple(_PRESET_FACTORIES)
 
 
-def preset(name='seed'):
+def preset(name: str = 'seed') -> GearParams:
     """Return the named preset; ValueError for an unknown name."""
     try:
         return _PRESET_FACTORIES[name]()

@@ -8,12 +8,16 @@ the forcing phase. Parameters may change between calls (no recompilation): the f
 stays continuous because it is carried by the global step index, not by t.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from typing import Any, Iterable, Optional, Sequence, Union
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import kernels
-from .params import N_PARAMS
+from .params import GearParams, N_PARAMS
 
 DEFAULT_STEPS_PER_PERIOD = 64
 """With the kinks located, 64 steps per period follow DOP853 (rtol 1e-12) to 5e-6 of the z5 range
@@ -27,7 +31,7 @@ DIVERGENCE_LIMIT = 1e6
 """|z_i| above this (or a non-finite value) counts as numerical divergence."""
 
 
-def static_equilibrium(params):
+def static_equilibrium(params: GearParams) -> NDArray[np.float64]:
     """
     At rest, teeth in contact under the mean load: the project's default initial state.
 
@@ -60,7 +64,9 @@ class GearStepper:
     defaults to ``static_equilibrium``.
     """
 
-    def __init__(self, params, steps_per_period=DEFAULT_STEPS_PER_PERIOD, state=None):
+    def __init__(self, params: Union[GearParams, Sequence[GearParams]],
+                 steps_per_period: int = DEFAULT_STEPS_PER_PERIOD,
+                 state: Optional[ArrayLike] = None) -> None:
         if int(steps_per_period) != steps_per_period or steps_per_period < 4:
             raise ValueError(f'steps_per_period must be an integer >= 4, got {steps_per_period!r}')
         self.steps_per_period = int(steps_per_period)
@@ -99,17 +105,17 @@ class GearStepper:
                                                                       self.steps_per_period))
 
     @property
-    def params(self):
+    def params(self) -> GearParams:
         """Return the parameters of lane 0 (the only lane of a single-trajectory stepper)."""
         return self.lane_params[0]
 
-    def set_params(self, params):
+    def set_params(self, params: Union[GearParams, Sequence[GearParams]]) -> None:
         """Change parameters; takes effect at the next ``advance``. State and phase are kept."""
         self._set_lanes(params)
         self._refresh()
 
     # -- state ---------------------------------------------------------------------------
-    def reset(self, state=None, step_index=0):
+    def reset(self, state: Optional[ArrayLike] = None, step_index: int = 0) -> None:
         """Re-initialise the state (default: static equilibrium), time and phase."""
         if state is None:
             state = np.stack([static_equilibrium(p) for p in self.lane_params], axis=1)
@@ -128,7 +134,7 @@ class GearStepper:
         if self.Q.shape[0]:
             self.enable_tangent()
 
-    def reseed(self, state, step_index):
+    def reseed(self, state: ArrayLike, step_index: int) -> None:
         """
         Set the state (6,) or (6, L) at global step ``step_index``; tangent vectors are kept.
 
@@ -141,25 +147,25 @@ class GearStepper:
         self.peak_memory[:] = np.nan
 
     @property
-    def state(self):
+    def state(self) -> NDArray[np.float64]:
         """Return the current state: (6,) for a single lane, else (6, L). A copy."""
         return self.Z[:, 0].copy() if self.n_lanes == 1 else self.Z.copy()
 
     @property
-    def time(self):
+    def time(self) -> Union[float, NDArray[np.float64]]:
         """Return the current nondimensional time: a float for a single lane, else (L,)."""
         return float(self.t[0]) if self.n_lanes == 1 else self.t.copy()
 
     @property
-    def phase_index(self):
+    def phase_index(self) -> int:
         """Step index within the current forcing period (0 = on the Poincare section)."""
         return self.step_index % self.steps_per_period
 
-    def diverged(self):
+    def diverged(self) -> NDArray[np.bool_]:
         """(L,) bool: a non-finite state or |z| > DIVERGENCE_LIMIT."""
         return ~np.all(np.isfinite(self.Z) & (np.abs(self.Z) < DIVERGENCE_LIMIT), axis=0)
 
-    def enable_tangent(self, seed=12345):
+    def enable_tangent(self, seed: int = 12345) -> None:
         """
         Start tangent (variational) integration: kernels.N_TANGENT vectors per lane.
 
@@ -177,7 +183,7 @@ class GearStepper:
         Q[2, 4:6] = np.sqrt(0.5)
         return Q
 
-    def reset_tangent(self, lanes, seed=12345):
+    def reset_tangent(self, lanes: ArrayLike, seed: int = 12345) -> None:
         """
         Restart the tangent vectors of ``lanes`` (indices) from ``enable_tangent``'s vectors.
 
@@ -188,7 +194,7 @@ class GearStepper:
             self.enable_tangent(seed)
         self.Q[:, :, np.asarray(lanes, dtype=int)] = self._initial_tangent(seed)[:, :, None]
 
-    def subset(self, lanes):
+    def subset(self, lanes: Iterable[int]) -> GearStepper:
         """
         Return a new stepper with only ``lanes`` (indices), each exactly where it is here.
 
@@ -207,7 +213,7 @@ class GearStepper:
         new.step_index, new.t = self.step_index, self.t[lanes].copy()
         return new
 
-    def join(self, other):
+    def join(self, other: GearStepper) -> GearStepper:
         """
         Return a new stepper with this stepper's lanes followed by ``other``'s.
 
@@ -231,13 +237,15 @@ class GearStepper:
         new.t = np.concatenate([self.t, other.t])
         return new
 
-    def disable_tangent(self):
+    def disable_tangent(self) -> None:
         """Stop integrating the tangent vectors."""
         self.Q = np.zeros((0, 6, self.n_lanes))
 
     # -- stepping ------------------------------------------------------------------------
-    def advance(self, n_steps, record_every=0, renorm_every=None, peaks=None, z5_range=None,
-                reseed=None):
+    def advance(self, n_steps: int, record_every: int = 0, renorm_every: Optional[int] = None,
+                peaks: Optional[tuple[NDArray[np.float64], NDArray[np.int64]]] = None,
+                z5_range: Optional[NDArray[np.float64]] = None,
+                reseed: Optional[ArrayLike] = None) -> AdvanceResult:
         """
         Advance all lanes by ``n_steps`` RK4 steps.
 
@@ -287,7 +295,8 @@ class GearStepper:
         self.t += n_steps * self.h
         return AdvanceResult(rec, rec_steps + 1, log_growth)
 
-    def shadow(self, section, first_cycle):
+    def shadow(self, section: ArrayLike,
+               first_cycle: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """
         Follow a received trajectory through its section samples in one compiled call.
 
@@ -308,14 +317,14 @@ class GearStepper:
             return res.records[:, :, 0], res.log_growth[:, :, 0]
         return res.records, res.log_growth
 
-    def advance_periods(self, n_periods, **kwargs):
+    def advance_periods(self, n_periods: int, **kwargs: Any) -> AdvanceResult:
         """Advance by whole forcing periods (from the current phase)."""
         return self.advance(int(n_periods) * self.steps_per_period, **kwargs)
 
-    def advance_time(self, dt, **kwargs):
+    def advance_time(self, dt: float, **kwargs: Any) -> AdvanceResult:
         """Advance by the whole number of steps closest to a nondimensional duration ``dt``."""
         return self.advance(self.steps_for_time(dt), **kwargs)
 
-    def steps_for_time(self, dt):
+    def steps_for_time(self, dt: float) -> int:
         """Return the whole number of lane-0 steps closest to a nondimensional duration ``dt``."""
         return int(round(dt / self.h[0]))

@@ -8,12 +8,19 @@ with a time per sample (``sensor_msgs`` has none; ``diagnostic_msgs`` is text), 
 per sample would cost a DDS sample per RK4 record, so the array with a named layout is used.
 """
 
+from __future__ import annotations
+
 import array
+from typing import Any, Sequence, TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from std_msgs.msg import Float64MultiArray
 
 
-def batch_message(channels, rows):
+def batch_message(channels: Sequence[str], rows: ArrayLike) -> Float64MultiArray:
     """Build the Float64MultiArray of ``rows`` (n, c) with the 2-D layout of ``channels``."""
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # ROS only when building
     rows = np.ascontiguousarray(rows, dtype=np.float64)
@@ -28,7 +35,7 @@ def batch_message(channels, rows):
     return msg
 
 
-def read_batch(msg):
+def read_batch(msg: Any) -> tuple[list[str], NDArray[np.float64]]:
     """Return (channel names, rows (n, c)) of a batch; ValueError if the layout is not ours."""
     dims = msg.layout.dim
     if len(dims) != 2 or dims[0].label != 'sample':

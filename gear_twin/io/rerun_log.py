@@ -16,10 +16,15 @@ z5 against the parameter), ``lle/lambda1`` below it, ``log/sweep``.
 z6 reads upwards as usual; hover values show -z6.
 """
 
+from __future__ import annotations
+
 import json
+import os
+from typing import Any, Mapping, Optional, Sequence, TYPE_CHECKING, Union
 import uuid
 
 import numpy as np
+from numpy.typing import ArrayLike
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -27,14 +32,17 @@ from ..core import streams
 from ..core.analysis import spectrum
 from ..core.regime import REGIME_COLORS, REGIMES
 from .batch import read_batch
-from .bag import LogReader, decode_message
+from .bag import LogReader, decode_message, ReadReport
+
+if TYPE_CHECKING:
+    from ..core.study import PointResult
 
 TIMELINE = 'sim_time_s'
 PHASE_WINDOW_S = 2.0
 _LEVELS = {0: 'INFO', 1: 'WARN', 2: 'ERROR', 3: 'DEBUG'}    # DiagnosticStatus level -> TextLog
 
 
-def text_log_level(level):
+def text_log_level(level: Union[int, bytes, bytearray]) -> str:
     """Return the Rerun TextLog level of a DiagnosticStatus level (rclpy gives it as bytes)."""
     if isinstance(level, (bytes, bytearray)):
         level = level[0] if level else 0
@@ -44,7 +52,7 @@ def text_log_level(level):
 _BATCH = 'std_msgs/msg/Float64MultiArray'
 
 
-def blueprint():
+def blueprint() -> rrb.Blueprint:
     """Return the recording / live blueprint: series left, portraits, spectrum and logs right."""
     recent = rrb.VisibleTimeRange(TIMELINE,
                                   start=rrb.TimeRangeBoundary.cursor_relative(
@@ -75,7 +83,7 @@ def blueprint():
     )
 
 
-def sweep_blueprint(parameter):
+def sweep_blueprint(parameter: str) -> rrb.Blueprint:
     """Return the sweep blueprint: bifurcation diagram over ``parameter``, LLE spectrum below."""
     return rrb.Blueprint(
         rrb.Vertical(
@@ -90,7 +98,9 @@ def sweep_blueprint(parameter):
     )
 
 
-def new_stream(application_id='gear_twin', rrd_path=None, default_blueprint=None):
+def new_stream(application_id: str = 'gear_twin',
+               rrd_path: Optional[Union[str, os.PathLike]] = None,
+               default_blueprint: Optional[rrb.Blueprint] = None) -> rr.RecordingStream:
     """Return a RecordingStream (its own, not the global one), saving to ``rrd_path`` if given."""
     rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
     if rrd_path is not None:
@@ -98,7 +108,7 @@ def new_stream(application_id='gear_twin', rrd_path=None, default_blueprint=None
     return rec
 
 
-def finish(rec):
+def finish(rec: rr.RecordingStream) -> None:
     """Flush and close a stream (writes the .rrd footer)."""
     rec.flush()
     rec.disconnect()
@@ -112,7 +122,7 @@ class TwinLogger:
     ``spectrum_periods``: forcing periods of z5 in each spectrum (one every quarter of that).
     """
 
-    def __init__(self, rec, spectrum_periods=64):
+    def __init__(self, rec: rr.RecordingStream, spectrum_periods: int = 64) -> None:
         self.rec = rec
         self.spectrum_periods = int(spectrum_periods)
         self.omega_n = 1.0
@@ -133,7 +143,7 @@ class TwinLogger:
                 names=regime, colors=REGIME_COLORS[regime], marker_sizes=4.0), static=True)
 
     # -- dispatch
-    def log(self, topic, msg):
+    def log(self, topic: str, msg: Any) -> None:
         """Log one decoded message of stream ``topic`` (a ``core.streams`` name); others: no-op."""
         handler = {streams.STATE_TOPIC: self._state, streams.POINCARE_TOPIC: self._poincare,
                    streams.FORCE_TOPIC: self._force, streams.LLE_TOPIC: self._lle,
@@ -249,8 +259,9 @@ class TwinLogger:
                                                   level=text_log_level(status.level)))
 
 
-def log_recording(path, rrd_path, *, remap=None, spectrum_periods=64,
-                  application_id='gear_twin'):
+def log_recording(path: Union[str, os.PathLike], rrd_path: Union[str, os.PathLike], *,
+                  remap: Optional[Mapping[str, str]] = None, spectrum_periods: int = 64,
+                  application_id: str = 'gear_twin') -> ReadReport:
     """
     Export a recording (bare .mcap or rosbag2 directory) to an .rrd; return its ReadReport.
 
@@ -273,7 +284,9 @@ def log_recording(path, rrd_path, *, remap=None, spectrum_periods=64,
     return reader.report
 
 
-def log_sweep(parameter, values, results, rrd_path, application_id='gear_twin_sweep'):
+def log_sweep(parameter: str, values: Sequence[float], results: Sequence[PointResult],
+              rrd_path: Union[str, os.PathLike],
+              application_id: str = 'gear_twin_sweep') -> None:
     """
     Export a sweep to an .rrd: ``values`` of ``parameter``, ``results`` the PointResult list.
 
@@ -309,7 +322,9 @@ def log_sweep(parameter, values, results, rrd_path, application_id='gear_twin_sw
         finish(rec)
 
 
-def serve(application_id='gear_twin', open_browser=False, web_port=None, grpc_port=None):
+def serve(application_id: str = 'gear_twin', open_browser: bool = False,
+          web_port: Optional[int] = None,
+          grpc_port: Optional[int] = None) -> tuple[rr.RecordingStream, str]:
     """Return a stream served over gRPC with the web viewer (``rerun --serve-web`` style)."""
     rec = new_stream(application_id)
     uri = rec.serve_grpc(grpc_port=grpc_port, default_blueprint=blueprint())
@@ -317,8 +332,9 @@ def serve(application_id='gear_twin', open_browser=False, web_port=None, grpc_po
     return rec, uri
 
 
-def log_regime_map(omegas, backlashes, codes, periods, lle, rrd_path,
-                   application_id='gear_twin_regime_map'):
+def log_regime_map(omegas: ArrayLike, backlashes: ArrayLike, codes: ArrayLike,
+                   periods: ArrayLike, lle: ArrayLike, rrd_path: Union[str, os.PathLike],
+                   application_id: str = 'gear_twin_regime_map') -> None:
     """
     Export an (omega, backlash) regime map to an .rrd: one coloured point per grid point.
 

@@ -72,7 +72,7 @@ class ReadReport:
     complete: bool = False
 
     @property
-    def ok(self):
+    def ok(self) -> bool:
         return not self.problems
 
     def problem(self, text: str, kind: Optional[str] = None) -> None:
@@ -89,7 +89,7 @@ class ReadReport:
         return self.problems + [f'... and {n - SHOWN_REPEATS} more: {kind}'
                                 for kind, n in self.repeats.items() if n > SHOWN_REPEATS]
 
-    def __str__(self):
+    def __str__(self) -> str:
         head = (f'{self.path}: {self.messages} messages from {len(self.files)} file(s)'
                 + (', recovered by a sequential scan' if self.recovered_by_scan else ''))
         if self.ok:
@@ -328,7 +328,7 @@ class LogReader:
     """
 
     def __init__(self, path: Union[str, os.PathLike], topics: Optional[Iterable[str]] = None,
-                 remap: Optional[Dict[str, str]] = None):
+                 remap: Optional[Dict[str, str]] = None) -> None:
         self.path = Path(path)
         self.remap = dict(remap or {})
         self.topic_filter = set(topics) if topics is not None else None
@@ -410,7 +410,7 @@ class LogReader:
                 out[self._name(ch.topic)] = state.schemas.get(ch.schema_id)
         return out
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[RawMessage]:
         return self.messages()
 
     def _file_messages(self, state):

@@ -50,6 +50,8 @@ def detect_periods(sections, scales, rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PE
     extents; ``rtol``, ``max_period`` as in ``detect_period``.
 
     Returns (L,) int periods, 0 where ``detect_period`` gives None.
+
+    Reference: as ``detect_period`` (Parker & Chua 1989, ch. 3: period of the stroboscopic map).
     """
     x = np.asarray(sections, dtype=float)
     scales = np.asarray(scales, dtype=float)
@@ -93,7 +95,17 @@ def laminar_mask(section, scale, rtol=2e-2, max_period=8):
 
 
 def run_lengths(mask):
-    """Return the lengths of the runs of True in a boolean sequence (an int array)."""
+    """
+    Return the lengths of the runs of True in a boolean sequence (an int array).
+
+    Parameters: ``mask`` a boolean (n,) sequence, e.g. ``laminar_mask``'s (one entry per
+    forcing period).
+
+    Returns the (n_runs,) int lengths, in samples, of the maximal runs of True, in order.
+
+    Reference: the laminar-phase length statistics of intermittency, Y. Pomeau, P. Manneville,
+    Commun. Math. Phys. 74 (1980) 189.
+    """
     padded = np.concatenate([[False], np.asarray(mask, bool), [False]])
     edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
     return edges[1::2] - edges[::2]
@@ -103,8 +115,9 @@ def spectrum(x, samples_per_period):
     """
     Return the one-sided amplitude spectrum of x (Hann window, mean removed).
 
-    Parameters: ``x`` the series, covering whole forcing periods sampled ``samples_per_period``
-    times each (the bins then fall on multiples of omega / P).
+    Parameters: ``x`` the series (any unit; the amplitude has the same), covering whole forcing
+    periods sampled ``samples_per_period`` times each (the bins then fall on multiples of
+    omega / P, P the number of periods).
 
     Returns (frequency in multiples of omega, amplitude): a line cos(k omega t) of amplitude A
     reads A at frequency k (0.5 and 0.25 mark period doubling).
@@ -145,7 +158,8 @@ def zero_one_test(phi, n_c=100, seed=0):
     samples, 0 for a constant series). Reliable from a few hundred samples on
     (``regime.ZERO_ONE_MIN_SAMPLES``).
 
-    Reference: G. A. Gottwald, I. Melbourne, SIAM J. Appl. Dyn. Syst. 8 (2009) 129-145
+    Reference: G. A. Gottwald, I. Melbourne, Proc. R. Soc. Lond. A 460 (2004) 603-611 (the
+    test); G. A. Gottwald, I. Melbourne, SIAM J. Appl. Dyn. Syst. 8 (2009) 129-145
     (correlation method); ChaosTools.jl ``testchaos01``.
     """
     phi = np.asarray(phi, dtype=float)

@@ -158,9 +158,10 @@ def block_exponents(log_growth, interval, block_len):
     Return exponents of per-interval log growths with a standard error from block statistics.
 
     Parameters: ``log_growth`` (n, m): the log norm growth of m tangent vectors over each of n
-    consecutive renormalisation intervals (after the tangent transient); ``interval`` the
-    interval's duration; ``block_len`` intervals per block (longer than the growths' correlation
-    time: successive blocks are then nearly independent).
+    consecutive renormalisation intervals (after the tangent transient), e.g. Benettin's QR
+    renormalisations; ``interval`` the interval's duration (in the system's time unit: the
+    exponents are per that unit); ``block_len`` intervals per block (longer than the growths'
+    correlation time: successive blocks are then nearly independent).
 
     Returns a BlockEstimate: the exponents sum(growth) / (n interval), and the standard error
     std(block exponents) / sqrt(n_blocks) over the complete blocks (a trailing partial block

@@ -84,6 +84,8 @@ def zero_floor(params):
 
 @dataclass(frozen=True)
 class Regime:
+    """A classification: one of REGIMES, the period n or None, a confidence in [0, 1], why."""
+
     regime: str
     period: object
     confidence: float
@@ -102,10 +104,25 @@ def classify(ind, zero_band=None):
     """
     Classify one set of indicators (rule in the module docstring).
 
-    ``zero_band``: None for the zero rule from the exponents' standard errors
-    (``Indicators.zero_bands``), or a fixed band for both exponents (a time-series estimate
-    without an uncertainty passes a wider one). A NaN lambda_2 (not measured) does not rule out
-    quasi-periodicity.
+    Computes the regime from the Poincare period, the signs of lambda_1 and lambda_2 against
+    their zero bands, the laminar statistics and the 0-1 test K.
+
+    Parameters: ``ind`` the Indicators (exponents per unit of nondimensional time t = omega_n
+    tau, periods in forcing periods); ``zero_band``: None for the zero rule from the exponents'
+    standard errors (``Indicators.zero_bands``), or a fixed band for both exponents, per unit
+    time (a time-series estimate without an uncertainty passes a wider one). A NaN lambda_2
+    (not measured) does not rule out quasi-periodicity.
+
+    Returns a Regime: ``regime`` one of REGIMES, ``period`` the integer n of a period-n orbit
+    (else None), ``confidence`` in [0, 1] (the margin of lambda_1 from its band and the 0-1
+    test's agreement), ``reason`` one line with the numbers it rests on. A non-finite lambda_1
+    (diverged) reads chaotic with confidence 0.
+
+    Reference: the sign pattern of the Lyapunov spectrum ((-, ...) periodic, (0, -, ...) torus,
+    (+, ...) chaotic): A. Wolf et al., Physica D 16 (1985) 285-317; T. S. Parker, L. O. Chua,
+    Practical Numerical Algorithms for Chaotic Systems (1989), ch. 3; the 0-1 test:
+    G. A. Gottwald, I. Melbourne, SIAM J. Appl. Dyn. Syst. 8 (2009) 129-145; intermittency:
+    Y. Pomeau, P. Manneville, Commun. Math. Phys. 74 (1980) 189.
     """
     band, band2 = ind.zero_bands() if zero_band is None else (zero_band, zero_band)
     pm = f' +- {ind.lle_stderr:.2g}' if math.isfinite(ind.lle_stderr) else ''
@@ -144,8 +161,17 @@ def indicators_from_section(section_z5z6, scale, lle, lle2, period_rtol, max_per
     """
     Compute the indicators from a Poincare section (n, 2) of (z5, z6) and the exponents.
 
-    ``lle_stderr``, ``lle2_stderr``: the exponents' standard errors; ``floor``: the zero band's
-    floor (``zero_floor(params)``).
+    Parameters: ``section_z5z6`` (n, 2) section samples, one per forcing period (in b_c);
+    ``scale`` the z5 extent; ``lle``, ``lle2`` lambda_1, lambda_2 per unit time;
+    ``period_rtol``, ``max_period`` those of ``analysis.detect_period``; ``lle_stderr``,
+    ``lle2_stderr``: the exponents' standard errors; ``floor``: the zero band's floor
+    (``zero_floor(params)``).
+
+    Returns the Indicators for ``classify``: the period (or None), K of the 0-1 test on z5 (0
+    on a periodic section, NaN below ZERO_ONE_MIN_SAMPLES samples), the laminar fraction and
+    mean laminar run (``analysis.laminar_mask``).
+
+    Reference: as ``classify`` and the ``analysis`` functions it calls.
     """
     period = detect_period(section_z5z6, scale, period_rtol, max_period)
     mask = laminar_mask(section_z5z6, scale)

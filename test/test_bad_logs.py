@@ -123,11 +123,11 @@ def cases(tmp_path_factory):
     bad_params = params[:4] + (params_text(params[4], samples_per_period=0),)
     case('params with samples_per_period 0 only',
          [bad_params if r is params else r for r in records],
-         2, '/gear/params at log time', 'samples_per_period must be a positive integer, got 0',
-         'no valid /gear/params')
+         2, '/gear/params at log time',
+         'samples_per_period must be an integer in [1, 8192], got 0', 'no valid /gear/params')
     early = (params[0], params[1], params[2], state[0][3] - 1, bad_params[4])
     case('a bad params announcement before the good one', [early] + records,
-         0, 'samples_per_period must be a positive integer, got 0', timeline='intact')
+         0, 'samples_per_period must be an integer in [1, 8192], got 0', timeline='intact')
     nan_at = {id(r) for r in state[len(state) // 2:]}
     case('NaN rows in the second half',
          [r[:4] + (with_nan_rows(r[4], 3),) if id(r) in nan_at else r for r in records],

@@ -70,7 +70,7 @@ def test_the_recorder_selects_every_namespace():
 def test_the_monitor_checks_every_params_message():
     pytest.importorskip('rclpy')
     from gear_twin.core.presets import preset
-    from gear_twin.nodes.monitor import parse_params
+    from gear_twin.core.streams import parse_params
     good = {'params': preset('seed').as_dict(), 'steps_per_period': 256,
             'samples_per_period': 32, 'epoch': 1, 'since_cycle': 0.0, 'omega_n_rad_s': 11950.0,
             'b_c_m': 1e-5}

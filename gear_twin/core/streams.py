@@ -13,9 +13,16 @@ Batch topics are ``std_msgs/Float64MultiArray`` with the channel names in the la
 (``io.batch``); a ``Layout`` gives each channel's column index by name (``STATE['cycle']``).
 """
 
-from dataclasses import dataclass
+from __future__ import annotations
 
-from .params import STATE_NAMES
+from dataclasses import dataclass
+import json
+import math
+from typing import Any, Iterator, Optional, Sequence
+
+import numpy as np
+
+from .params import STATE_NAMES, GearParams
 
 STATE_TOPIC = 'gear/state'
 DISPLACEMENT_TOPIC = 'gear/displacement'
@@ -46,21 +53,22 @@ class Layout:
 
     def __post_init__(self):
         assert len(self.channels) == len(self.units), self.channels
+        object.__setattr__(self, '_index', {c: i for i, c in enumerate(self.channels)})
 
-    def __getitem__(self, name):
+    def __getitem__(self, name: str) -> int:
         """Return the column index of channel ``name`` (KeyError names the channel)."""
         try:
-            return self.channels.index(name)
-        except ValueError:
+            return self._index[name]
+        except KeyError:
             raise KeyError(f'no channel {name!r} in {",".join(self.channels)}') from None
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self.channels)
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[str]:
         return iter(self.channels)
 
-    def take(self, channels, rows):
+    def take(self, channels: Sequence[str], rows: np.ndarray) -> np.ndarray:
         """
         Return the columns of ``rows`` (laid out as ``channels``) in this layout's order.
 
@@ -110,7 +118,70 @@ TOPIC_TYPES = {**{t: BATCH_TYPE for t in BATCH_LAYOUTS},
 """The message type each topic carries: readers skip a recorded topic of another type."""
 
 
-def resolve(name, namespace='/'):
+MAX_STEPS_PER_PERIOD = MAX_SAMPLES_PER_PERIOD = 8192
+"""Bounds of the sim's steps_per_period and samples_per_period, checked by every reader."""
+DATA_MODE_SAMPLES_DIVISOR = 4
+"""Data mode's delay coordinate is a quarter period: samples_per_period must be a multiple."""
+
+
+def positive_int_field(info: dict, name: str, high: int) -> int:
+    """Return ``info[name]`` if it is an integer in [1, ``high``]; ValueError names it."""
+    value = info.get(name)
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
+        raise ValueError(f'{name} must be an integer in [1, {high}], got {value!r}')
+    return value
+
+
+def finite_field(info: dict, name: str, default: Optional[float] = None,
+                 positive: bool = False) -> float:
+    """Return ``info[name]`` (or ``default``) as a finite (positive) float; ValueError names it."""
+    value = info.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value) or (positive and not value > 0):
+        raise ValueError(f'{name} must be a finite{" positive" if positive else ""} number, '
+                         f'got {value!r}')
+    return float(value)
+
+
+def parse_params(text: str, mode: str = 'twin') -> dict[str, Any]:
+    """
+    Return the /gear/params JSON ``text`` as a dict checked for ``mode``; ValueError says why.
+
+    The one check of a parameter announcement, for the live monitor and the offline
+    re-analysis alike; ``info['model']`` holds the GearParams.
+
+    Checked: a JSON object; ``params`` valid GearParams; ``steps_per_period`` and
+    ``samples_per_period`` integers in the sim's ranges, the second dividing the first (and a
+    multiple of 4 in data mode); ``epoch`` an integer or absent; ``since_cycle`` finite;
+    in data mode ``omega_n_rad_s`` and ``b_c_m`` finite and positive.
+    """
+    try:
+        info = json.loads(text)
+    except ValueError as exc:
+        raise ValueError(f'not JSON: {exc}') from None
+    if not isinstance(info, dict):
+        raise ValueError(f'not a JSON object: {type(info).__name__}')
+    if 'params' not in info:
+        raise ValueError("no 'params'")
+    info['model'] = GearParams.from_dict(info['params'])
+    steps = positive_int_field(info, 'steps_per_period', MAX_STEPS_PER_PERIOD)
+    spp = positive_int_field(info, 'samples_per_period', MAX_SAMPLES_PER_PERIOD)
+    if steps % spp:
+        raise ValueError(f'samples_per_period {spp} does not divide steps_per_period {steps}')
+    if mode == 'data':
+        if spp % DATA_MODE_SAMPLES_DIVISOR:
+            raise ValueError(f'data mode needs samples_per_period divisible by '
+                             f'{DATA_MODE_SAMPLES_DIVISOR}, got {spp}')
+        finite_field(info, 'omega_n_rad_s', positive=True)
+        finite_field(info, 'b_c_m', positive=True)
+    epoch = info.get('epoch')
+    if epoch is not None and (isinstance(epoch, bool) or not isinstance(epoch, int)):
+        raise ValueError(f'epoch must be an integer, got {epoch!r}')
+    info['since_cycle'] = finite_field(info, 'since_cycle', 0.0)
+    return info
+
+
+def resolve(name: str, namespace: str = '/') -> str:
     """
     Return the absolute topic of ``name`` in ``namespace`` (absolute names stay as they are).
 
@@ -123,7 +194,7 @@ def resolve(name, namespace='/'):
     return (namespace.rstrip('/') + '/' + name) if namespace != '/' else '/' + name
 
 
-def stream_name(topic, namespace='/'):
+def stream_name(topic: str, namespace: str = '/') -> Optional[str]:
     """
     Return the stream name (``gear/state``) of a resolved ``topic`` in ``namespace``, or None.
 
@@ -136,7 +207,7 @@ def stream_name(topic, namespace='/'):
     return topic[len(prefix):] if topic.startswith(prefix) else None
 
 
-def status_name(node_name, task):
+def status_name(node_name: str, task: str) -> str:
     """
     Return the diagnostic status name ``"<node>: <task>"`` from a fully qualified node name.
 

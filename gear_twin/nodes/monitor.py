@@ -43,8 +43,6 @@ row the model rejects is logged (each kind at most once per 5 s, with a count) a
 a non-finite sample resets the window with the reason; no message stops the node.
 """
 
-import json
-import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -55,71 +53,16 @@ from std_msgs.msg import Float64MultiArray, String
 
 from ..core import streams
 from ..core.analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD
-from ..core.params import GearParams
 from ..core.presets import preset
 from ..core.stepper import GearStepper
 from ..core.window import CYCLE_TOL, MIN_WINDOW_PERIODS, WindowTracker
 from . import common
-from .sim import MAX_SAMPLES_PER_PERIOD, MAX_STEPS_PER_PERIOD
 
 LEVELS = {'periodic': DiagnosticStatus.OK, 'quasi-periodic': DiagnosticStatus.WARN,
           'intermittent': DiagnosticStatus.WARN, 'chaotic': DiagnosticStatus.ERROR}
 NODE_NAME = 'gear_monitor'
 STATUS_NAME = streams.status_name(NODE_NAME, streams.REGIME_TASK)
 """The regime status of a monitor under its default name, in the root namespace."""
-DATA_MODE_SAMPLES_DIVISOR = 4
-"""Data mode's delay coordinate is a quarter period: samples_per_period must be a multiple."""
-
-
-def _positive_int(info, name, high):
-    value = info.get(name)
-    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
-        raise ValueError(f'{name} must be an integer in [1, {high}], got {value!r}')
-    return value
-
-
-def _finite(info, name, default=None, positive=False):
-    value = info.get(name, default)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) \
-            or not math.isfinite(value) or (positive and not value > 0):
-        raise ValueError(f'{name} must be a finite{" positive" if positive else ""} number, '
-                         f'got {value!r}')
-    return float(value)
-
-
-def parse_params(text, mode='twin'):
-    """
-    Return the /gear/params JSON ``text`` as a dict checked for ``mode``; ValueError says why.
-
-    Checked: a JSON object; ``params`` valid GearParams; ``steps_per_period`` and
-    ``samples_per_period`` integers in the sim's ranges, the second dividing the first (and a
-    multiple of 4 in data mode); ``epoch`` an integer or absent; ``since_cycle`` finite;
-    in data mode ``omega_n_rad_s`` and ``b_c_m`` finite and positive.
-    """
-    try:
-        info = json.loads(text)
-    except ValueError as exc:
-        raise ValueError(f'not JSON: {exc}') from None
-    if not isinstance(info, dict):
-        raise ValueError(f'not a JSON object: {type(info).__name__}')
-    if 'params' not in info:
-        raise ValueError("no 'params'")
-    info['model'] = GearParams.from_dict(info['params'])
-    steps = _positive_int(info, 'steps_per_period', MAX_STEPS_PER_PERIOD)
-    spp = _positive_int(info, 'samples_per_period', MAX_SAMPLES_PER_PERIOD)
-    if steps % spp:
-        raise ValueError(f'samples_per_period {spp} does not divide steps_per_period {steps}')
-    if mode == 'data':
-        if spp % DATA_MODE_SAMPLES_DIVISOR:
-            raise ValueError(f'data mode needs samples_per_period divisible by '
-                             f'{DATA_MODE_SAMPLES_DIVISOR}, got {spp}')
-        _finite(info, 'omega_n_rad_s', positive=True)
-        _finite(info, 'b_c_m', positive=True)
-    epoch = info.get('epoch')
-    if epoch is not None and (isinstance(epoch, bool) or not isinstance(epoch, int)):
-        raise ValueError(f'epoch must be an integer, got {epoch!r}')
-    info['since_cycle'] = _finite(info, 'since_cycle', 0.0)
-    return info
 
 
 class GearMonitor(Node):
@@ -220,7 +163,7 @@ class GearMonitor(Node):
 
     def _on_params(self, msg):
         try:
-            info = parse_params(msg.data, self._mode)
+            info = streams.parse_params(msg.data, self._mode)
             self._tracker.set_params(info['model'], info['steps_per_period'],
                                      info['samples_per_period'], info.get('epoch'),
                                      info['since_cycle'])

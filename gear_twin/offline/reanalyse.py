@@ -11,13 +11,11 @@ simulated physical seconds (nondimensional t / omega_n, omega_n from ``/gear/par
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 import json
-import math
 import time
 
 import numpy as np
 
 from ..core import streams
-from ..core.params import GearParams
 from ..core.window import WindowTracker
 from ..io.bag import decode_batch, decode_message, LogReader
 
@@ -64,37 +62,14 @@ class ReplayResult:
                 for s in self.timeline]
 
 
-def _int_field(info, name):
-    value = info.get(name)
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ValueError(f'{name} must be a positive integer, got {value!r}')
-    return value
-
-
 def _params_announcement(text):
     """Return the tracker's arguments and omega_n from a /gear/params JSON text; ValueError."""
-    try:
-        info = json.loads(text)
-    except ValueError as exc:
-        raise ValueError(f'not JSON ({exc})') from None
-    if not isinstance(info, dict):
-        raise ValueError(f'not a JSON object but {type(info).__name__}')
-    if 'params' not in info:
-        raise ValueError('no "params" in it')
-    params = GearParams.from_dict(info['params'])
-    steps, samples = _int_field(info, 'steps_per_period'), _int_field(info, 'samples_per_period')
-    if steps % samples:
-        raise ValueError(f'samples_per_period {samples} does not divide steps_per_period '
-                         f'{steps}')
-    since = info.get('since_cycle', 0.0)
+    info = streams.parse_params(text)
     omega_n = info.get('omega_n_rad_s')
-    for name, value in (('since_cycle', since), ('omega_n_rad_s', omega_n)):
-        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
-                                  or not math.isfinite(value)):
-            raise ValueError(f'{name} must be a finite number, got {value!r}')
-    if omega_n is not None and omega_n <= 0:
-        raise ValueError(f'omega_n_rad_s must be > 0, got {omega_n!r}')
-    return (params, steps, samples, info.get('epoch'), float(since)), omega_n
+    if omega_n is not None:
+        omega_n = streams.finite_field(info, 'omega_n_rad_s', positive=True)
+    return (info['model'], info['steps_per_period'], info['samples_per_period'],
+            info.get('epoch'), info['since_cycle']), omega_n
 
 
 def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=None,

@@ -46,7 +46,8 @@ from ..core.geometry import seed_design, seed_scales
 from ..core.observables import forces_n
 from ..core.params import check_state, FIELD_INFO, STUDY_PARAMETERS, Z1, Z2, Z3, Z4, Z5, Z6
 from ..core.presets import PRESET_NAMES, preset
-from ..core.stepper import DIVERGENCE_LIMIT, GearStepper, static_equilibrium
+from ..core.stepper import DEFAULT_STEPS_PER_PERIOD, DIVERGENCE_LIMIT, GearStepper, \
+    static_equilibrium
 from . import common
 
 NODE_NAME = 'gear_sim'
@@ -59,7 +60,6 @@ MAX_CHUNK_TICKS = 3
 A chunk owes at most this many publish periods of simulated time; beyond that the node counts
 an overrun and lets simulated time fall behind the clock (it stays continuous)."""
 RAMP_PUBLISH_INTERVAL_S = 1.0
-MAX_STEPS_PER_PERIOD = MAX_SAMPLES_PER_PERIOD = 8192
 DEFAULT_WARMUP_PERIODS = 1000
 """The study's transient (``StudySettings``): the seed's start-up transient from the static
 equilibrium lasts hundreds of forcing periods."""
@@ -144,13 +144,13 @@ class GearSim(Node):
             f'default {DEFAULT_TIME_SCALE}: forcing at ~17 Hz on the wall clock)', (1e-6, 10.0)))
         self.declare_parameter('publish_rate', 50.0, d(
             'chunks (and messages per topic) per wall-clock second, Hz', (1.0, 1000.0)))
-        self.declare_parameter('steps_per_period', 256, d(
-            'RK4 steps per forcing period (read-only after start)',
-            integer_range=(4, MAX_STEPS_PER_PERIOD),
+        self.declare_parameter('steps_per_period', DEFAULT_STEPS_PER_PERIOD, d(
+            'RK4 steps per forcing period, dead-zone kinks located (read-only after start)',
+            integer_range=(4, streams.MAX_STEPS_PER_PERIOD),
             read_only=True))
         self.declare_parameter('samples_per_period', 32, d(
             'published samples per forcing period; must divide steps_per_period',
-            integer_range=(1, MAX_SAMPLES_PER_PERIOD)))
+            integer_range=(1, streams.MAX_SAMPLES_PER_PERIOD)))
         self.declare_parameter(
             'initial_state', Parameter.Type.DOUBLE_ARRAY,
             d('state z1..z6 (in b_c, velocities per unit t) used at start and by ~/reset; '

@@ -22,6 +22,15 @@ BATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 """Sample batches: reliable, so a receiver sees gaps only when it falls 50 messages behind."""
+SAMPLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""The sim's sample streams, as published and as the monitor takes them: BATCH_QOS, and a
+subscriber that joins late (discovery takes seconds) still gets the last 50 batches. So the
+monitor and a recorder that adopts the offered QoS both receive the stream from the sim's first
+published batch, and a replay of the recording analyses the history the monitor analysed (the
+window exponents carry their tangent vectors along the stream). Volatile subscribers (BATCH_QOS:
+viz, the test probe) are compatible and get no history."""
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -123,10 +123,10 @@ class GearMonitor(Node):
 
         if self._mode == 'twin':
             self.create_subscription(Float64MultiArray, streams.STATE_TOPIC, self._on_state,
-                                     common.BATCH_QOS)
+                                     common.SAMPLE_QOS)
         else:
             self.create_subscription(Float64MultiArray, streams.DISPLACEMENT_TOPIC,
-                                     self._on_displacement, common.BATCH_QOS)
+                                     self._on_displacement, common.SAMPLE_QOS)
         self.create_subscription(String, streams.PARAMS_TOPIC, self._on_params,
                                  common.LATCHED_QOS)
         self._lle_pub = self.create_publisher(Float64MultiArray, streams.LLE_TOPIC,

@@ -99,7 +99,7 @@ class GearSim(Node):
         self._dirty = self._layout_changed = self._reset_requested = False
         self._last_params_pub = -math.inf
 
-        self._pub = {topic: self.create_publisher(Float64MultiArray, topic, common.BATCH_QOS)
+        self._pub = {topic: self.create_publisher(Float64MultiArray, topic, common.SAMPLE_QOS)
                      for topic in (streams.STATE_TOPIC, streams.DISPLACEMENT_TOPIC,
                                    streams.FORCE_TOPIC, streams.POINCARE_TOPIC)}
         self._params_pub = self.create_publisher(String, streams.PARAMS_TOPIC,

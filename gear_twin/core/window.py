@@ -327,6 +327,11 @@ class WindowTracker:
             self.reset(f'new parameters (epoch {epoch}, omega {params.omega:g}, backlash '
                        f'{params.backlash:g}) from cycle {since_cycle:g}')
 
+    @property
+    def stream_start(self):
+        """Return the section cycle where the tangent vectors last (re)started, None before."""
+        return self._stream_start
+
     def _params_at(self, row):
         """Return the parameters with the omega and backlash a sample row carries."""
         key = (row[streams.STATE['omega']], row[streams.STATE['backlash']])

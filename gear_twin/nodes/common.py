@@ -25,12 +25,13 @@ BATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
 SAMPLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""The sim's sample streams, as published and as the monitor takes them: BATCH_QOS, and a
-subscriber that joins late (discovery takes seconds) still gets the last 50 batches. So the
-monitor and a recorder that adopts the offered QoS both receive the stream from the sim's first
-published batch, and a replay of the recording analyses the history the monitor analysed (the
-window exponents carry their tangent vectors along the stream). Volatile subscribers (BATCH_QOS:
-viz, the test probe) are compatible and get no history."""
+"""The sim's sample streams as published: BATCH_QOS, and a subscriber that asks for
+transient_local and joins late (discovery takes seconds) still gets the last 50 batches. A
+recorder adopts the offered QoS, so it records the stream from the sim's first published batch
+even when the monitor matched first, and the replay can start where the monitor started (the
+window exponents carry their tangent vectors along the stream: ``offline.reanalyse``). Volatile
+subscribers (BATCH_QOS: the monitor, viz, the probe, any node) are compatible and get no
+history."""
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)

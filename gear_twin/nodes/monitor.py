@@ -123,10 +123,10 @@ class GearMonitor(Node):
 
         if self._mode == 'twin':
             self.create_subscription(Float64MultiArray, streams.STATE_TOPIC, self._on_state,
-                                     common.SAMPLE_QOS)
+                                     common.BATCH_QOS)
         else:
             self.create_subscription(Float64MultiArray, streams.DISPLACEMENT_TOPIC,
-                                     self._on_displacement, common.SAMPLE_QOS)
+                                     self._on_displacement, common.BATCH_QOS)
         self.create_subscription(String, streams.PARAMS_TOPIC, self._on_params,
                                  common.LATCHED_QOS)
         self._lle_pub = self.create_publisher(Float64MultiArray, streams.LLE_TOPIC,
@@ -281,7 +281,7 @@ class GearMonitor(Node):
                   and 0 < tracker.windows_since_reset <= self._settling,
                   'rejected_messages': sum(self._reject.counts.values()),
                   'windows': tracker.windows, 'windows_since_reset': tracker.windows_since_reset,
-                  'window_resets': len(tracker.resets)}
+                  'window_resets': len(tracker.resets), 'stream_start': tracker.stream_start}
         if self._last is not None:
             r = self._last.result
             values.update({

@@ -11,12 +11,13 @@ simulated physical seconds (nondimensional t / omega_n, omega_n from ``/gear/par
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 import json
+import math
 import time
 
 import numpy as np
 
 from ..core import streams
-from ..core.window import WindowTracker
+from ..core.window import CYCLE_TOL, WindowTracker
 from ..io.bag import decode_batch, decode_message, LogReader
 
 
@@ -72,6 +73,26 @@ def _params_announcement(text):
             info.get('epoch'), info['since_cycle']), omega_n
 
 
+def _live_stream_starts(path, regime_topic, remap):
+    """
+    Return {epoch: section cycle} where the live monitor's tangent vectors started, per epoch.
+
+    Read from the recorded regime statuses (``stream_start``; none in logs of other systems).
+    A window's exponent depends on the stream before it (the vectors are carried along), so the
+    replay starts its stream where the monitor started to repeat the monitor's windows exactly.
+    """
+    starts = {}
+    for msg in LogReader(path, topics={regime_topic}, remap=remap):
+        try:
+            values = {kv.key: kv.value for kv in decode_message(msg).values}
+            epoch, start = int(values['epoch']), float(values['stream_start'])
+        except (ValueError, KeyError, TypeError, AttributeError):
+            continue
+        if math.isfinite(start):
+            starts.setdefault(epoch, start)
+    return starts
+
+
 def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=None,
            namespace='/'):
     """
@@ -89,6 +110,8 @@ def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=
     reader = LogReader(path, topics=set(topics), remap=remap)
     report = reader.report
     tracker = WindowTracker(window_periods, hop_periods, hysteresis_windows)
+    live_starts = _live_stream_starts(path, regime_topic, remap)
+    cycle = streams.STATE['cycle']
     omega_n = None
     events, live = [], {}
     first_log = last_log = None
@@ -121,6 +144,11 @@ def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=
                 if tracker.params is None:
                     rows_early += rows.shape[0]
                     continue
+                start = live_starts.get(tracker.epoch)
+                if start is not None:             # where the live monitor's stream started
+                    rows = rows[rows[:, cycle] >= start - CYCLE_TOL]
+                    if not rows.shape[0]:
+                        continue
                 rows_used += rows.shape[0]
                 t_first = rows[0, 0] if t_first is None else t_first
                 t_last = rows[-1, 0]

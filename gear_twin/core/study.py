@@ -17,7 +17,6 @@ from .params import FIELD_INFO, STUDY_PARAMETERS
 from .regime import ZERO_SIGMAS, classify, indicators_from_section, zero_floor
 from .stepper import DEFAULT_STEPS_PER_PERIOD, GearStepper, static_equilibrium
 
-SWEEPABLE = STUDY_PARAMETERS
 SWEEP_MODES = ('fresh', 'up', 'down')
 
 
@@ -549,8 +548,8 @@ def analyse_attractors(params_list, n_ics, settings=StudySettings(), seed=0, pro
 
 def sweep_values(name, start, stop, points):
     """Return validated, evenly spaced values of a sweepable parameter."""
-    if name not in SWEEPABLE:
-        raise ValueError(f'cannot sweep {name!r} (sweepable: {", ".join(SWEEPABLE)})')
+    if name not in STUDY_PARAMETERS:
+        raise ValueError(f'cannot sweep {name!r} (sweepable: {", ".join(STUDY_PARAMETERS)})')
     if not (np.isfinite(start) and np.isfinite(stop)):
         raise ValueError('sweep bounds must be finite')
     if stop <= start:

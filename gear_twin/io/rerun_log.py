@@ -49,9 +49,6 @@ def text_log_level(level: Union[int, bytes, bytearray]) -> str:
     return _LEVELS.get(level, 'INFO')
 
 
-_BATCH = 'std_msgs/msg/Float64MultiArray'
-
-
 def blueprint() -> rrb.Blueprint:
     """Return the recording / live blueprint: series left, portraits, spectrum and logs right."""
     recent = rrb.VisibleTimeRange(TIMELINE,

@@ -53,7 +53,6 @@ from . import common
 NODE_NAME = 'gear_sim'
 STATUS_NAME = streams.status_name(NODE_NAME, streams.SIM_TASK)
 """The sim's status under its default name, in the root namespace."""
-RAMPABLE = STUDY_PARAMETERS
 DEFAULT_TIME_SCALE = 0.004
 MAX_CHUNK_TICKS = 3
 """
@@ -171,9 +170,9 @@ class GearSim(Node):
             'hardware_id of the /diagnostics status (the plant this twin stands for)',
             read_only=True))
         self.declare_parameter('ramp_parameter', '', d(
-            f'live ramp of one of {", ".join(RAMPABLE)} (empty: no ramp). Setting it starts the '
-            'ramp from ramp_start to ramp_end over ramp_duration; at the end the parameter '
-            'keeps ramp_end and ramp_parameter is cleared'))
+            f'live ramp of one of {", ".join(STUDY_PARAMETERS)} (empty: no ramp). Setting it '
+            'starts the ramp from ramp_start to ramp_end over ramp_duration; at the end the '
+            'parameter keeps ramp_end and ramp_parameter is cleared'))
         self.declare_parameter('ramp_start', float(base.omega), d(
             "ramp start value; must lie in the ramped parameter's own range", (0.0, 20.0)))
         self.declare_parameter('ramp_end', float(base.omega), d(
@@ -232,9 +231,9 @@ class GearSim(Node):
         state = self._checked_state(get('initial_state'))
         ramp = {'parameter': get('ramp_parameter'), 'start': float(get('ramp_start')),
                 'end': float(get('ramp_end')), 'duration_s': float(get('ramp_duration'))}
-        if ramp['parameter'] not in ('',) + RAMPABLE:
-            raise ValueError(f'ramp_parameter must be empty or one of {", ".join(RAMPABLE)}, '
-                             f'got {ramp["parameter"]!r}')
+        if ramp['parameter'] not in ('',) + STUDY_PARAMETERS:
+            raise ValueError('ramp_parameter must be empty or one of '
+                             f'{", ".join(STUDY_PARAMETERS)}, got {ramp["parameter"]!r}')
         if ramp['parameter']:
             low, high = FIELD_INFO[ramp['parameter']][1]
             for key in ('start', 'end'):

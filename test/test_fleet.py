@@ -23,6 +23,21 @@ DOMAIN_ID = 151 + os.getpid() % 50
 STARTUP_S = 120.0
 
 
+def stop(proc):
+    """Stop a ``gear-twin fleet`` that is still running, as a terminal's Ctrl-C would.
+
+    Its processes run in sessions of their own, so only the fleet's SIGINT handling stops them:
+    a SIGKILL of the fleet alone would leave them running on the test's domain.
+    """
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
 def test_compose_names_namespaces_and_parameters():
     specs = compose(3, sim_parameters={'time_scale': 0.05}, monitor_parameters={'hop_periods': 8})
     assert [s.fully_qualified_name for s in specs] == [
@@ -123,7 +138,9 @@ def test_gear_twin_fleet_runs_two_twins_apart_and_stops_them_all(tmp_path):
                 if s.level == DiagnosticStatus.OK], 60, f'{ns} OK')[-1]
             values = {kv.key: kv.value for kv in status.values}
             assert status.hardware_id == name and float(values['omega']) == omegas[ns]
-            assert probe.statuses(f'{name}/gear_sim: simulation')[-1][1].hardware_id == name
+            sim_status = wait_until(lambda: probe.statuses(f'{name}/gear_sim: simulation'), 10,
+                                    f'{ns} sim status')[-1][1]
+            assert sim_status.hardware_id == name
             # no cross-talk: every sample and every announcement of this namespace is its own
             rows = np.concatenate([common.read_batch(m)[1] for _, m in probe.batches['state']])
             assert np.all(rows[:, 8] == omegas[ns])
@@ -138,9 +155,7 @@ def test_gear_twin_fleet_runs_two_twins_apart_and_stops_them_all(tmp_path):
         proc.send_signal(signal.SIGINT)
         assert proc.wait(60) == 0, (tmp_path / 'fleet.log').read_text()
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        stop(proc)
         log.close()
         for probe in probes.values():
             probe.close()

@@ -24,7 +24,8 @@ STARTUP_S = 120.0
 
 
 def stop(proc):
-    """Stop a ``gear-twin fleet`` that is still running, as a terminal's Ctrl-C would.
+    """
+    Stop a ``gear-twin fleet`` that is still running, as a terminal's Ctrl-C would.
 
     Its processes run in sessions of their own, so only the fleet's SIGINT handling stops them:
     a SIGKILL of the fleet alone would leave them running on the test's domain.

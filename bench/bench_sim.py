@@ -16,7 +16,6 @@ Usage: ``python bench/bench_sim.py [--seconds 8] [--repeats 3]``. Prints the fig
 
 import argparse
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -27,7 +26,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 from gear_twin.nodes.monitor import STATUS_NAME  # noqa: E402
 from gear_twin.nodes.sim import STATUS_NAME as SIM_STATUS  # noqa: E402
-from gear_twin.testing.probe import TwinProbe, wait_until as wait_for  # noqa: E402
+from gear_twin.testing.probe import stop, TwinProbe, wait_until as wait_for  # noqa: E402
 
 DOMAIN_ID = 1 + os.getpid() % 100
 TICKS = os.sysconf('SC_CLK_TCK')
@@ -45,16 +44,6 @@ def cpu_s(proc):
     with open(f'/proc/{proc.pid}/stat') as f:
         fields = f.read().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / TICKS
-
-
-def stop(proc):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    try:
-        proc.wait(20)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
 
 
 def set_omega(client, value):

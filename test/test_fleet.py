@@ -23,22 +23,6 @@ DOMAIN_ID = 151 + os.getpid() % 50
 STARTUP_S = 120.0
 
 
-def stop(proc):
-    """
-    Stop a ``gear-twin fleet`` that is still running, as a terminal's Ctrl-C would.
-
-    Its processes run in sessions of their own, so only the fleet's SIGINT handling stops them:
-    a SIGKILL of the fleet alone would leave them running on the test's domain.
-    """
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
 def test_compose_names_namespaces_and_parameters():
     specs = compose(3, sim_parameters={'time_scale': 0.05}, monitor_parameters={'hop_periods': 8})
     assert [s.fully_qualified_name for s in specs] == [
@@ -114,7 +98,7 @@ def test_gear_twin_fleet_runs_two_twins_apart_and_stops_them_all(tmp_path):
     from diagnostic_msgs.msg import DiagnosticStatus
     from gear_twin.io.bag import read_log
     from gear_twin.nodes import common
-    from gear_twin.testing.probe import TwinProbe, wait_until
+    from gear_twin.testing.probe import stop, TwinProbe, wait_until
 
     env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                PYTHONUNBUFFERED='1')

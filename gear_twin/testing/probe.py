@@ -8,6 +8,8 @@ parameters the way ``ros2 param dump`` does.
 """
 
 import json
+import signal
+import subprocess
 import threading
 import time
 
@@ -25,6 +27,22 @@ from ..nodes import common
 from ..nodes.sim import NODE_NAME as SIM_NODE
 
 BATCH_TOPICS = ('state', 'displacement', 'force', 'poincare')
+
+
+def stop(proc, timeout=60):
+    """
+    Stop a child process as a terminal's Ctrl-C would: SIGINT, then SIGKILL after ``timeout`` s.
+
+    A node (or ``gear-twin fleet``, whose processes run in sessions of their own) stops cleanly
+    only on SIGINT / SIGTERM; a SIGKILL is the last resort.
+    """
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
 
 
 def wait_until(predicate, timeout, what):

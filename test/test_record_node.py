@@ -5,6 +5,7 @@ Discovery is waited for (the publishers see the recorder's subscriptions; reliab
 acknowledged) rather than slept through.
 """
 
+import contextlib
 import json
 import os
 import signal
@@ -61,11 +62,42 @@ def wait_for(predicate, timeout, what):
     pytest.fail(f'timed out after {timeout} s waiting for {what}')
 
 
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-def test_recorder_records_everything_and_finalises_on_signal(tmp_path, sig):
+@pytest.fixture
+def node():
+    """Yield a test node in its own context on the test's domain; destroy it afterwards."""
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
-    node = rclpy.create_node('gear_twin_record_test', context=context)
+    test_node = rclpy.create_node('gear_twin_record_test', context=context)
+    yield test_node
+    test_node.destroy_node()
+    rclpy.shutdown(context=context)
+
+
+@contextlib.contextmanager
+def recorder(tmp_path, bag):
+    """
+    Run ``gear-twin record --output BAG`` (SIGINT at its default) for the ``with`` body.
+
+    Its output goes to ``tmp_path / 'recorder.log'``; a recorder the body left running is killed.
+    """
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''),
+               PYTHONUNBUFFERED='1')
+    with open(tmp_path / 'recorder.log', 'w') as log:
+        proc = subprocess.Popen([GEAR_TWIN, 'record', '--output', str(bag), '--flush-interval-s',
+                                 '0.2', '--ros-args', '-p', 'discovery_interval_s:=0.2'],
+                                cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        try:
+            yield proc
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_recorder_records_everything_and_finalises_on_signal(tmp_path, node, sig):
     state_pub = node.create_publisher(Float64MultiArray, '/gear/state', common.BATCH_QOS)
     left_pub = node.create_publisher(Float64MultiArray, '/left/gear/state', common.BATCH_QOS)
     params_pub = node.create_publisher(String, '/gear/params', common.LATCHED_QOS)
@@ -74,15 +106,7 @@ def test_recorder_records_everything_and_finalises_on_signal(tmp_path, sig):
     params = json.dumps({'epoch': 3})
     params_pub.publish(String(data=params))       # before the recorder exists: latched
     bag = tmp_path / 'bag'
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''),
-               PYTHONUNBUFFERED='1')
-    log = open(tmp_path / 'recorder.log', 'w')
-    proc = subprocess.Popen([GEAR_TWIN, 'record', '--output', str(bag), '--flush-interval-s',
-                             '0.2', '--ros-args', '-p', 'discovery_interval_s:=0.2'],
-                            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    try:
+    with recorder(tmp_path, bag) as proc:
         for pub in (state_pub, left_pub, params_pub, diag_pub):
             wait_for(lambda: pub.get_subscription_count() > 0 or proc.poll() is not None, 30,
                      f'the recorder to subscribe {pub.topic_name}')
@@ -104,13 +128,6 @@ def test_recorder_records_everything_and_finalises_on_signal(tmp_path, sig):
         assert dump['topics'] == [] and dump['output'] == str(bag), dump
         proc.send_signal(sig)
         assert proc.wait(20) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        log.close()
-        node.destroy_node()
-        rclpy.shutdown(context=context)
     output = (tmp_path / 'recorder.log').read_text()
     assert 'Traceback' not in output, output
     got, report = read_log(bag)
@@ -133,23 +150,13 @@ def test_recorder_records_everything_and_finalises_on_signal(tmp_path, sig):
                    if reader.deserialize(raw, c.msgtype) is not None) == len(got)
 
 
-def test_a_recorder_killed_by_sigkill_is_repaired_by_reindex(tmp_path):
+def test_a_recorder_killed_by_sigkill_is_repaired_by_reindex(tmp_path, node):
     """After kill -9 (no summary, no metadata.yaml) ``gear-twin reindex`` makes it whole."""
     highlevel = pytest.importorskip('rosbags.highlevel')
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=DOMAIN_ID)
-    node = rclpy.create_node('gear_twin_record_kill_test', context=context)
     state_pub = node.create_publisher(Float64MultiArray, '/gear/state', common.BATCH_QOS)
     bag = tmp_path / 'bag'
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1')
-    exe = os.path.join(os.path.dirname(sys.executable), 'gear-twin')
-    log = open(tmp_path / 'recorder.log', 'w')
-    proc = subprocess.Popen([exe, 'record', '--output', str(bag), '--flush-interval-s', '0.2',
-                             '--ros-args', '-p', 'discovery_interval_s:=0.2'],
-                            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
     sent = []
-    try:
+    with recorder(tmp_path, bag) as proc:
         wait_for(lambda: state_pub.get_subscription_count() > 0 or proc.poll() is not None, 30,
                  'the recorder to subscribe /gear/state')
         assert proc.poll() is None, (tmp_path / 'recorder.log').read_text()
@@ -163,18 +170,12 @@ def test_a_recorder_killed_by_sigkill_is_repaired_by_reindex(tmp_path):
         wait_for(lambda: len(read_log(bag)[0]) == len(sent), 10, 'a flush of every message')
         proc.send_signal(signal.SIGKILL)
         proc.wait(20)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        log.close()
-        node.destroy_node()
-        rclpy.shutdown(context=context)
     assert not (bag / 'metadata.yaml').exists()
     with pytest.raises(Exception):            # noqa: B017 - rosbags needs what kill -9 lost
         with highlevel.AnyReader([bag]) as reader:
             list(reader.messages())
-    out = subprocess.run([exe, 'reindex', str(bag)], capture_output=True, text=True, timeout=60)
+    out = subprocess.run([GEAR_TWIN, 'reindex', str(bag)], capture_output=True, text=True,
+                         timeout=60)
     assert out.returncode == 0 and 'Traceback' not in out.stderr, out.stderr
     got, report = read_log(bag)
     assert report.ok, str(report)

@@ -5,6 +5,7 @@ Inputs are nondimensional samples; frequencies are returned as multiples of the 
 omega (0.5 and 0.25 mark period doubling). None of this knows about the gear model.
 """
 
+import numba as nb
 import numpy as np
 from scipy import signal
 
@@ -28,18 +29,52 @@ def detect_period(section, scale, rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PERIO
     T. S. Parker, L. O. Chua, Practical Numerical Algorithms for Chaotic Systems (1989), ch. 3;
     ChaosTools.jl ``orbitdiagram``.
     """
-    x = np.asarray(section, dtype=float)
-    if x.ndim == 1:
-        x = x[:, None]
+    x = _as_2d(section)
     if not np.all(np.isfinite(x)) or not np.isfinite(scale):
         return None
-    tol = rtol * max(scale, 1e-12)
+    return _first_period(x, rtol * max(scale, 1e-12), int(max_period)) or None
+
+
+def _as_2d(section):
+    x = np.ascontiguousarray(section, dtype=float)
+    return x[:, None] if x.ndim == 1 else x
+
+
+@nb.njit(cache=True)
+def _shift_gap(x, n, start, length):
+    """Return max over j in [start, start + length) of |x_{j+n} - x_j| (inf-norm; inf for NaN)."""
+    gap = 0.0
+    for j in range(start, start + length):
+        for d in range(x.shape[1]):
+            v = abs(x[j + n, d] - x[j, d])
+            if not v <= gap:
+                gap = v if v == v else np.inf
+    return gap
+
+
+@nb.njit(cache=True)
+def _first_period(x, tol, max_period):
+    """
+    Return the smallest n <= max_period with |x_{j+n} - x_j| <= tol for all j (0: none).
+
+    Compiled because the monitor runs it hundreds of times per second and sweeps once per lane
+    and settle check (numpy's per-call overhead dominated there); max and abs are exact, so the
+    result is the one of the array expression it replaces.
+    """
     for n in range(1, max_period + 1):
         if x.shape[0] < 2 * n:
             break
-        if np.max(np.abs(x[n:] - x[:-n])) <= tol:
+        ok = True
+        for j in range(x.shape[0] - n):
+            for d in range(x.shape[1]):
+                if not abs(x[j + n, d] - x[j, d]) <= tol:
+                    ok = False
+                    break
+            if not ok:
+                break
+        if ok:
             return n
-    return None
+    return 0
 
 
 def detect_periods(sections, scales, rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PERIOD):
@@ -53,17 +88,13 @@ def detect_periods(sections, scales, rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PE
 
     Reference: as ``detect_period`` (Parker & Chua 1989, ch. 3: period of the stroboscopic map).
     """
-    x = np.asarray(sections, dtype=float)
+    x = np.ascontiguousarray(sections, dtype=float)
     scales = np.asarray(scales, dtype=float)
     out = np.zeros(x.shape[0], dtype=np.int64)
     live = np.all(np.isfinite(x), axis=(1, 2)) & np.isfinite(scales)
     tol = rtol * np.maximum(np.where(np.isfinite(scales), scales, 1.0), 1e-12)
-    for n in range(1, max_period + 1):
-        if x.shape[1] < 2 * n or not live.any():
-            break
-        ok = live & (np.max(np.abs(x[:, n:] - x[:, :-n]), axis=(1, 2)) <= tol)
-        out[ok] = n
-        live &= ~ok
+    for i in np.flatnonzero(live):
+        out[i] = _first_period(x[i], tol[i], int(max_period))
     return out
 
 
@@ -81,16 +112,18 @@ def laminar_mask(section, scale, rtol=2e-2, max_period=8):
     Reference: Y. Pomeau, P. Manneville, Commun. Math. Phys. 74 (1980) 189 (laminar phases of
     intermittency).
     """
-    x = np.asarray(section, dtype=float)
-    if x.ndim == 1:
-        x = x[:, None]
-    tol = rtol * max(scale, 1e-12)
-    mask = np.zeros(x.shape[0], dtype=bool)
-    for n in range(1, max_period + 1):
-        if x.shape[0] <= n:
-            break
-        close = np.max(np.abs(x[n:] - x[:-n]), axis=1) <= tol
-        mask[n:] |= close
+    return _laminar(_as_2d(section), rtol * max(scale, 1e-12), int(max_period))
+
+
+@nb.njit(cache=True)
+def _laminar(x, tol, max_period):
+    """``laminar_mask`` compiled (exact: comparisons of absolute differences only)."""
+    mask = np.zeros(x.shape[0], dtype=np.bool_)
+    for j in range(1, x.shape[0]):
+        for n in range(1, min(max_period, j) + 1):
+            if _shift_gap(x, n, j - n, 1) <= tol:
+                mask[j] = True
+                break
     return mask
 
 
@@ -204,10 +237,20 @@ def _recurrence(x, scale, max_period):
     m = min(max_period, x.shape[0] // 2)
     if m < 1:
         return np.inf
+    return _min_median_gap(np.ascontiguousarray(x), m) / max(scale, 1e-12)
+
+
+@nb.njit(cache=True)
+def _min_median_gap(x, m):
+    """Return min over n = 1 .. m of median_j |x_{j+n} - x_j| over j < len(x) - m (compiled)."""
     length = x.shape[0] - m
-    gaps = np.stack([np.max(np.abs(x[n:n + length] - x[:length]), axis=1)
-                     for n in range(1, m + 1)])
-    return float(np.min(np.median(gaps, axis=1))) / max(scale, 1e-12)
+    gaps = np.empty(length)
+    best = np.inf
+    for n in range(1, m + 1):
+        for j in range(length):
+            gaps[j] = _shift_gap(x, n, j, 1)
+        best = min(best, np.median(gaps))
+    return best
 
 
 def settle_test(section, scale, chunk, stationary_span, rtol=DEFAULT_PERIOD_RTOL,

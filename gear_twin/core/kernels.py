@@ -63,13 +63,16 @@ def harmonics_table(lane_params: Sequence[GearParams],
     """
     width = max(1, max(len(p.stiffness_harmonics) for p in lane_params))
     phase = 2.0 * np.pi * np.arange(steps_per_period) / steps_per_period
-    out = np.zeros((len(lane_params), steps_per_period, width, 3))
-    for lane, p in enumerate(lane_params):
-        for r, (a, phi) in enumerate(p.stiffness_harmonics):
-            out[lane, :, r, 0] = a
-            out[lane, :, r, 1] = np.cos((r + 1) * phase + phi)
-            out[lane, :, r, 2] = np.sin((r + 1) * phase + phi)
-    return out
+    tables = {}                                 # one table per distinct set of harmonics
+    for p in lane_params:
+        if p.stiffness_harmonics not in tables:
+            table = np.zeros((steps_per_period, width, 3))
+            for r, (a, phi) in enumerate(p.stiffness_harmonics):
+                table[:, r, 0] = a
+                table[:, r, 1] = np.cos((r + 1) * phase + phi)
+                table[:, r, 2] = np.sin((r + 1) * phase + phi)
+            tables[p.stiffness_harmonics] = table
+    return np.stack([tables[p.stiffness_harmonics] for p in lane_params])
 
 
 @nb.njit(inline='always')

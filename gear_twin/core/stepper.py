@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Iterable, Optional, Sequence, Union
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -27,6 +28,12 @@ halving costs 2x for a 16x smaller error (128: 3e-7, 256: 2e-8)."""
 SERIAL_BELOW = 4
 """Batches with fewer lanes run on the calling thread (``kernels.advance_serial``); the results
 are bit-identical to the parallel kernel's (``kernels`` module docstring): this sets speed only."""
+PARALLEL_CHUNK = 4
+"""Lanes per work item of the parallel kernel, handed to the threads as they become free. Lanes
+cost very different times (a chaotic lane steps through many located kinks, a periodic one few),
+and neighbouring lanes of a sweep are alike, so numba's default (each thread one contiguous
+block) left one thread idle for much of a sweep. Scheduling changes no result (lanes are
+independent)."""
 DIVERGENCE_LIMIT = 1e6
 """|z_i| above this (or a non-finite value) counts as numerical divergence."""
 
@@ -288,9 +295,10 @@ class GearStepper:
                 reseed = np.repeat(reseed[:, :, None], L, axis=2)
             reseed = np.ascontiguousarray(reseed)
         kernel = kernels.advance if self.n_lanes >= SERIAL_BELOW else kernels.advance_serial
-        kernel(self.Z, self.Q, self.P, self.h, self.tabs, self.harms, k0, n_steps, renorm_every,
-               log_growth, max(int(record_every), 1), rec,
-               peak_values, peak_count, self.peak_memory, rng, reseed)
+        with numba.parallel_chunksize(PARALLEL_CHUNK):
+            kernel(self.Z, self.Q, self.P, self.h, self.tabs, self.harms, k0, n_steps,
+                   renorm_every, log_growth, max(int(record_every), 1), rec,
+                   peak_values, peak_count, self.peak_memory, rng, reseed)
         self.step_index += n_steps
         self.t += n_steps * self.h
         return AdvanceResult(rec, rec_steps + 1, log_growth)

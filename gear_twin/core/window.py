@@ -296,7 +296,12 @@ class WindowTracker:
     def _clear(self):
         self._rows = np.empty((0, len(self.layout)))
         self._last_end = None
-        self._periods = {}          # section cycle k -> (log growth (3,), prediction (6,), length)
+        # the integrated periods, by section cycle k (consecutive): log growth (3,), the
+        # prediction of z_{k+1} (6,) and the period's length
+        self._period_cycle = np.empty(0, np.int64)
+        self._period_growth = np.empty((0, 3))
+        self._period_predicted = np.empty((0, 6))
+        self._period_length = np.empty(0)
         self._done_cycle = None     # the last section cycle whose period was integrated
         self._stream_start = None   # where the stream's tangent vectors (re)started
         if self._shadow is not None:
@@ -334,11 +339,22 @@ class WindowTracker:
 
     def _params_at(self, row):
         """Return the parameters with the omega and backlash a sample row carries."""
-        key = (row[streams.STATE['omega']], row[streams.STATE['backlash']])
+        key = (float(row[streams.STATE['omega']]), float(row[streams.STATE['backlash']]))
         if key not in self._variants:
-            self._variants[key] = self.params.with_changes(omega=float(key[0]),
-                                                           backlash=float(key[1]))
+            self._variants[key] = self.params.with_changes(omega=key[0], backlash=key[1])
         return self._variants[key]
+
+    def _param_runs(self, rows):
+        """
+        Return [(start, end, params)]: the runs of rows (n, len(STATE)) with equal parameters.
+
+        A live ramp changes omega or backlash from row to row; otherwise there is one run.
+        """
+        keys = rows[:, [streams.STATE['omega'], streams.STATE['backlash']]]
+        cuts = np.flatnonzero(np.any(keys[1:] != keys[:-1], axis=1)) + 1
+        bounds = np.concatenate([[0], cuts, [rows.shape[0]]])
+        return [(int(a), int(b), self._params_at(rows[a]))
+                for a, b in zip(bounds[:-1], bounds[1:])]
 
     def add(self, rows):
         """Append rows (n, len(layout)) and return the WindowEvents now due (possibly none)."""
@@ -363,8 +379,10 @@ class WindowTracker:
         if self.mode == 'twin':
             self._follow_stream()
         events = []
+        sec = section_indices(self._rows[:, self._cycle])
+        cycles = np.round(self._rows[sec, self._cycle])
         while self._rows[-1, self._cycle] >= self._next_due() - CYCLE_TOL:
-            event = self._next_window()
+            event = self._next_window(sec, cycles)
             if event is None:
                 break
             events.append(event)
@@ -390,26 +408,39 @@ class WindowTracker:
         if todo.size == 0:
             return
         z = streams.STATE['z1'], streams.STATE['z6'] + 1
-        params = [self._params_at(self._rows[sec[i + 1]]) for i in todo]
-        j = 0
-        while j < todo.size:
-            end = j + 1
-            while end < todo.size and params[end] is params[j]:
-                end += 1
-            if params[j] is not self._shadow.params:
-                self._shadow.set_params(params[j])
+        for a, b, params in self._param_runs(self._rows[sec[todo + 1]]):
+            if params is not self._shadow.params:
+                self._shadow.set_params(params)
             if not self._shadow.Q.shape[0]:
-                self._stream_start = int(cycles[todo[j]])
-            states = self._rows[sec[todo[j:end]], z[0]:z[1]]
-            predicted, growth = self._shadow.shadow(states, cycles[todo[j]])
-            for n, i in enumerate(todo[j:end]):
-                k = int(cycles[i])
-                g = growth[n].copy()
-                if k < self._stream_start + STREAM_TANGENT_TRANSIENT:
-                    g[:] = np.nan                   # the vectors' alignment transient
-                self._periods[k] = (g, predicted[n].copy(), 2.0 * np.pi / params[j].omega)
-            j = end
+                self._stream_start = int(cycles[todo[a]])
+            ks = cycles[todo[a:b]]
+            predicted, growth = self._shadow.shadow(self._rows[sec[todo[a:b]], z[0]:z[1]], ks[0])
+            growth = growth.copy()
+            growth[ks < self._stream_start + STREAM_TANGENT_TRANSIENT] = np.nan  # alignment
+            self._period_cycle = np.concatenate([self._period_cycle, ks])
+            self._period_growth = np.concatenate([self._period_growth, growth])
+            self._period_predicted = np.concatenate([self._period_predicted, predicted])
+            self._period_length = np.concatenate([self._period_length,
+                                                  np.full(ks.size, 2.0 * np.pi / params.omega)])
         self._done_cycle = int(cycles[todo[-1]])
+
+    def _window_periods(self, first, n):
+        """Return (growth, predicted, length) of the n integrated periods from cycle ``first``."""
+        i = int(np.searchsorted(self._period_cycle, first))
+        if i + n > self._period_cycle.size or self._period_cycle[i] != first \
+                or self._period_cycle[i + n - 1] != first + n - 1:
+            raise RuntimeError(f'periods {first} .. {first + n - 1} were not integrated')
+        return (self._period_growth[i:i + n], self._period_predicted[i:i + n],
+                self._period_length[i:i + n])
+
+    def _forget_periods(self, before):
+        """Drop the integrated periods before section cycle ``before``."""
+        i = int(np.searchsorted(self._period_cycle, before))
+        if i:
+            self._period_cycle = self._period_cycle[i:]
+            self._period_growth = self._period_growth[i:]
+            self._period_predicted = self._period_predicted[i:]
+            self._period_length = self._period_length[i:]
 
     def _next_due(self):
         """Return the section cycle at which the next window ends."""
@@ -418,19 +449,18 @@ class WindowTracker:
             return first
         return self._last_end + self.hop_periods
 
-    def _next_window(self):
+    def _next_window(self, sec, cycles):
         """
         Analyse the earliest due window, if any.
 
+        ``sec``: the indices of the held rows on the section, ``cycles`` their forcing cycles.
         Windows end on a fixed grid of forcing cycles, since_cycle + W + j hop (j = 0, 1, ...),
         whatever the first sample received: two receivers of the same stream (the monitor and a
         recorder that subscribed later) analyse the same windows.
         """
-        sec = section_indices(self._rows[:, self._cycle])
         W = self.window_periods
         if sec.size < W + 1:
             return None
-        cycles = np.round(self._rows[sec, self._cycle])
         first = np.ceil(self.since_cycle - CYCLE_TOL) + W
         on_grid = (cycles >= first) & (np.mod(cycles - first, self.hop_periods) == 0)
         due = np.flatnonzero(on_grid & (np.arange(sec.size) >= W)
@@ -442,19 +472,14 @@ class WindowTracker:
         window = self._rows[sec[end - W]:sec[end] + 1]
         self._last_end = float(cycles[end])
         if self.mode == 'twin':
-            per_period = [self._params_at(row) for row in self._rows[sec[end - W + 1:end + 1]]]
             z = window[:, streams.STATE['z1']:streams.STATE['z6'] + 1]
-            ks = range(int(cycles[end - W]), int(cycles[end]))
-            growth, predicted, durations = (np.array(a) for a in
-                                            zip(*(self._periods[k] for k in ks)))
+            growth, predicted, durations = self._window_periods(int(cycles[end - W]), W)
             received = z[sec[end - W + 1:end + 1] - sec[end - W]]
             exps = exponents_from_growth(growth, durations, predicted, received)
-            oldest = int(cycles[end]) + self.hop_periods - W    # what later windows need
-            for k in [k for k in self._periods if k < oldest]:
-                del self._periods[k]
-            result = analyse_window(per_period, self.steps_per_period, z,
-                                    window[:, self._cycle], self.period_rtol, self.max_period,
-                                    exponents=exps)
+            self._forget_periods(int(cycles[end]) + self.hop_periods - W)  # later windows'
+            result = analyse_window(self._params_at(self._rows[sec[end - W + 1]]),
+                                    self.steps_per_period, z, window[:, self._cycle],
+                                    self.period_rtol, self.max_period, exponents=exps)
         else:
             result = analyse_series(window[:, streams.SERIES['z5']], window[:, self._cycle],
                                     self.samples_per_period,

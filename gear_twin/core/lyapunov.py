@@ -171,17 +171,50 @@ def block_exponents(log_growth, interval, block_len):
     the finite-time exponent variance of chaotic flows decays as 1/T, so the error shrinks as
     1/sqrt(n) there and faster on periodic orbits.
     """
-    g = np.asarray(log_growth, dtype=float)
+    g = np.ascontiguousarray(log_growth, dtype=float)
     if g.ndim == 1:
         g = g[:, None]
-    n = g.shape[0]
-    exps = g.sum(axis=0) / (n * interval) if n else np.full(g.shape[1], np.nan)
-    n_blocks = n // int(block_len)
-    if n_blocks < MIN_BLOCKS:
-        return BlockEstimate(exps, np.full(g.shape[1], np.nan), n_blocks)
-    blocks = g[:n_blocks * block_len].reshape(n_blocks, block_len, -1).sum(axis=1)
-    blocks /= block_len * interval
-    return BlockEstimate(exps, blocks.std(axis=0, ddof=1) / math.sqrt(n_blocks), n_blocks)
+    exps, stderr = _block_statistics(g, float(interval), int(block_len), MIN_BLOCKS)
+    return BlockEstimate(exps, stderr, g.shape[0] // int(block_len))
+
+
+@nb.njit(cache=True)
+def _block_statistics(g, interval, block_len, min_blocks):
+    """
+    Return (exponents, standard errors) of ``block_exponents``, compiled.
+
+    The monitor calls it for every window (hundreds per second per twin); every sum runs in
+    sample order, so a window's numbers do not depend on what else is computed with it.
+    """
+    n, m = g.shape
+    exps = np.full(m, np.nan)
+    stderr = np.full(m, np.nan)
+    if n:
+        for c in range(m):
+            total = 0.0
+            for i in range(n):
+                total += g[i, c]
+            exps[c] = total / (n * interval)
+    n_blocks = n // block_len
+    if n_blocks < min_blocks:
+        return exps, stderr
+    blocks = np.zeros((n_blocks, m))
+    for b in range(n_blocks):
+        for c in range(m):
+            total = 0.0
+            for i in range(b * block_len, (b + 1) * block_len):
+                total += g[i, c]
+            blocks[b, c] = total / (block_len * interval)
+    for c in range(m):
+        mean = 0.0
+        for b in range(n_blocks):
+            mean += blocks[b, c]
+        mean /= n_blocks
+        var = 0.0
+        for b in range(n_blocks):
+            var += (blocks[b, c] - mean) ** 2
+        stderr[c] = math.sqrt(var / (n_blocks - 1)) / math.sqrt(n_blocks)
+    return exps, stderr
 
 
 def rosenstein_lle(x, dt, emb_dim=6, lag=1, min_tsep=1, fit_len=16):

@@ -107,7 +107,18 @@ def _map_parser(sub):
     mp.add_argument('--omega', type=_finite, nargs=2, default=(2.2, 3.1), metavar=('LO', 'HI'))
     mp.add_argument('--backlash', type=_finite, nargs=2, default=(0.04, 1.2),
                     metavar=('LO', 'HI'), help='log-spaced')
-    mp.add_argument('--points', type=int, nargs=2, default=(46, 41), metavar=('N_OMEGA', 'N_B'))
+    mp.add_argument('--points', type=int, nargs=2, default=(46, 41), metavar=('N_OMEGA', 'N_B'),
+                    help='resolution: grid points along omega and backlash')
+    mp.add_argument('--ics', type=int, default=1, metavar='N',
+                    help='initial conditions per cell (seeded; the first is the static '
+                         'equilibrium): every attractor found, coexistence marked')
+    mp.add_argument('--seed', type=int, default=0, help='seed of the initial conditions')
+    mp.add_argument('--samples-per-period', type=int, default=16,
+                    help='z5 samples per forcing period for the contact fractions (must divide '
+                         '--steps-per-period)')
+    mp.add_argument('--chunk', type=int, default=64, help='cells per dask task')
+    mp.add_argument('--project-workers', type=int, nargs='+', default=None, metavar='W',
+                    help='cluster sizes for the projected runtime (default: 2 8 32 128)')
     mp.add_argument('--no-progress', action='store_true', help='no progress bar')
     _add_distributed_options(mp, default_local=True)
     _add_study_options(mp)
@@ -317,20 +328,35 @@ def run_map(args):
         raise ValueError('--points must be >= 2 in both directions')
     if args.backlash[0] <= 0:
         raise ValueError('--backlash range must be > 0 (log-spaced)')
+    if args.ics < 1 or args.chunk < 1:
+        raise ValueError('--ics and --chunk must be >= 1')
+    project = tuple(args.project_workers or regime_map.PROJECT_WORKERS)
+    if min(project) < 1:
+        raise ValueError('--project-workers must be >= 1')
+    if args.samples_per_period < 1 or args.steps_per_period % args.samples_per_period:
+        raise ValueError('--samples-per-period must be >= 1 and divide --steps-per-period')
+    settings = _settings(args, samples_per_period=args.samples_per_period)
     omegas = np.linspace(*args.omega, args.points[0])
     backlashes = np.geomspace(*args.backlash, args.points[1])
-    bar = _progress(args, omegas.size * backlashes.size, 'point', 'regime map')
+    bar = _progress(args, omegas.size * backlashes.size, 'cell', 'regime map')
     try:
-        codes, periods, lle = regime_map.compute(base, omegas, backlashes, _settings(args),
-                                                 args.scheduler, args.workers,
-                                                 progress=bar.update if bar else None)
+        rmap = regime_map.compute_map(base, omegas, backlashes, settings, args.scheduler,
+                                      args.workers, chunk=args.chunk,
+                                      progress=bar.update if bar else None, ics=args.ics,
+                                      seed=args.seed)
     finally:
         if bar:
             bar.close()
     out = _out_dir(args) or '.'
-    regime_map.write(out, omegas, backlashes, codes, periods, lle, STUDIES)
-    print(f'regime map {codes.shape[1]} x {codes.shape[0]} written to {out}/regime_map.'
-          '{npz,png,rrd}')
+    summary = regime_map.write_map(out, rmap, STUDIES, project)
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(f'regime map {rmap.codes.shape[1]} x {rmap.codes.shape[0]} ({rmap.ics} starts per '
+          f'cell; {summary["cells_with_coexistence"]} cells with coexisting attractors; '
+          f'contact {summary["contact_counts"]}) written to {out}/regime_map.'
+          '{npz,csv,json,png,rrd}')
+    print(regime_map.format_timing(summary))
     return 0
 
 

@@ -360,3 +360,50 @@ def log_regime_map(omegas: ArrayLike, backlashes: ArrayLike, codes: ArrayLike,
                 colors=REGIME_COLORS[regime], labels=labels, show_labels=False), static=True)
     finally:
         finish(rec)
+
+
+def log_map_images(omegas: ArrayLike, backlashes: ArrayLike,
+                   layers: Mapping[str, tuple], tensor: ArrayLike, tensor_names: Sequence[str],
+                   text: str, rrd_path: Union[str, os.PathLike],
+                   application_id: str = 'gear_twin_regime_map') -> None:
+    """
+    Export a 2-D (omega, backlash) map to an .rrd as segmentation images and one tensor.
+
+    ``layers``: name -> (class array (len(backlashes), len(omegas)), [(label, rgb), ...]): each
+    class index i >= 0 of the array is shown with the i-th label and colour, -1 transparent;
+    logged as ``map/<name>`` (SegmentationImage with its AnnotationContext, draw order as
+    listed, the layers after the first half transparent). ``tensor``: (len(backlashes),
+    len(omegas), k) values named ``tensor_names``, logged as ``map_tensor``. Images and tensor
+    are flipped so row 0 is the largest backlash (images draw rows downwards); one pixel per
+    cell, columns in increasing omega. ``text`` (markdown) as ``map_info``.
+    """
+    omegas, backlashes = np.asarray(omegas, float), np.asarray(backlashes, float)
+    bp = rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial2DView(origin='/map', name='regime map: omega (x, increasing right) vs '
+                                                  'backlash (y, increasing up)'),
+            rrb.Vertical(rrb.TensorView(origin='/map_tensor', name='map layers'),
+                         rrb.TextDocumentView(origin='/map_info', name='grid and timing'))),
+        collapse_panels=True)
+    rec = new_stream(application_id, rrd_path, bp)
+    try:
+        for order, (name, (classes, described)) in enumerate(layers.items()):
+            ids = np.asarray(classes)[::-1].astype(np.int64) + 1        # 0 = transparent
+            context = [rr.AnnotationInfo(id=0, label='none', color=(0, 0, 0, 0))]
+            context += [rr.AnnotationInfo(id=i + 1, label=label, color=tuple(rgb))
+                        for i, (label, rgb) in enumerate(described)]
+            rec.log(f'map/{name}', rr.AnnotationContext(context), static=True)
+            rec.log(f'map/{name}', rr.SegmentationImage(
+                ids.astype(np.uint8 if ids.max(initial=0) < 256 else np.uint16),
+                opacity=1.0 if order == 0 else 0.5, draw_order=float(order)), static=True)
+        rec.log('map_tensor', rr.Tensor(np.asarray(tensor, np.float64)[::-1].copy(),
+                                        dim_names=('backlash (row 0 = largest)', 'omega',
+                                                   'layer: ' + ', '.join(tensor_names))),
+                static=True)
+        rec.log('map_info', rr.TextDocument(
+            f'omega {omegas[0]:g} .. {omegas[-1]:g} ({omegas.size} columns), backlash '
+            f'{backlashes[0]:g} .. {backlashes[-1]:g} ({backlashes.size} rows, log-spaced)\n\n'
+            f'tensor layers: {", ".join(tensor_names)}\n\n```\n{text}\n```',
+            media_type=rr.MediaType.MARKDOWN), static=True)
+    finally:
+        finish(rec)

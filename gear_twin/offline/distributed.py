@@ -5,10 +5,15 @@ Used by ``gear-twin sweep --scheduler/--workers``, ``gear-twin map`` and ``gear-
 Each task is one chunk (a list of points or candidates); a worker runs the core in a single
 numba thread (the cluster provides the parallelism). On a real cluster gear_twin must be
 installed on the workers (same version).
+
+Task timings (``RunTiming``): each task measures its own wall time on its worker, so the work of
+a run can be projected onto a cluster of W workers (``projected_seconds``).
 """
 
+from dataclasses import dataclass, field
 from functools import partial
 import os
+import time
 
 
 def _single_threaded(fn, chunk):
@@ -17,20 +22,85 @@ def _single_threaded(fn, chunk):
     return fn(chunk)
 
 
+def _timed(fn, chunk):
+    """Run ``fn(chunk)`` single-threaded; return (result, seconds, worker address)."""
+    start = time.perf_counter()
+    result = _single_threaded(fn, chunk)
+    seconds = time.perf_counter() - start
+    try:
+        from dask.distributed import get_worker
+        worker = get_worker().address
+    except (ImportError, ValueError):
+        worker = f'pid {os.getpid()}'
+    return result, seconds, worker
+
+
 def chunked(items, size):
     """Split a list into consecutive chunks of at most ``size`` items."""
     size = max(int(size), 1)
     return [items[i:i + size] for i in range(0, len(items), size)]
 
 
-def run_chunks(fn, chunks, scheduler=None, workers=None):
+def projected_seconds(task_seconds, workers):
+    """
+    Return the projected wall time of tasks of the given durations on ``workers`` workers.
+
+    Model: ``sum(task_seconds) / W + max(task_seconds)``, Graham's bound for any greedy list
+    schedule (a free worker takes the next task): the makespan is at most
+    ``sum / W + (1 - 1/W) max`` (R. L. Graham, SIAM J. Appl. Math. 17 (1969) 416-429), rounded
+    up to ``+ max``. It counts task time only: no scheduler overhead, no cluster start-up, no
+    data transfer, and workers as fast as the ones measured. 0 for no tasks.
+    """
+    seconds = [float(s) for s in task_seconds]
+    if int(workers) != workers or workers < 1:
+        raise ValueError(f'workers must be an integer >= 1, got {workers!r}')
+    if not seconds:
+        return 0.0
+    if min(seconds) < 0:
+        raise ValueError('task times must be >= 0')
+    return sum(seconds) / int(workers) + max(seconds)
+
+
+@dataclass
+class RunTiming:
+    """Wall times of one ``run_chunks`` call: the whole run, the cluster start and every task."""
+
+    wall_s: float = float('nan')          # from the call to the last result, start-up included
+    startup_s: float = float('nan')       # until the client was connected
+    workers: int = 0                      # workers of the cluster when the tasks were submitted
+    task_s: list = field(default_factory=list)         # per task (in chunk order), on its worker
+    task_workers: list = field(default_factory=list)   # the worker that ran each task
+
+    def projected_seconds(self, workers):
+        """Return the projected wall time of these tasks on ``workers`` workers."""
+        return projected_seconds(self.task_s, workers)
+
+    def summary(self, project=(2, 8, 32, 128)):
+        """Return the timing as a JSON-ready dict, with projections for each W in ``project``."""
+        busy = {}
+        for w, s in zip(self.task_workers, self.task_s):
+            busy[w] = busy.get(w, 0.0) + s
+        return {'wall_s': self.wall_s, 'startup_s': self.startup_s, 'workers': self.workers,
+                'tasks': len(self.task_s), 'task_s_sum': float(sum(self.task_s)),
+                'task_s_max': float(max(self.task_s, default=0.0)),
+                'task_s_min': float(min(self.task_s, default=0.0)),
+                'worker_busy_s': busy,
+                'projection_model': 'sum(task_s) / W + max(task_s) (Graham bound for greedy '
+                                    'list scheduling; task time only)',
+                'projected_s': {str(int(w)): self.projected_seconds(w) for w in project}}
+
+
+def run_chunks(fn, chunks, scheduler=None, workers=None, timing=None):
     """
     Run ``fn(chunk)`` for every chunk; yield ``(index, result)`` as tasks complete.
 
     ``scheduler``: address of a running dask scheduler; else a LocalCluster with ``workers``
-    single-threaded worker processes (default: the number of CPUs).
+    single-threaded worker processes (default: the number of CPUs). ``timing``: a RunTiming to
+    fill with the wall time of the run (set when the last result has been yielded), the start-up
+    time and every task's own wall time and worker.
     """
     from dask.distributed import Client, LocalCluster, as_completed
+    start = time.perf_counter()
     cluster = None
     if scheduler:
         client = Client(scheduler)
@@ -39,10 +109,21 @@ def run_chunks(fn, chunks, scheduler=None, workers=None):
                                processes=True, dashboard_address=None)
         client = Client(cluster)
     try:
-        futures = {client.submit(_single_threaded, fn, chunk, pure=False): i
+        if timing is not None:
+            timing.startup_s = time.perf_counter() - start
+            timing.workers = len(client.scheduler_info().get('workers', {}))
+            timing.task_s = [float('nan')] * len(chunks)
+            timing.task_workers = [''] * len(chunks)
+        futures = {client.submit(_timed, fn, chunk, pure=False): i
                    for i, chunk in enumerate(chunks)}
         for future in as_completed(futures):
-            yield futures[future], future.result()
+            i = futures[future]
+            result, seconds, worker = future.result()
+            if timing is not None:
+                timing.task_s[i], timing.task_workers[i] = seconds, worker
+            yield i, result
+        if timing is not None:
+            timing.wall_s = time.perf_counter() - start
     finally:
         client.close()
         if cluster is not None:

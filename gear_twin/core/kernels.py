@@ -440,20 +440,29 @@ def _advance_lane(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth
         lo, hi = z5_range[0, lane], z5_range[1, lane]
     n_renorm = 0
     n_rec = 0
+    # step counters instead of integer divisions in the loop (each costs tens of cycles):
+    # kp = k % n_per, renorm_phase = (k + 1) % renorm_every, rec_phase = (k + 1) % rec_every
+    kp = k0 % n_per
+    renorm_phase = (k0 + 1) % renorm_every
+    rec_phase = (k0 + 1) % rec_every
+    n_reseed = reseed.shape[0]
     for step in range(n_steps):
-        k = k0 + step
-        if step % n_per == 0 and step // n_per < reseed.shape[0]:
+        if kp == 0 and n_reseed and step < n_reseed * n_per:
             j = step // n_per
             y = (reseed[j, 0, lane], reseed[j, 1, lane], reseed[j, 2, lane],
                  reseed[j, 3, lane], reseed[j, 4, lane], reseed[j, 5, lane])
-        kp = k % n_per
         i0 = 2 * kp
-        i2 = (i0 + 2) % two_n
+        i2 = i0 + 2 if i0 + 2 < two_n else 0
         f0 = (tab[i0, TAB_G], tab[i0, TAB_COS], tab[i0, TAB_SIN])
         f1 = (tab[i0 + 1, TAB_G], tab[i0 + 1, TAB_COS], tab[i0 + 1, TAB_SIN])
         f2 = (tab[i2, TAB_G], tab[i2, TAB_COS], tab[i2, TAB_SIN])
         y, u, v, mv = _step(pr, harm, y, u, v, mv, tangent, hl, kp, n_per, f0, f1, f2)
-        if tangent and (k + 1) % renorm_every == 0:
+        kp = kp + 1 if kp + 1 < n_per else 0
+        renorm_now = renorm_phase == 0
+        renorm_phase = renorm_phase + 1 if renorm_phase + 1 < renorm_every else 0
+        rec_now = rec_phase == 0
+        rec_phase = rec_phase + 1 if rec_phase + 1 < rec_every else 0
+        if tangent and renorm_now:
             u, v, mv, l0, l1, l2 = _orthonormalise(wt, u, v, mv)
             log_growth[n_renorm, 0, lane] = l0
             log_growth[n_renorm, 1, lane] = l1
@@ -471,7 +480,7 @@ def _advance_lane(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth
         if want_range:
             lo = min(lo, y[4])
             hi = max(hi, y[4])
-        if want_rec and (k + 1) % rec_every == 0:
+        if want_rec and rec_now:
             for d in range(6):
                 rec[n_rec, d, lane] = y[d]
             n_rec += 1

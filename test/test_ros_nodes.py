@@ -13,6 +13,7 @@ import json
 import math
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -273,6 +274,55 @@ def test_viz_logs_the_live_streams_to_a_valid_rrd(twin, tmp_path):
         verify = subprocess.run([rerun, 'rrd', 'verify', str(rrd)], capture_output=True,
                                 text=True, timeout=120)
         assert verify.returncode == 0, verify.stdout + verify.stderr
+
+
+def _free_port():
+    with socket.socket() as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+
+
+def _listening(port):
+    """Return the local addresses (IPv4 dotted, IPv6 hex) that listen on TCP ``port``."""
+    found = []
+    for table in ('/proc/net/tcp', '/proc/net/tcp6'):
+        with open(table) as f:
+            for line in f.readlines()[1:]:
+                local, state = line.split()[1], line.split()[3]
+                addr, hex_port = local.split(':')
+                if state == '0A' and int(hex_port, 16) == port:     # 0A: LISTEN
+                    found.append(socket.inet_ntoa(bytes.fromhex(addr)[::-1])
+                                 if len(addr) == 8 else addr)
+    return found
+
+
+@pytest.mark.parametrize('how', [signal.SIGINT, signal.SIGKILL])
+def test_served_viewer_listens_on_localhost_only_and_stops_with_the_node(tmp_path, how):
+    web, grpc = _free_port(), _free_port()
+    args = ['-p', f'web_port:={web}', '-p', f'grpc_port:={grpc}']
+    with running('viz', args, str(tmp_path)) as proc:
+        wait_for(lambda: 'web viewer on' in open(proc.log_path).read() or proc.poll() is not None,
+                 60, 'the served viewer')
+        assert proc.poll() is None, open(proc.log_path).read()
+        assert _listening(grpc) == ['127.0.0.1'] and _listening(web) == ['127.0.0.1']
+        if how == signal.SIGINT:
+            assert stop(proc, signal.SIGINT) == 0
+        else:
+            proc.kill()
+            proc.wait()
+        wait_for(lambda: not _listening(grpc) and not _listening(web), 20,
+                 'the viewer child gone with the node')
+
+
+def test_served_viewer_on_a_port_in_use_exits_2_with_one_line(tmp_path):
+    with socket.socket() as busy:
+        busy.bind(('127.0.0.1', 0))
+        busy.listen()
+        args = ['-p', f'web_port:={_free_port()}', '-p', f'grpc_port:={busy.getsockname()[1]}']
+        with running('viz', args, str(tmp_path)) as proc:
+            assert proc.wait(60) == 2
+        log = open(proc.log_path).read()
+        assert 'cannot start: cannot serve the Rerun viewer' in log and 'Traceback' not in log, log
 
 
 def test_reset_service_starts_a_new_epoch(twin):

@@ -319,47 +319,100 @@ def log_sweep(parameter: str, values: Sequence[float], results: Sequence[PointRe
         finish(rec)
 
 
-def serve(application_id: str = 'gear_twin', open_browser: bool = False,
-          web_port: Optional[int] = None,
-          grpc_port: Optional[int] = None) -> tuple[rr.RecordingStream, str]:
-    """Return a stream served over gRPC with the web viewer (``rerun --serve-web`` style)."""
-    rec = new_stream(application_id)
-    uri = rec.serve_grpc(grpc_port=grpc_port, default_blueprint=blueprint())
-    rr.serve_web_viewer(web_port=web_port, open_browser=open_browser, connect_to=uri)
-    return rec, uri
+DEFAULT_BIND = '127.0.0.1'
+"""Where the served viewer listens unless told otherwise: this host only."""
+SERVE_TIMEOUT_S = 30.0
 
 
-def log_regime_map(omegas: ArrayLike, backlashes: ArrayLike, codes: ArrayLike,
-                   periods: ArrayLike, lle: ArrayLike, rrd_path: Union[str, os.PathLike],
-                   application_id: str = 'gear_twin_regime_map') -> None:
-    """
-    Export an (omega, backlash) regime map to an .rrd: one coloured point per grid point.
-
-    ``codes``, ``periods``, ``lle``: arrays (len(backlashes), len(omegas)); codes index
-    ``core.regime.REGIMES``, period 0 = none. Logged as ``regime_map/<regime>`` points at
-    (omega, -backlash) (2-D views draw y downwards: backlash reads upwards), labelled with the
-    period and lambda_1.
-    """
-    omegas, backlashes = np.asarray(omegas, float), np.asarray(backlashes, float)
-    codes, periods, lle = np.asarray(codes), np.asarray(periods), np.asarray(lle, float)
-    bp = rrb.Blueprint(rrb.Spatial2DView(origin='/regime_map',
-                                         name='regime map: omega (x) vs backlash (y)'),
-                       collapse_panels=True)
-    rec = new_stream(application_id, rrd_path, bp)
+def _die_with_parent():
+    """In the viewer child: get SIGTERM when the parent dies, even by SIGKILL (Linux)."""
+    import ctypes
+    import signal
     try:
-        om, bl = np.meshgrid(omegas, backlashes)
-        span = max(np.ptp(omegas) / max(len(omegas), 1), 1e-9)
-        for code, regime in enumerate(REGIMES):
-            sel = codes == code
-            if not sel.any():
-                continue
-            labels = [f'{regime}' + (f' P{int(p)}' if p else '') + f', lambda_1 {x:.3g}'
-                      for p, x in zip(periods[sel], lle[sel])]
-            rec.log(f'regime_map/{regime}', rr.Points2D(
-                np.column_stack([om[sel], -bl[sel]]), radii=0.4 * span,
-                colors=REGIME_COLORS[regime], labels=labels, show_labels=False), static=True)
-    finally:
-        finish(rec)
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, int(signal.SIGTERM))  # PDEATHSIG
+    except OSError:
+        pass
+
+
+def _cli_binary():
+    """Return the Rerun CLI binary shipped with rerun-sdk (``RERUN_CLI_PATH`` overrides it)."""
+    import rerun_cli
+    return os.environ.get('RERUN_CLI_PATH') or os.path.join(os.path.dirname(rerun_cli.__file__),
+                                                            'rerun')
+
+
+class ServedViewer:
+    """
+    The Rerun CLI's web viewer and gRPC proxy (``rerun --serve-web --bind``), a child process.
+
+    The SDK's own ``serve_grpc`` / ``serve_web_viewer`` (rerun-sdk 0.41) have no bind address
+    and listen on every interface; the CLI that ships with the SDK takes ``--bind``, so the
+    viewer runs as its child and the node's stream connects to it. ``bind`` '127.0.0.1' (the
+    default) serves this host only; '0.0.0.0' or '::' every interface. The child runs in its own
+    session (a terminal's Ctrl-C reaches the node, which flushes and then stops the child) and
+    dies with its parent. Raises OSError when the viewer does not come up (e.g. a port in
+    use).
+    """
+
+    def __init__(self, web_port: int = 9090, grpc_port: int = 9876, bind: str = DEFAULT_BIND,
+                 timeout_s: float = SERVE_TIMEOUT_S) -> None:
+        import socket
+        import subprocess
+        import time
+        self.bind, self.web_port, self.grpc_port = bind, int(web_port), int(grpc_port)
+        host = '127.0.0.1' if bind in ('0.0.0.0', '::', '') else bind
+        for port in (self.web_port, self.grpc_port):     # else the check below would connect
+            with socket.socket() as probe:              # to whoever holds the port
+                try:
+                    probe.bind((host, port))
+                except OSError as exc:
+                    raise OSError(f'cannot serve the Rerun viewer on {host}:{port}: '
+                                  f'{exc.strerror}') from None
+        self.process = subprocess.Popen(
+            [_cli_binary(), '--serve-web', '--bind', bind, '--port',
+             str(self.grpc_port), '--web-viewer-port', str(self.web_port)],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            start_new_session=True, preexec_fn=_die_with_parent)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            if self.process.poll() is not None:
+                raise OSError(f'the Rerun viewer exited with code {self.process.returncode} '
+                              f'(ports {self.web_port} / {self.grpc_port} in use?)')
+            try:
+                with socket.create_connection((host, self.grpc_port), timeout=0.5):
+                    break
+            except OSError:
+                if time.monotonic() > deadline:
+                    self.close()
+                    raise OSError(f'the Rerun viewer did not listen on {host}:'
+                                  f'{self.grpc_port} within {timeout_s:g} s') from None
+                time.sleep(0.1)
+        self.uri = f'rerun+http://{host}:{self.grpc_port}/proxy'
+        self.url = f'http://{host}:{self.web_port}'
+
+    def close(self) -> None:
+        """Stop the viewer (SIGTERM, then SIGKILL after 5 s)."""
+        import subprocess
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(5)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+
+
+def serve(application_id: str = 'gear_twin', web_port: int = 9090, grpc_port: int = 9876,
+          bind: str = DEFAULT_BIND) -> tuple[rr.RecordingStream, ServedViewer]:
+    """Return a stream connected to a ``ServedViewer`` (web viewer + gRPC on ``bind``) and it."""
+    viewer = ServedViewer(web_port, grpc_port, bind)
+    try:
+        rec = new_stream(application_id)
+        rec.connect_grpc(viewer.uri, default_blueprint=blueprint())
+    except Exception:
+        viewer.close()
+        raise
+    return rec, viewer
 
 
 def log_map_images(omegas: ArrayLike, backlashes: ArrayLike,

@@ -3,10 +3,12 @@
 
 Parameters: ``rrd`` (path: save an .rrd, closed cleanly on SIGINT / SIGTERM; '' = serve the web
 viewer over gRPC, headless-friendly: open the printed address in a browser), ``web_port``
-(9090), ``grpc_port`` (9876), ``spectrum_periods`` (forcing periods per spectrum, 64).
+(9090), ``grpc_port`` (9876), ``bind`` (where the served viewer listens: '127.0.0.1', this host
+only, by default; '0.0.0.0' for every interface), ``spectrum_periods`` (forcing periods per
+spectrum, 64).
 
-The served viewer listens on every interface: the Rerun SDK (0.41) has no bind address, so a
-warning says so; on a shared network write an ``rrd`` instead.
+The served viewer is the Rerun CLI's (``rerun_log.ServedViewer``), a child process that stops
+with the node: the SDK's own server has no bind address.
 """
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -32,19 +34,21 @@ class GearViz(Node):
                                                    read_only=True))
         self.declare_parameter('grpc_port', 9876, d('gRPC port of the served stream',
                                                     integer_range=(1, 65535), read_only=True))
+        self.declare_parameter('bind', rerun_log.DEFAULT_BIND, d(
+            "address the served viewer listens on ('0.0.0.0': every interface)",
+            read_only=True))
         self.declare_parameter('spectrum_periods', 64, d(
             'forcing periods of z5 per spectrum', integer_range=(4, 100000), read_only=True))
         g = lambda name: self.get_parameter(name).value   # noqa: E731
+        self._viewer = None
         if g('rrd'):
             self._rec = rerun_log.new_stream('gear_twin', g('rrd'), rerun_log.blueprint())
             self.get_logger().info(f"logging to {g('rrd')}")
         else:
-            self._rec, uri = rerun_log.serve(web_port=g('web_port'), grpc_port=g('grpc_port'))
-            self.get_logger().info(f"web viewer on http://localhost:{g('web_port')} "
-                                   f'(stream {uri})')
-            self.get_logger().warning(
-                f"ports {g('web_port')} and {g('grpc_port')} listen on every interface (the "
-                'Rerun SDK has no bind address): reachable from other hosts')
+            self._rec, self._viewer = rerun_log.serve(web_port=g('web_port'),
+                                                      grpc_port=g('grpc_port'), bind=g('bind'))
+            self.get_logger().info(f'web viewer on {self._viewer.url} (stream '
+                                   f'{self._viewer.uri}, listening on {g("bind")})')
         self._logger = rerun_log.TwinLogger(self._rec, g('spectrum_periods'))
         self._reject = common.RateLimitedLog(self.get_logger())
         for topic in BATCH_TOPICS:
@@ -66,6 +70,8 @@ class GearViz(Node):
 
     def destroy_node(self):
         rerun_log.finish(self._rec)
+        if self._viewer is not None:
+            self._viewer.close()
         super().destroy_node()
 
 

@@ -159,6 +159,9 @@ def _reproduce_parser(sub):
                      help=f'parameter preset ({", ".join(PRESET_NAMES)})')
     rep.add_argument('--map-points', type=int, nargs=2, default=(46, 41),
                      metavar=('N_OMEGA', 'N_B'))
+    rep.add_argument('--map-ics', type=int, default=1, metavar='N',
+                     help='seeded starts per map cell (every attractor found, coexistence '
+                          'marked; see `gear-twin map --ics`)')
     _add_distributed_options(rep, default_local=True)
 
 
@@ -407,8 +410,10 @@ def run_reproduce(args):
     from .offline.reproduce import run
     if min(args.map_points) < 2:
         raise ValueError('--map-points must be >= 2 in both directions')
+    if args.map_ics < 1:
+        raise ValueError('--map-ics must be >= 1')
     preset(args.preset)
-    text = run(args.out, args.preset, map_points=tuple(args.map_points),
+    text = run(args.out, args.preset, map_points=tuple(args.map_points), map_ics=args.map_ics,
                scheduler=args.scheduler, workers=args.workers,
                log=lambda m: print(m, file=sys.stderr, flush=True))
     print(text)

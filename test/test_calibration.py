@@ -84,13 +84,13 @@ def test_calibration_run_on_a_local_cluster_is_resumable(tmp_path):
 
 def test_regime_map_on_a_local_cluster_matches_in_process(tmp_path):
     omegas, backlashes = np.array([2.3, 2.7, 3.0]), np.array([0.5, 1.0])
-    codes, periods, lle = regime_map.compute(preset(), omegas, backlashes, TINY, workers=1,
-                                             chunk=2)
-    assert codes.shape == periods.shape == lle.shape == (2, 3)
+    rmap = regime_map.compute_map(preset(), omegas, backlashes, TINY, workers=1, chunk=2)
+    assert rmap.codes.shape == rmap.periods.shape == rmap.lle.shape == (2, 3)
     direct = analyse_points([preset().with_changes(omega=w, backlash=b)
                              for b in backlashes for w in omegas], TINY)
-    assert np.allclose(lle.ravel(), [r.lle for r in direct])
-    regime_map.figure(omegas, backlashes, codes, periods, str(tmp_path / 'map.png'), STUDIES)
+    assert np.allclose(rmap.lle.ravel(), [r.lle for r in direct])
+    regime_map.figure(omegas, backlashes, rmap.codes, rmap.periods, str(tmp_path / 'map.png'),
+                      STUDIES)
     assert (tmp_path / 'map.png').stat().st_size > 5000
 
 

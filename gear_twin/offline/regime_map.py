@@ -198,14 +198,6 @@ def compute_map(base, omegas, backlashes, settings, scheduler=None, workers=None
         timing=timing)
 
 
-def compute(base, omegas, backlashes, settings, scheduler=None, workers=None, chunk=64,
-            progress=None, ics=1, seed=0):
-    """Return (regime_code, period, lle) of the dominant attractors (``compute_map``)."""
-    m = compute_map(base, omegas, backlashes, settings, scheduler, workers, chunk, progress,
-                    ics, seed)
-    return m.codes, m.periods, m.lle
-
-
 def categories(codes, periods):
     """Return the figure category of each cell: index in CATEGORY_NAMES (-1: no regime)."""
     codes, periods = np.asarray(codes), np.asarray(periods)
@@ -310,15 +302,6 @@ def figure(omegas, backlashes, codes, periods, path, studies=(), contact_class=N
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def write(out, omegas, backlashes, codes, periods, lle, studies=()):
-    """Write ``regime_map.npz``, ``.png`` (with the ``studies``' lines) and ``.rrd`` to ``out``."""
-    from ..io.rerun_log import log_regime_map
-    np.savez_compressed(os.path.join(out, 'regime_map.npz'), omega=omegas, backlash=backlashes,
-                        regime=codes, period=periods, lle=lle)
-    figure(omegas, backlashes, codes, periods, os.path.join(out, 'regime_map.png'), studies)
-    log_regime_map(omegas, backlashes, codes, periods, lle, os.path.join(out, 'regime_map.rrd'))
 
 
 def _label(code, period):

@@ -2,7 +2,8 @@
 ``gear-twin reproduce``: the source's whole study with a preset, side by side with the published.
 
 Writes into one folder: both sweep figures (bifurcation diagram above the LLE spectrum) for the
-fresh, up and down branches, the eight sample-point figures, the 2-D regime map (PNG and .rrd),
+fresh, up and down branches, the eight sample-point figures, the 2-D regime map with its contact
+regimes and coexisting attractors (``regime_map.write_map``: PNG, CSV, NPZ, JSON and .rrd),
 the sweep data (NPZ) and ``reproduction.md``: for every sample point and every published
 boundary, published vs gear_twin. The comparison branch is "fresh" (every point from the static
 equilibrium, as the calibration); the continuation branches are listed beside it because the
@@ -28,9 +29,14 @@ def _fmt(value):
     return '-' if value is None else f'{value:.5g}'
 
 
-def run(out, preset_name='seed', settings=StudySettings(), map_points=(46, 41),
+def run(out, preset_name='seed', settings=StudySettings(), map_points=(46, 41), map_ics=1,
         scheduler=None, workers=None, log=print):
-    """Run the study into folder ``out``; return the text of reproduction.md."""
+    """
+    Run the study into folder ``out``; return the text of reproduction.md.
+
+    ``map_points`` (omega, backlash) and ``map_ics`` starts per cell: the regime map's grid
+    (``regime_map.compute_map``, with every attractor found and the contact regimes).
+    """
     os.makedirs(out, exist_ok=True)
     t0 = time.perf_counter()
     base = preset(preset_name)
@@ -73,9 +79,9 @@ def run(out, preset_name='seed', settings=StudySettings(), map_points=(46, 41),
     log(f'regime map {map_points[0]} x {map_points[1]} ...')
     omegas = np.linspace(2.2, 3.1, map_points[0])
     backlashes = np.geomspace(0.04, 1.2, map_points[1])
-    codes, periods, lle = regime_map.compute(base, omegas, backlashes, settings, scheduler,
-                                             workers)
-    regime_map.write(out, omegas, backlashes, codes, periods, lle, STUDIES)
+    rmap = regime_map.compute_map(base, omegas, backlashes, settings, scheduler, workers,
+                                  ics=map_ics)
+    log(regime_map.format_timing(regime_map.write_map(out, rmap, STUDIES)))
     matched = sum(row[-1] for row in sample_rows)
     lines += ['## Sample points', '',
               f'Agreement {matched:g} of {len(sample_rows)} (1 per same label, 0.5 for chaos vs '

@@ -5,6 +5,8 @@ Inputs are nondimensional samples; frequencies are returned as multiples of the 
 omega (0.5 and 0.25 mark period doubling). None of this knows about the gear model.
 """
 
+import math
+
 import numba as nb
 import numpy as np
 from scipy import signal
@@ -98,7 +100,12 @@ def detect_periods(sections, scales, rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PE
     return out
 
 
-def laminar_mask(section, scale, rtol=2e-2, max_period=8):
+LAMINAR_RTOL = 2e-2
+LAMINAR_MAX_PERIOD = 8
+"""``laminar_mask``'s defaults: the loose tolerance (fraction of the scale) and longest period."""
+
+
+def laminar_mask(section, scale, rtol=LAMINAR_RTOL, max_period=LAMINAR_MAX_PERIOD):
     """
     Return per sample whether the orbit nearly repeats itself with some period <= max_period.
 
@@ -125,6 +132,40 @@ def _laminar(x, tol, max_period):
                 mask[j] = True
                 break
     return mask
+
+
+@nb.njit(cache=True)
+def section_summary(x, period_tol, max_period, laminar_tol, laminar_max_period):
+    """
+    Return (period or 0, laminar fraction, mean laminar run) of a section (n, d), compiled.
+
+    ``detect_period`` (0 for none; also for non-finite samples), then the fraction of
+    ``laminar_mask`` and the mean of its ``run_lengths`` (0 without runs), in one call: the
+    monitor classifies hundreds of windows per second. Same tests, same numbers.
+    """
+    period = 0
+    finite = True
+    for j in range(x.shape[0]):
+        for d in range(x.shape[1]):
+            if not math.isfinite(x[j, d]):
+                finite = False
+    if finite:
+        period = _first_period(x, period_tol, max_period)
+    mask = _laminar(x, laminar_tol, laminar_max_period)
+    n = mask.shape[0]
+    laminar, runs, total = 0, 0, 0
+    inside = False
+    for j in range(n):
+        if mask[j]:
+            laminar += 1
+            total += 1
+            if not inside:
+                runs += 1
+                inside = True
+        else:
+            inside = False
+    fraction = laminar / n if n else 0.0
+    return period, fraction, (total / runs if runs else 0.0)
 
 
 def run_lengths(mask):

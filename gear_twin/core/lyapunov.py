@@ -174,17 +174,18 @@ def block_exponents(log_growth, interval, block_len):
     g = np.ascontiguousarray(log_growth, dtype=float)
     if g.ndim == 1:
         g = g[:, None]
-    exps, stderr = _block_statistics(g, float(interval), int(block_len), MIN_BLOCKS)
+    exps, stderr = block_statistics(g, float(interval), int(block_len), MIN_BLOCKS)
     return BlockEstimate(exps, stderr, g.shape[0] // int(block_len))
 
 
 @nb.njit(cache=True)
-def _block_statistics(g, interval, block_len, min_blocks):
+def block_statistics(g, interval, block_len, min_blocks):
     """
-    Return (exponents, standard errors) of ``block_exponents``, compiled.
+    Return (exponents, standard errors) of ``block_exponents`` from (n, m) growths, compiled.
 
-    The monitor calls it for every window (hundreds per second per twin); every sum runs in
-    sample order, so a window's numbers do not depend on what else is computed with it.
+    ``interval``, ``block_len`` as there, ``min_blocks`` the fewest blocks for an error (else
+    NaN). The monitor calls it for every window (hundreds per second per twin); every sum runs
+    in sample order, so a window's numbers do not depend on what else is computed with it.
     """
     n, m = g.shape
     exps = np.full(m, np.nan)

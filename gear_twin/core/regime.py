@@ -37,7 +37,10 @@ the exponent, confidence drops.
 from dataclasses import dataclass
 import math
 
-from .analysis import detect_period, laminar_mask, run_lengths, zero_one_test
+import numpy as np
+
+from .analysis import (LAMINAR_MAX_PERIOD, LAMINAR_RTOL, section_summary,
+                       zero_one_test)
 
 REGIMES = ('periodic', 'quasi-periodic', 'chaotic', 'intermittent')
 REGIME_COLORS = {'periodic': (60, 170, 80), 'quasi-periodic': (230, 170, 40),
@@ -173,9 +176,12 @@ def indicators_from_section(section_z5z6, scale, lle, lle2, period_rtol, max_per
 
     Reference: as ``classify`` and the ``analysis`` functions it calls.
     """
-    period = detect_period(section_z5z6, scale, period_rtol, max_period)
-    mask = laminar_mask(section_z5z6, scale)
-    runs = run_lengths(mask)
+    x = np.ascontiguousarray(section_z5z6, dtype=float)
+    unit = max(scale, 1e-12)                # as detect_period and laminar_mask read it
+    period, fraction, mean_run = section_summary(
+        x, period_rtol * unit if math.isfinite(scale) else float('nan'), int(max_period),
+        LAMINAR_RTOL * unit, LAMINAR_MAX_PERIOD)
+    period = int(period) or None
     if period is not None:
         k = 0.0
     elif section_z5z6.shape[0] >= ZERO_ONE_MIN_SAMPLES:
@@ -183,7 +189,6 @@ def indicators_from_section(section_z5z6, scale, lle, lle2, period_rtol, max_per
     else:
         k = float('nan')
     return Indicators(period=period, lle=float(lle), lle2=float(lle2), zero_one=k,
-                      laminar_fraction=float(mask.mean()) if mask.size else 0.0,
-                      mean_laminar_run=float(runs.mean()) if runs.size else 0.0,
+                      laminar_fraction=float(fraction), mean_laminar_run=float(mean_run),
                       lle_stderr=float(lle_stderr), lle2_stderr=float(lle2_stderr),
                       zero_floor=float(floor))

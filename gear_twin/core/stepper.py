@@ -212,8 +212,11 @@ class GearStepper:
         new = GearStepper.__new__(GearStepper)
         new.steps_per_period = self.steps_per_period
         new.lane_params, new.n_lanes = [self.lane_params[i] for i in lanes], len(lanes)
-        new._tab_harmonics = None
-        new._refresh()
+        new._tab_harmonics = [self._tab_harmonics[i] for i in lanes]
+        new.P = np.ascontiguousarray(self.P[:, lanes])      # the lanes' own packed parameters
+        new.h = self.h[lanes].copy()                         # and tables: no recomputation
+        new.tabs = np.ascontiguousarray(self.tabs[lanes])
+        new.harms = np.ascontiguousarray(self.harms[lanes])
         new.Z = np.ascontiguousarray(self.Z[:, lanes])
         new.Q = np.ascontiguousarray(self.Q[:, :, lanes])
         new.peak_memory = np.ascontiguousarray(self.peak_memory[:, lanes])
@@ -233,8 +236,15 @@ class GearStepper:
         new = self.subset(range(self.n_lanes))
         new.lane_params = self.lane_params + other.lane_params
         new.n_lanes = len(new.lane_params)
-        new._tab_harmonics = None
-        new._refresh()
+        if self.harms.shape[2] == other.harms.shape[2]:     # the same table layout: join them
+            new._tab_harmonics = self._tab_harmonics + other._tab_harmonics
+            new.P = np.ascontiguousarray(np.concatenate([self.P, other.P], axis=1))
+            new.h = np.concatenate([self.h, other.h])
+            new.tabs = np.ascontiguousarray(np.concatenate([self.tabs, other.tabs]))
+            new.harms = np.ascontiguousarray(np.concatenate([self.harms, other.harms]))
+        else:
+            new._tab_harmonics = None
+            new._refresh()
         new.Z = np.ascontiguousarray(np.concatenate([self.Z, other.Z], axis=1))
         m = max(self.Q.shape[0], other.Q.shape[0])
         qs = [q if q.shape[0] == m else np.zeros((m, 6, q.shape[2])) for q in (self.Q, other.Q)]

@@ -30,10 +30,11 @@ vectors go through STREAM_TANGENT_TRANSIENT periods once, after each restart of 
 from dataclasses import dataclass, field
 import math
 
+import numba as nb
 import numpy as np
 
 from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD
-from .lyapunov import block_exponents, rosenstein_lle
+from .lyapunov import MIN_BLOCKS, block_statistics, rosenstein_lle
 from . import streams
 from .regime import classify, indicators_from_section, zero_floor
 from .stepper import GearStepper
@@ -73,18 +74,39 @@ def exponents_from_growth(growth, durations, predicted, received):
     ``growth`` (n, 3), ``durations`` (n,) each period's length, ``predicted`` and ``received``
     (n, 6) the one-period predictions and the samples they predict.
     """
-    growth = np.asarray(growth, dtype=float)
-    ok = np.all(np.isfinite(growth), axis=1)
-    total = float(np.sum(np.asarray(durations)[ok]))
-    if not ok.any() or total <= 0:
-        lle = lle2 = lle_mesh = err1 = err2 = float('nan')
-    else:
-        lle, lle2, lle_mesh = growth[ok].sum(axis=0) / total
-        est = block_exponents(growth[ok], total / ok.sum(), WINDOW_BLOCK_PERIODS)
-        err1, err2 = float(est.stderr[0]), float(est.stderr[1])
+    growth = np.ascontiguousarray(growth, dtype=float)
+    lle, lle2, lle_mesh, err1, err2 = _growth_exponents(
+        growth, np.ascontiguousarray(durations, dtype=float), WINDOW_BLOCK_PERIODS, MIN_BLOCKS)
     residual = np.max(np.abs(np.asarray(predicted) - np.asarray(received)), axis=1)
     return WindowExponents(float(lle), float(lle2), float(lle_mesh), growth,
-                           np.asarray(predicted), residual, err1, err2)
+                           np.asarray(predicted), residual, float(err1), float(err2))
+
+
+@nb.njit(cache=True)
+def _growth_exponents(growth, durations, block_len, min_blocks):
+    """
+    Return (lle, lle2, lle_mesh, lle_stderr, lle2_stderr) of ``exponents_from_growth``, compiled.
+
+    Rows with a non-finite growth are left out; the rest are summed in order and go to
+    ``lyapunov.block_exponents``' statistics with their mean duration as the interval.
+    """
+    n = growth.shape[0]
+    kept = np.empty((n, 3))
+    m, total = 0, 0.0
+    for i in range(n):
+        if np.isfinite(growth[i, 0]) and np.isfinite(growth[i, 1]) and np.isfinite(growth[i, 2]):
+            kept[m] = growth[i]
+            total += durations[i]
+            m += 1
+    nan = np.nan
+    if m == 0 or not total > 0:
+        return nan, nan, nan, nan, nan
+    sums = np.zeros(3)
+    for i in range(m):
+        for c in range(3):
+            sums[c] += kept[i, c]
+    _, err = block_statistics(kept[:m], total / m, block_len, min_blocks)
+    return sums[0] / total, sums[1] / total, sums[2] / total, err[0], err[1]
 
 
 def window_exponents(params, steps_per_period, section, first_cycle, stepper=None):

@@ -9,7 +9,8 @@ utime + stime, all threads) per wall second, each sim's real-time factor (its /d
 ``t`` and the monitor's last window end ``t_end``) at the start and the end of the interval. A
 fleet keeps up when every sim's mean real-time factor is >= 0.99 and no lag grew by more than
 half a second of stream (the 1 Hz statuses and 10 Hz batches make the lag itself jitter by
-about one batch, ~440 periods).
+about one batch, ~440 periods). The recording is then read back: every twin's /gear/state
+rows must follow each other without a gap in the cycle (a lost batch would show as one).
 ``--profile`` runs the first twin's monitor under cProfile and prints where its time goes.
 
 Usage: ``python bench/bench_fleet.py [--sizes 1 2 4 8] [--seconds 60] [--profile]``. Prints a
@@ -25,6 +26,8 @@ import subprocess
 import sys
 import tempfile
 import time
+
+import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
@@ -81,11 +84,35 @@ def lags(probe, n):
     return out
 
 
+def recording_gaps(path, n):
+    """
+    Return {twin: (state batches, samples, gaps)} of the fleet's recording.
+
+    A gap is a cycle step other than 1 / samples_per_period between two consecutive recorded
+    /gear_i/gear/state rows: a batch the recorder lost (or received out of order).
+    """
+    from gear_twin.core import streams
+    from gear_twin.io.bag import LogReader, decode_batch
+    topics = {f'/gear_{i}/{streams.STATE_TOPIC}': i for i in range(1, n + 1)}
+    last, out = {}, {i: [0, 0, 0] for i in topics.values()}
+    step = 1.0 / SIM['samples_per_period']
+    for msg in LogReader(path, topics=set(topics)):
+        channels, rows = decode_batch(msg)
+        cycles = streams.STATE.take(channels, rows)[:, streams.STATE['cycle']]
+        i = topics[msg.topic]
+        joined = np.concatenate([last.get(i, cycles[:0]), cycles])
+        out[i][0] += 1
+        out[i][1] += cycles.size
+        out[i][2] += int(np.sum(np.abs(np.diff(joined) - step) > 1e-6))
+        last[i] = cycles[-1:]
+    return {i: tuple(v) for i, v in out.items()}
+
+
 def run_fleet(n, seconds, settle_s, profile_dir=None):
     env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''))
-    specs = compose(n, sim_parameters=SIM, record_arguments=(
-        '--output', os.path.join(tempfile.mkdtemp(prefix='bench_fleet_'), 'fleet.mcap')))
+    recording = os.path.join(tempfile.mkdtemp(prefix='bench_fleet_'), 'fleet.mcap')
+    specs = compose(n, sim_parameters=SIM, record_arguments=('--output', recording))
     probe = TwinProbe(DOMAIN_ID, 'bench_fleet_probe')
     procs = []
     try:
@@ -125,9 +152,12 @@ def run_fleet(n, seconds, settle_s, profile_dir=None):
     for (spec, _), a, b in zip(procs, cpu0, cpu1):
         by_kind.setdefault(spec.executable, []).append((b - a) / wall)
     growth = [lag1[i] - lag0[i] for i in lag0]
+    gaps = recording_gaps(recording, n)
     return {'n': n, 'cpu': by_kind, 'rtf_min': min(rtfs),
             'rtf_mean': sum(rtfs) / len(rtfs), 'lag_growth_max': max(growth),
-            'lag_end_max': max(lag1.values())}
+            'lag_end_max': max(lag1.values()),
+            'recorded_batches': sum(g[0] for g in gaps.values()),
+            'recorded_gaps': sum(g[2] for g in gaps.values())}
 
 
 def main():
@@ -139,7 +169,8 @@ def main():
     args = ap.parse_args()
     print(f'machine: {os.cpu_count()} CPUs; sim {SIM}; monitor defaults (window 64, hop 16)')
     print('  N  sim %/twin  monitor %/twin  recorder %  total %  rtf min  rtf mean  '
-          'lag growth (periods)  keeps up   (rtf: per-sim means over the interval)')
+          'lag growth (periods)  keeps up  recorded state batches (gaps)   (rtf: per-sim '
+          'means over the interval)')
     rows = []
     for n in args.sizes:
         r = run_fleet(n, args.seconds, args.settle)
@@ -150,7 +181,8 @@ def main():
         ok = r['rtf_min'] >= 0.99 and r['lag_growth_max'] <= 0.5 * MESH_HZ
         rows.append((n, (total - rec) / n))
         print(f'{n:3d}  {sim:10.1f}  {mon:14.1f}  {rec:10.1f}  {total:7.1f}  {r["rtf_min"]:7.3f}'
-              f'  {r["rtf_mean"]:8.3f}  {r["lag_growth_max"]:20.1f}  {"yes" if ok else "no"}',
+              f'  {r["rtf_mean"]:8.3f}  {r["lag_growth_max"]:20.1f}  {"yes" if ok else "no ":>8}'
+              f'  {r["recorded_batches"]:>22d} ({r["recorded_gaps"]})',
               flush=True)
     if args.profile:         # a separate run: the profiler slows the monitor down
         profile_dir = tempfile.mkdtemp(prefix='bench_fleet_prof_')

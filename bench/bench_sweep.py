@@ -1,12 +1,13 @@
 """
 The 901-point omega sweep with lambda_1 and its standard error, at the default settings.
 
-Run: ./run python bench/bench_sweep.py [--points 901]
+Run: ./run python bench/bench_sweep.py [--points 901] [--repeat 3]
 Default settings: 64 steps per period with located kinks (item 1's accuracy), each point
 settling on its own (settle test every 100 periods, at most 3000), a 100-period tangent
 transient, 200 recorded periods with block standard errors. Times the whole analysis (stepping,
 tangent system, settling, Poincare, classification) with all of numba's threads and with one,
-side by side, after a warm-up call (compilation excluded); the old fixed schedule (1000 + 200
+side by side, after a warm-up call (compilation excluded), the best of ``--repeat`` interleaved
+runs of each; the old fixed schedule (1000 + 200
 periods at 256 steps) is timed too for the ratio. Goal: <= 2 s wall on the 2-core machine.
 """
 
@@ -29,6 +30,7 @@ def timed(values, settings):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument('--points', type=int, default=901)
+    ap.add_argument('--repeat', type=int, default=3, help='runs of each configuration (best)')
     args = ap.parse_args()
     values = np.linspace(2.2, 3.1, args.points)
     settings = StudySettings()
@@ -37,11 +39,14 @@ def main():
                         steps_per_period=256)
     sweep(preset(), 'omega', values[:4], StudySettings(transient_periods=1, record_periods=20))
     threads = numba.get_num_threads()
-    wall_n, res = timed(values, settings)
-    wall_old, _ = timed(values, old)
-    numba.set_num_threads(1)
-    wall_1, _ = timed(values, settings)
-    numba.set_num_threads(threads)
+    wall_n = wall_old = wall_1 = np.inf
+    for _ in range(args.repeat):        # interleaved, best of each: the VM's neighbours vary
+        t, res = timed(values, settings)
+        wall_n = min(wall_n, t)
+        wall_old = min(wall_old, timed(values, old)[0])
+        numba.set_num_threads(1)
+        wall_1 = min(wall_1, timed(values, settings)[0])
+        numba.set_num_threads(threads)
     lane_periods = sum(r.settle_periods + settings.tangent_transient_periods
                        + r.exponent_periods for r in res)
     print(f'{args.points} points, {lane_periods / args.points:.0f} periods per point on average '

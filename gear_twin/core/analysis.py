@@ -288,8 +288,13 @@ def _min_median_gap(x, m):
     gaps = np.empty(length)
     best = np.inf
     for n in range(1, m + 1):
-        for j in range(length):
-            gaps[j] = _shift_gap(x, n, j, 1)
+        for j in range(length):                 # _shift_gap(x, n, j, 1), written out: the
+            gap = 0.0                           # call per sample cost 3x the whole test
+            for d in range(x.shape[1]):
+                v = abs(x[j + n, d] - x[j, d])
+                if not v <= gap:
+                    gap = v if v == v else np.inf
+            gaps[j] = gap
         best = min(best, np.median(gaps))
     return best
 

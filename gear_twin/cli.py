@@ -138,6 +138,10 @@ def _calibrate_parser(sub):
     cal.add_argument('--rescore', type=int, default=0, metavar='K',
                      help='re-run the best K of each hypothesis with the full 1000 + 200 '
                           'periods into RESULTS with suffix .rescored.jsonl')
+    cal.add_argument('--robust-top', type=int, default=0, metavar='K',
+                     help='two stages: after the (single-branch) search, score the best K of '
+                          'each hypothesis robustly (--nudges ...) into RESULTS with suffix '
+                          '.robust.jsonl and rank those')
     cal.add_argument('--robust', action='store_true',
                      help='robust score: nudged copies x branches (fresh, seeded starts, up, '
                           'down), ranked by mean - 2 standard errors with tiers of ties')
@@ -366,6 +370,9 @@ def run_map(args):
 def run_calibrate(args):
     from .core.calibration import Robustness, search_space
     from .offline import campaign
+    if args.robust_top and (args.robust or args.rescore):
+        raise ValueError('--robust-top is the second stage of a single-branch search: '
+                         'give it without --robust and --rescore')
     robust = Robustness(args.nudges, args.nudge_size, args.initial_conditions) \
         if args.robust else None
     os.makedirs(os.path.dirname(os.path.abspath(args.results)), exist_ok=True)
@@ -384,6 +391,13 @@ def run_calibrate(args):
         records, path = campaign.rescore(records, args.hypothesis, args.rescore, args.results,
                                          args.scheduler, args.workers, robust)
         print(f'rescored with the full settings: {path}')
+    if args.robust_top:
+        from .core.calibration import SEARCH_SETTINGS
+        records, path = campaign.rescore(
+            records, args.hypothesis, args.robust_top, args.results, args.scheduler,
+            args.workers, Robustness(args.nudges, args.nudge_size, args.initial_conditions),
+            settings=SEARCH_SETTINGS, suffix='.robust')
+        print(f'the best {args.robust_top} per hypothesis scored robustly: {path}')
     ranking = {h: campaign.ranking(records, h)[:args.top] for h in args.hypothesis}
     if args.json:
         keys = ('key', 'score', 'score_stderr', 'score_q25', 'score_q75', 'tier', 'tier_size',
@@ -392,7 +406,8 @@ def run_calibrate(args):
                           for h, rs in ranking.items()}))
         return 0
     rejected = sum(1 for r in records if r.get('rejected'))
-    print(f'{len(records)} candidates in {args.results} ({rejected} rejected as implausible)')
+    shown = path if args.rescore or args.robust_top else args.results
+    print(f'{len(records)} candidates in {shown} ({rejected} rejected as implausible)')
     for h, rs in ranking.items():
         print(f'hypothesis {h}: best {len(rs)}')
         for r in rs:
@@ -403,6 +418,13 @@ def run_calibrate(args):
             else:
                 print(f"  {r['score']:.3f}  samples {r['s_samples']:.2f}  grid "
                       f"{r['s_grid']:.2f}  boundaries {r['boundary_distance']:.2f}  {r['key']}")
+    overall = campaign.ranking([r for r in records if 'score_stderr' in r])
+    if overall:
+        from .core.calibration import robust_winner
+        first = [r['key'] for r in overall if r['tier'] == 1]
+        winner = robust_winner(overall)
+        print(f"all hypotheses, robust: tier 1 holds {len(first)} ({', '.join(first)}); "
+              + (f"robust winner {winner['key']}" if winner else 'no robust winner'))
     return 0
 
 

@@ -204,3 +204,18 @@ def test_verdict_markdown_lists_each_hypothesis_beside_the_published(small_grid)
     assert campaign.published_sequence(calibration.STUDIES[0]).startswith('P1 2.2-2.35 | chaos')
     assert campaign.sequence([1.0, 2.0, 3.0], ['period-2', 'period-2', 'chaos']) == \
         'P2 1-2 | chaos 3'
+
+
+def test_calibrate_robust_top_scores_the_screens_best_robustly(small_grid, tmp_path, capsys):
+    from gear_twin.cli import main
+    results = str(tmp_path / 'screen.jsonl')
+    args = ['calibrate', '--hypothesis', 'as-printed', '--space', 'grid', '--limit', '3',
+            '--results', results, '--workers', '1', '--chunk', '3', '--no-progress']
+    assert main(args + ['--robust-top', '1', '--nudges', '2', '--initial-conditions', '1']) == 0
+    screen = campaign.load(results)
+    robust = campaign.load(str(tmp_path / 'screen.robust.jsonl'))
+    assert len(screen) == 3 and len(robust) == 1
+    best = campaign.ranking(screen, 'as-printed')[0]
+    assert robust[0]['candidate'] == best['candidate'] and 'score_stderr' in robust[0]
+    assert 'no robust winner' not in capsys.readouterr().out      # one candidate: it wins
+    assert main(args + ['--robust-top', '1', '--robust']) == 2      # one stage or the other

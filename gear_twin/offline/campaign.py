@@ -111,17 +111,18 @@ def candidate_of(record):
 
 
 def rescore(records, hypotheses, best, path, scheduler=None, workers=None, robustness=None,
-            settings=None):
+            settings=None, suffix='.rescored'):
     """
-    Re-run the ``best`` candidates of each hypothesis with longer settings.
+    Re-run the ``best`` candidates of each hypothesis with other settings or robustly.
 
-    ``settings``: default the full ``StudySettings``; robustly when ``robustness`` is given.
+    ``settings``: default the full ``StudySettings``; robustly when ``robustness`` is given
+    (the second stage of a campaign: a single-branch screen picks, the robust score ranks).
 
-    The records go to ``<path>.rescored.jsonl`` (resumed like ``run``); return (records, file).
+    The records go to ``<path><suffix>.jsonl`` (resumed like ``run``); return (records, file).
     """
     from ..core.study import StudySettings
     candidates = [candidate_of(r) for h in hypotheses for r in ranking(records, h)[:best]]
-    out = path.replace('.jsonl', '') + '.rescored.jsonl'
+    out = path.replace('.jsonl', '') + suffix + '.jsonl'
     return run([], out, scheduler, workers, 1, settings=settings or StudySettings(),
                candidates=candidates, robustness=robustness), out
 

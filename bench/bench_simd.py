@@ -59,7 +59,7 @@ def _soa_advance(Z, P, h, tab, k0, n_steps):
     n_per = two_n // 2
     for blk in nb.prange((L + BLOCK - 1) // BLOCK):
         lo, hi = blk * BLOCK, min(L, (blk + 1) * BLOCK)
-        k1, k2 = np.empty((6, L)), np.empty((6, L))
+        k1, k2 = np.empty((6, L)), np.empty((6, L))       # only columns lo..hi are used
         k3, k4, tmp = np.empty((6, L)), np.empty((6, L)), np.empty((6, L))
         for step in range(n_steps):
             i0 = 2 * ((k0 + step) % n_per)

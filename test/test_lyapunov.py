@@ -135,7 +135,7 @@ def test_converged_settings_reach_the_long_run_exponent_at_a_chaotic_point():
     (conv,) = analyse_points([p], CONVERGED)
     (long,) = analyse_points([p], replace(CONVERGED, max_record_periods=100_000,
                                           lle_rel_stderr=1e-9))
-    assert long.exponent_periods == 100_000 and conv.exponent_periods <= 20_000
+    assert long.exponent_periods == 100_000 and conv.exponent_periods <= 50_000
     assert conv.regime == 'chaotic'
     assert conv.lle == pytest.approx(long.lle, rel=0.03)
     assert abs(conv.lle - long.lle) < 3 * np.hypot(conv.lle_stderr, long.lle_stderr)

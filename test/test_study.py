@@ -132,24 +132,36 @@ def test_settling_and_two_coexisting_attractors():
 
 
 def test_an_unsettled_point_is_reported_as_such():
-    """At omega 2.727 from rest a chaotic transient lasts ~2000 periods: 300 do not settle it."""
-    p = preset().with_changes(omega=2.727)
-    (short,) = analyse_points([p], StudySettings(transient_periods=300))
-    assert short.settled is False and short.settle_periods == 300
-    assert short.reason.startswith('unsettled after 300 periods') and short.confidence <= 0.3
+    """
+    A budget shorter than a point's settling time is reported unsettled, with that budget.
+
+    From rest the seed's points go through a chaotic transient whose length depends on every
+    rounding (600-2000 periods at omega 2.727 and 3.0 in different kernels), so the budget is
+    taken from the point's own settling time.
+    """
+    p = next(q for q in (preset().with_changes(omega=w) for w in (2.727, 3.0, 2.8))
+             if analyse_points([q], StudySettings(transient_periods=3000))[0].settle_periods
+             >= 400)
     (settled,) = analyse_points([p], StudySettings(transient_periods=3000))
     assert settled.settled is True
+    budget = settled.settle_periods - 100
+    (short,) = analyse_points([p], StudySettings(transient_periods=budget))
+    assert short.settled is False and short.settle_periods == budget
+    assert short.reason.startswith(f'unsettled after {budget} periods') and short.confidence <= 0.3
 
 
 def test_settling_schedule_is_per_lane():
     """A point settles, records and labels the same alone and beside slower-settling points."""
     p = preset()
     settings = StudySettings(transient_periods=1500)
-    batch = analyse_points([p.with_changes(omega=w) for w in (3.0, 2.727, 2.52)], settings)
-    (alone,) = analyse_points([p.with_changes(omega=3.0)], settings)
-    assert batch[0].settle_periods == alone.settle_periods < batch[1].settle_periods
-    assert np.array_equal(batch[0].section, alone.section)
-    assert batch[0].lle == alone.lle and batch[0].lle_stderr == alone.lle_stderr
+    points = [p.with_changes(omega=w) for w in (3.0, 2.727, 2.52, 2.8)]
+    batch = analyse_points(points, settings)
+    assert len({r.settle_periods for r in batch}) > 1          # the lanes settle apart
+    for q, b in zip(points, batch):
+        (alone,) = analyse_points([q], settings)
+        assert b.settle_periods == alone.settle_periods
+        assert np.array_equal(b.section, alone.section)
+        assert b.lle == alone.lle and b.lle_stderr == alone.lle_stderr
 
 
 def test_point_ics_reports_every_attractor_with_its_basin():

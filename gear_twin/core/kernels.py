@@ -23,6 +23,19 @@ step). The continuous right-hand side needs no saltation; the tangent equations 
 split with each piece's constant slopes. The phase-locked grid is kept: the pieces fill one step
 exactly, and the forcing at a piece's stage times comes from the table by angle addition.
 
+Step maps. Within one branch the model is affine in the state: dz/dt = A(t) z + f(t), with A
+depending on t only through the stiffness g. One RK4 step of an affine system is itself an
+affine map, z -> M_k z + c_k, and so is the tangent step (v -> M_k v, the same M_k: the tangent
+equations are the linear part). ``step_maps`` computes M_k, c_k (and the mesh block's 2 x 2
+tangent map) for every step phase k of each backlash branch, once per parameter set, by applying
+the RK4 step itself to the basis vectors and to zero; a step whose bearings are in their
+linear branch (always, with linear bearings) is then 36 + 6 multiply-adds for the state and 36
+per tangent vector instead of four right-hand sides: 2.9x faster without tangent vectors and
+3.1x with them (prototype, one lane). Mathematically it is the same RK4 step; it rounds
+differently (2e-14 of the state after 200 periods on the period-1 orbit at omega 3, b = 0). A
+step that leaves its branch, and steps with a bearing off its linear branch, go through the
+stage evaluation below as before.
+
 Determinism: no fast-math flags at all (not even FMA contraction), so every floating-point
 operation is the IEEE one written here whatever the compilation context, and a lane's result is
 bit-identical in the serial and the parallel kernel, at any batch width and thread count (no
@@ -41,6 +54,9 @@ from .params import (GearParams, P_B, P_B1, P_B2, P_EPS, P_FAT, P_FB1, P_FB2, P_
                      P_ZETA23, P_ZETA33)
 
 N_TANGENT = 3
+N_MAP = 46
+"""Numbers per step map (``step_maps``): M (6 x 6, row-major), c (6), the mesh block's 2 x 2."""
+MAP_C, MAP_MESH = 36, 42
 MAX_CROSSINGS = 6
 """Most located dead-zone crossings in one step; further ones in the same step are stepped over."""
 TAB_G, TAB_COS, TAB_SIN = 0, 1, 2
@@ -322,22 +338,129 @@ def _set_branch(m, j, value):
 
 
 @nb.njit(inline='always')
-def _step(P, harm, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2):
+def _affine(r, y):
+    """Return M y + c for one step map ``r`` (N_MAP numbers, ``step_maps``)."""
+    return (r[0] * y[0] + r[1] * y[1] + r[2] * y[2] + r[3] * y[3] + r[4] * y[4] + r[5] * y[5]
+            + r[MAP_C],
+            r[6] * y[0] + r[7] * y[1] + r[8] * y[2] + r[9] * y[3] + r[10] * y[4] + r[11] * y[5]
+            + r[MAP_C + 1],
+            r[12] * y[0] + r[13] * y[1] + r[14] * y[2] + r[15] * y[3] + r[16] * y[4]
+            + r[17] * y[5] + r[MAP_C + 2],
+            r[18] * y[0] + r[19] * y[1] + r[20] * y[2] + r[21] * y[3] + r[22] * y[4]
+            + r[23] * y[5] + r[MAP_C + 3],
+            r[24] * y[0] + r[25] * y[1] + r[26] * y[2] + r[27] * y[3] + r[28] * y[4]
+            + r[29] * y[5] + r[MAP_C + 4],
+            r[30] * y[0] + r[31] * y[1] + r[32] * y[2] + r[33] * y[3] + r[34] * y[4]
+            + r[35] * y[5] + r[MAP_C + 5])
+
+
+@nb.njit(inline='always')
+def _linear(r, v):
+    """Return M v for one step map ``r`` (the tangent step)."""
+    return (r[0] * v[0] + r[1] * v[1] + r[2] * v[2] + r[3] * v[3] + r[4] * v[4] + r[5] * v[5],
+            r[6] * v[0] + r[7] * v[1] + r[8] * v[2] + r[9] * v[3] + r[10] * v[4] + r[11] * v[5],
+            r[12] * v[0] + r[13] * v[1] + r[14] * v[2] + r[15] * v[3] + r[16] * v[4]
+            + r[17] * v[5],
+            r[18] * v[0] + r[19] * v[1] + r[20] * v[2] + r[21] * v[3] + r[22] * v[4]
+            + r[23] * v[5],
+            r[24] * v[0] + r[25] * v[1] + r[26] * v[2] + r[27] * v[3] + r[28] * v[4]
+            + r[29] * v[5],
+            r[30] * v[0] + r[31] * v[1] + r[32] * v[2] + r[33] * v[3] + r[34] * v[4]
+            + r[35] * v[5])
+
+
+@nb.njit(inline='always')
+def _step(P, harm, maps, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2):
     """
     Advance the state (and with ``tangent`` the tangent vectors) by one step of size h.
 
     kp: the step's index within the forcing period; f0, f1, f2: (g, cos, sin) from the table at
-    its start, middle and end. Event location at the dead-zone boundaries (module docstring).
+    its start, middle and end; maps: the lane's (3, N, N_MAP) step maps. Event location at the
+    dead-zone boundaries (module docstring).
     """
     m = _modes(P, y)
+    if m[0] == 1 and m[1] == 1:                 # bearings in their linear branch: the step map
+        r = maps[m[2] + 1, kp]
+        trial = _affine(r, y)
+        if branch(trial[4], P[P_B]) == m[2] and branch(trial[0], P[P_B1]) == 1 \
+                and branch(trial[2], P[P_B2]) == 1:
+            if tangent:
+                u, v = _linear(r, u), _linear(r, v)
+                mv = (r[MAP_MESH] * mv[0] + r[MAP_MESH + 1] * mv[1],
+                      r[MAP_MESH + 2] * mv[0] + r[MAP_MESH + 3] * mv[1])
+            return trial, u, v, mv
+        md = _slopes(P, m)
+        return _kink_step(P, harm, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2, m, md,
+                          trial)
     md = _slopes(P, m)
     trial = _rk4(P, md, y, h, f0, f1, f2)
     if (branch(trial[0], P[P_B1]) == m[0] and branch(trial[2], P[P_B2]) == m[1]
-            and branch(trial[4], P[P_B]) == m[2]):  # the common case: no branch change
+            and branch(trial[4], P[P_B]) == m[2]):  # no branch change
         if tangent:
             u, v, mv = _rk4_tangent(P, md, u, v, mv, h, f0[0], f1[0], f2[0])
         return trial, u, v, mv
     return _kink_step(P, harm, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2, m, md, trial)
+
+
+@nb.njit(cache=True)
+def _lane_maps(P, h, tabs, lane, out):
+    """Fill out (3, N, N_MAP) with lane ``lane``'s step maps (``step_maps``)."""
+    pr = _lane_params(P, lane)
+    tab = tabs[lane]
+    two_n = tab.shape[0]
+    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    for b5 in range(3):
+        md = _slopes(pr, (1, 1, b5 - 1))
+        for kp in range(two_n // 2):
+            i0 = 2 * kp
+            i2 = i0 + 2 if i0 + 2 < two_n else 0
+            f0 = (tab[i0, TAB_G], tab[i0, TAB_COS], tab[i0, TAB_SIN])
+            f1 = (tab[i0 + 1, TAB_G], tab[i0 + 1, TAB_COS], tab[i0 + 1, TAB_SIN])
+            f2 = (tab[i2, TAB_G], tab[i2, TAB_COS], tab[i2, TAB_SIN])
+            r = out[b5, kp]
+            c = _rk4(pr, md, zero, h[lane], f0, f1, f2)
+            for d in range(6):
+                r[MAP_C + d] = c[d]
+            for j in range(0, 6, 2):            # columns j and j + 1 in one tangent step
+                e = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+                e[j] = 1.0
+                a = (e[0], e[1], e[2], e[3], e[4], e[5])
+                e[j], e[j + 1] = 0.0, 1.0
+                b = (e[0], e[1], e[2], e[3], e[4], e[5])
+                mesh = (1.0, 0.0) if j == 0 else (0.0, 1.0)
+                ca, cb, cm = _rk4_tangent(pr, md, a, b, mesh, h[lane], f0[0], f1[0], f2[0])
+                for d in range(6):
+                    r[6 * d + j] = ca[d]
+                    r[6 * d + j + 1] = cb[d]
+                if j < 4:                       # the mesh block's column j / 2
+                    r[MAP_MESH + j // 2] = cm[0]
+                    r[MAP_MESH + 2 + j // 2] = cm[1]
+
+
+@nb.njit(parallel=True, cache=True)
+def step_maps(P, h, tabs):
+    """
+    Return (L, 3, N, N_MAP): each lane's RK4 step maps, per backlash branch and step phase.
+
+    Branch index m5 + 1 (m5 the branch of z5: -1, 0, +1), the bearings in their linear branch;
+    phase k = 0 .. N-1 (the step from phase k to k + 1, step size h[lane]). Numbers: M row-major
+    (36), c (6), the mesh block's 2 x 2 tangent map row-major (4). Module docstring.
+    """
+    L, n_per = P.shape[1], tabs.shape[1] // 2
+    out = np.empty((L, 3, n_per, N_MAP))
+    for lane in nb.prange(L):
+        _lane_maps(P, h, tabs, lane, out[lane])
+    return out
+
+
+@nb.njit(cache=True)
+def step_maps_serial(P, h, tabs):
+    """Run ``step_maps`` on the calling thread (a few lanes; the same numbers)."""
+    L, n_per = P.shape[1], tabs.shape[1] // 2
+    out = np.empty((L, 3, n_per, N_MAP))
+    for lane in range(L):
+        _lane_maps(P, h, tabs, lane, out[lane])
+    return out
 
 
 @nb.njit(cache=True)
@@ -409,13 +532,15 @@ def _orthonormalise(wt, u, v, mv):
 
 
 @nb.njit(cache=True)
-def _advance_lane(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth,
-                  rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed, lane):
+def _advance_lane(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
+                  log_growth, rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed,
+                  lane):
     """Advance one lane (see ``advance``); state and tangents stay in registers."""
     m = Q.shape[0]
     tangent = m > 0
     tab = tabs[lane]
     harm = harms[lane]
+    lane_maps = maps[map_index[lane]]
     two_n = tab.shape[0]
     n_per = two_n // 2
     want_peaks = peaks.shape[0] > 0
@@ -456,7 +581,8 @@ def _advance_lane(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth
         f0 = (tab[i0, TAB_G], tab[i0, TAB_COS], tab[i0, TAB_SIN])
         f1 = (tab[i0 + 1, TAB_G], tab[i0 + 1, TAB_COS], tab[i0 + 1, TAB_SIN])
         f2 = (tab[i2, TAB_G], tab[i2, TAB_COS], tab[i2, TAB_SIN])
-        y, u, v, mv = _step(pr, harm, y, u, v, mv, tangent, hl, kp, n_per, f0, f1, f2)
+        y, u, v, mv = _step(pr, harm, lane_maps, y, u, v, mv, tangent, hl, kp, n_per, f0, f1,
+                            f2)
         kp = kp + 1 if kp + 1 < n_per else 0
         renorm_now = renorm_phase == 0
         renorm_phase = renorm_phase + 1 if renorm_phase + 1 < renorm_every else 0
@@ -500,15 +626,16 @@ def _advance_lane(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth
 
 
 @nb.njit(parallel=True, cache=True)
-def advance(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth,
-            rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed):
+def advance(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
+            log_growth, rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed):
     """
     Advance every lane by ``n_steps`` RK4 steps starting at global step index ``k0``.
 
     Z (6, L) state, in/out.  Q (m, 6, L) tangent vectors, m = 0 (none) or N_TANGENT, in/out.
     P (N_PARAMS, L) parameters; h (L,) step sizes 2 pi / (omega N);
     tabs (L, 2N, 3) each lane's forcing table (``forcing_table``); harms (L, N, H, 3) each lane's
-    stiffness harmonics at the step phases (``harmonics_table``) for the forcing between them.
+    stiffness harmonics at the step phases (``harmonics_table``) for the forcing between them;
+    maps (R, 3, N, N_MAP) step maps (``step_maps``), lane l's at row map_index[l].
     Tangent vectors are orthonormalised after every global step k with (k + 1) % renorm_every == 0,
     the log norms stored in log_growth (n_renorm, m, L) in order.
     The state after step k is stored in rec (n_rec, 6, L) when (k + 1) % rec_every == 0.
@@ -519,13 +646,14 @@ def advance(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth,
     replace the state at the start of each of the first n forcing periods of the call.
     """
     for lane in nb.prange(Z.shape[1]):
-        _advance_lane(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth,
-                      rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed, lane)
+        _advance_lane(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
+                      log_growth, rec_every, rec, peaks, peak_count, peak_memory, z5_range,
+                      reseed, lane)
 
 
 @nb.njit(cache=True)
-def advance_serial(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth,
-                   rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed):
+def advance_serial(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
+                   log_growth, rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed):
     """
     Run ``advance`` on the calling thread, lane after lane (bit-identical results).
 
@@ -533,5 +661,6 @@ def advance_serial(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growt
     OpenMP threads keep spinning for a while after it, slowing the caller's next numpy calls.
     """
     for lane in range(Z.shape[1]):
-        _advance_lane(Z, Q, P, h, tabs, harms, k0, n_steps, renorm_every, log_growth,
-                      rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed, lane)
+        _advance_lane(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
+                      log_growth, rec_every, rec, peaks, peak_count, peak_memory, z5_range,
+                      reseed, lane)

@@ -110,6 +110,13 @@ class GearStepper:
             self._tab_harmonics = harmonics
             self.harms = np.ascontiguousarray(kernels.harmonics_table(self.lane_params,
                                                                       self.steps_per_period))
+        self._refresh_maps()
+
+    def _refresh_maps(self):
+        """Compute the lanes' step maps (``kernels.step_maps``) for their parameters."""
+        maps = kernels.step_maps if self.n_lanes >= SERIAL_BELOW else kernels.step_maps_serial
+        self.maps = maps(self.P, self.h, self.tabs)
+        self.map_index = np.arange(self.n_lanes, dtype=np.int64)
 
     @property
     def params(self) -> GearParams:
@@ -217,6 +224,7 @@ class GearStepper:
         new.h = self.h[lanes].copy()                         # and tables: no recomputation
         new.tabs = np.ascontiguousarray(self.tabs[lanes])
         new.harms = np.ascontiguousarray(self.harms[lanes])
+        new.maps, new.map_index = self.maps, self.map_index[lanes]   # shared, not copied
         new.Z = np.ascontiguousarray(self.Z[:, lanes])
         new.Q = np.ascontiguousarray(self.Q[:, :, lanes])
         new.peak_memory = np.ascontiguousarray(self.peak_memory[:, lanes])
@@ -242,6 +250,12 @@ class GearStepper:
             new.h = np.concatenate([self.h, other.h])
             new.tabs = np.ascontiguousarray(np.concatenate([self.tabs, other.tabs]))
             new.harms = np.ascontiguousarray(np.concatenate([self.harms, other.harms]))
+            if other.maps is self.maps:                     # subsets of one stepper
+                new.map_index = np.concatenate([self.map_index, other.map_index])
+            else:
+                new.maps = np.concatenate([self.maps, other.maps])
+                new.map_index = np.concatenate([self.map_index,
+                                                other.map_index + self.maps.shape[0]])
         else:
             new._tab_harmonics = None
             new._refresh()
@@ -306,9 +320,10 @@ class GearStepper:
             reseed = np.ascontiguousarray(reseed)
         kernel = kernels.advance if self.n_lanes >= SERIAL_BELOW else kernels.advance_serial
         with numba.parallel_chunksize(PARALLEL_CHUNK):
-            kernel(self.Z, self.Q, self.P, self.h, self.tabs, self.harms, k0, n_steps,
-                   renorm_every, log_growth, max(int(record_every), 1), rec,
-                   peak_values, peak_count, self.peak_memory, rng, reseed)
+            kernel(self.Z, self.Q, self.P, self.h, self.tabs, self.harms, self.maps,
+                   self.map_index, k0, n_steps, renorm_every, log_growth,
+                   max(int(record_every), 1), rec, peak_values, peak_count, self.peak_memory,
+                   rng, reseed)
         self.step_index += n_steps
         self.t += n_steps * self.h
         return AdvanceResult(rec, rec_steps + 1, log_growth)

@@ -84,9 +84,11 @@ class StudySettings:
             raise ValueError(f'lle_rel_stderr must be > 0, got {self.lle_rel_stderr!r}')
 
 
-CONVERGED = StudySettings(max_record_periods=20_000)
+CONVERGED = StudySettings(max_record_periods=50_000)
 """Settings for converged exponents at single points: lambda_1 recorded until its standard error
-is 1 % of it (measured at the seed's chaotic points: 6 000 - 20 000 periods)."""
+is 1 % of it, at most 50 000 periods. The seed's chaotic points need 6 000 - 30 000: at omega 2.52
+a 20 000-period cap stopped at a 1.2 % error, and one realisation read 3.0 % (2.3 sigma) off a
+100 000-period run."""
 
 
 @dataclass

@@ -27,13 +27,13 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'gear-twin = gear_twin.cli:main',
-            'sim = gear_twin.nodes.sim:main',
-            'monitor = gear_twin.nodes.monitor:main',
-            'record = gear_twin.nodes.record:main',
-            'viz = gear_twin.nodes.viz:main',
-            'replay = gear_twin.nodes.play:main',
-            'fleet = gear_twin.nodes.fleet:main',
+            'gear-twin = gear_twin.nodes.entry:gear_twin',
+            'sim = gear_twin.nodes.entry:sim',
+            'monitor = gear_twin.nodes.entry:monitor',
+            'record = gear_twin.nodes.entry:record',
+            'viz = gear_twin.nodes.entry:viz',
+            'replay = gear_twin.nodes.entry:replay',
+            'fleet = gear_twin.nodes.entry:fleet',
         ],
     },
 )

@@ -1,5 +1,5 @@
 """
-SIMD across lanes, measured before deciding (issue 8): is a lane-vectorised kernel worth it?
+SIMD across lanes, measured before deciding (issue 8): would a lane-vectorised kernel pay.
 
 Run: ./run python bench/bench_simd.py [--lanes 901] [--periods 200]
 The production kernel (``core.kernels``) keeps one lane's state in registers and steps lanes one

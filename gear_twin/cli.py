@@ -22,14 +22,7 @@ from .core.presets import PRESET_NAMES, preset
 from .core.stepper import DEFAULT_STEPS_PER_PERIOD
 from .core.study import (CONVERGED, SWEEP_MODES, StudySettings, analyse_attractors,
                          analyse_points, sweep, sweep_values)
-
-ROS_COMMANDS = {'sim': 'run the simulation node (ros2 run gear_twin sim)',
-                'monitor': 'run the regime monitor node (ros2 run gear_twin monitor)',
-                'record': 'record the twin\'s topics to MCAP (ros2 run gear_twin record)',
-                'viz': 'stream the twin to a Rerun viewer (ros2 run gear_twin viz)',
-                'fleet': 'N twins in namespaces gear_1..gear_N and one recorder (as '
-                         'ros2 launch gear_twin fleet.launch.py)'}
-"""Subcommands that run a ROS node: every argument after the name goes to the node."""
+from .nodes.entry import ROS_COMMANDS
 
 
 class _Parser(argparse.ArgumentParser):

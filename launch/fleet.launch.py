@@ -4,7 +4,8 @@ A fleet: ``ros2 launch gear_twin fleet.launch.py count:=4``.
 N twins (sim + monitor in namespaces gear_1..gear_N, omega from ``omegas:='2.3,2.5'`` or spread
 over ``omega_min``..``omega_max``) and one recorder for all (``record:=false``: none). The
 composition is ``gear_twin.nodes.fleet.compose``, the one ``gear-twin fleet --count N`` starts
-without launch. The launch shuts down when any sim exits.
+without launch. The launch shuts down when any sim exits; ``sigterm_timeout`` as in
+twin.launch.py.
 """
 
 from launch import LaunchDescription
@@ -15,7 +16,7 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from gear_twin.nodes.fleet import compose, DEFAULT_OMEGA_RANGE
+from gear_twin.nodes.fleet import compose, DEFAULT_OMEGA_RANGE, LAUNCH_SIGTERM_TIMEOUT_S
 
 
 def _fleet(context):
@@ -50,5 +51,8 @@ def generate_launch_description():
                               description='every sim\'s time_scale (double)'),
         DeclareLaunchArgument('record', default_value='true',
                               description='one gear_recorder for the whole fleet'),
+        DeclareLaunchArgument('sigterm_timeout', default_value=str(LAUNCH_SIGTERM_TIMEOUT_S),
+                              description='s from SIGINT to SIGTERM (launch default 5: too short '
+                                          'for a first start that compiles the kernels)'),
         OpaqueFunction(function=_fleet),
     ])

@@ -3,7 +3,8 @@ Sim + monitor with config/params.yaml: ``ros2 launch gear_twin twin.launch.py``.
 
 ``params_file:=...`` picks another parameter file; ``time_scale:=1.0`` (or ``1``: the value is
 passed as a double) runs in physical time; ``namespace:=left`` moves the twin (topics, nodes
-and status names). The launch shuts down when the sim exits.
+and status names). The launch shuts down when the sim exits. ``sigterm_timeout`` (launch's
+setting, 60 s here: ``nodes.fleet.LAUNCH_SIGTERM_TIMEOUT_S``) lets a first start finish compiling.
 """
 
 import os
@@ -16,6 +17,8 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
+
+from gear_twin.nodes.fleet import LAUNCH_SIGTERM_TIMEOUT_S
 
 
 def generate_launch_description():
@@ -35,6 +38,9 @@ def generate_launch_description():
                               description='simulated seconds per wall-clock second (double)'),
         DeclareLaunchArgument('namespace', default_value='',
                               description='namespace of the twin (empty: the root)'),
+        DeclareLaunchArgument('sigterm_timeout', default_value=str(LAUNCH_SIGTERM_TIMEOUT_S),
+                              description='s from SIGINT to SIGTERM (launch default 5: too short '
+                                          'for a first start that compiles the kernels)'),
         sim, monitor,
         RegisterEventHandler(OnProcessExit(target_action=sim, on_exit=[
             EmitEvent(event=Shutdown(reason='gear_sim exited'))])),

@@ -325,6 +325,20 @@ def test_served_viewer_on_a_port_in_use_exits_2_with_one_line(tmp_path):
         assert 'cannot start: cannot serve the Rerun viewer' in log and 'Traceback' not in log, log
 
 
+@pytest.mark.parametrize('node', ['sim', 'monitor'])
+@pytest.mark.parametrize('delay', [0.3, 0.8, 1.5])
+def test_sigint_while_the_node_still_imports_exits_0_without_traceback(tmp_path, node, delay):
+    """A quick Ctrl-C (and launch's forwarded second SIGINT) during the imports or the build."""
+    proc = start(node, [], str(tmp_path))
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.02)
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    assert proc.wait(120) == 0, log_of(proc)
+    assert 'Traceback' not in log_of(proc) and 'KeyboardInterrupt' not in log_of(proc)
+
+
 def test_reset_service_starts_a_new_epoch(twin):
     client, _ = twin
     before = latest_params(client)
@@ -385,6 +399,11 @@ def test_every_message_fault_is_skipped_and_the_monitor_stays_up(twin):
                                              common.BATCH_QOS)
     wait_for(lambda: pub_params.get_subscription_count() and pub_state.get_subscription_count(),
              10, 'the monitor to see the fault publishers')
+    # The faults only test the monitor once it holds the sim's parameters (before, it ignores
+    # state batches): discovery between sim and monitor can lag the probe's by seconds.
+    wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME)
+                      if any(kv.key == 'omega' for kv in s.values)], 30,
+             "the monitor to hold the sim's parameters")
     good = latest_params(client)
     faults = [dict(good, samples_per_period=0), dict(good, samples_per_period=7),
               dict(good, steps_per_period='256'), dict(good, params={'omega': -1.0}),

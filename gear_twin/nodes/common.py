@@ -205,7 +205,8 @@ class _Stop:
     """
 
     def __init__(self):
-        self.signal = None
+        from .entry import EARLY
+        self.signal = EARLY[0] if EARLY else None     # received during the imports (entry)
         self.wake = None          # the executor to wake, once it exists
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self._on_signal)
@@ -264,6 +265,8 @@ def run(node_factory, args=None, parser=None, overrides=None):
         executor = SingleThreadedExecutor(context=context)
         stop.wake = executor
         try:
+            if stop:                            # stopped before the node was built
+                return code
             node = node_factory(list(overrides(options)) if overrides is not None else [])
         except startup_errors as exc:
             if not stop:

@@ -22,6 +22,11 @@ NAMESPACE_PREFIX = 'gear_'
 DEFAULT_OMEGA_RANGE = (2.3, 3.0)
 """omega spread over the seed's chaotic band into its period-1 range (README, "The model")."""
 STOP_TIMEOUT_S = 20.0
+LAUNCH_SIGTERM_TIMEOUT_S = 60
+"""The launch files' ``sigterm_timeout`` (launch's own setting; its default is 5 s): a node
+stops within 0.1 s of a SIGINT once it runs, but one still being built (about 30 s on a first
+start, while numba compiles and caches the kernels) stops only after that, and launch's 5 s to
+SIGTERM plus 10 s to SIGKILL killed it (found with the real jazzy launch)."""
 
 
 @dataclass(frozen=True)

@@ -281,13 +281,19 @@ def _recurrence(x, scale, max_period):
     return _min_median_gap(np.ascontiguousarray(x), m) / max(scale, 1e-12)
 
 
-@nb.njit(cache=True)
+@nb.njit(parallel=True, cache=True)
 def _min_median_gap(x, m):
-    """Return min over n = 1 .. m of median_j |x_{j+n} - x_j| over j < len(x) - m (compiled)."""
+    """
+    Return min over n = 1 .. m of median_j |x_{j+n} - x_j| over j < len(x) - m (compiled).
+
+    The shifts n run in parallel (each its own buffer; the minimum is exact in any order): a
+    sweep runs this test for every non-periodic lane, on the calling thread between kernel calls.
+    """
     length = x.shape[0] - m
-    gaps = np.empty(length)
-    best = np.inf
-    for n in range(1, m + 1):
+    medians = np.empty(m)
+    for i in nb.prange(m):
+        n = i + 1
+        gaps = np.empty(length)
         for j in range(length):                 # _shift_gap(x, n, j, 1), written out: the
             gap = 0.0                           # call per sample cost 3x the whole test
             for d in range(x.shape[1]):
@@ -295,8 +301,8 @@ def _min_median_gap(x, m):
                 if not v <= gap:
                     gap = v if v == v else np.inf
             gaps[j] = gap
-        best = min(best, np.median(gaps))
-    return best
+        medians[i] = np.median(gaps)
+    return medians.min()
 
 
 def settle_test(section, scale, chunk, stationary_span, rtol=DEFAULT_PERIOD_RTOL,

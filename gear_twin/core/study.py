@@ -198,7 +198,7 @@ def analyse_points(params_list, settings=StudySettings(), state=None, progress=N
     whole = _Group(stepper, lanes, capacity)
     # Settling lanes run without tangent vectors, the others with them: lanes move from the
     # plain group to the tangent group when they settle (their results do not depend on it).
-    plain = whole.take([c for c, lane in enumerate(lanes) if lane.phase == SETTLE])
+    plain = whole.take([c for c, lane in enumerate(lanes) if lane.phase == SETTLE], capacity=1)
     tangent = whole.take([c for c, lane in enumerate(lanes) if lane.phase != SETTLE])
     if tangent.live:
         tangent.stepper.reset_tangent(range(len(tangent.live)), TANGENT_SEED)
@@ -243,23 +243,41 @@ class _Group:
             np.stack([np.full(n, np.inf), np.full(n, -np.inf)])
         self.res = None
 
-    def take(self, cols):
-        """Return a group of the columns ``cols`` (order kept)."""
+    def take(self, cols, capacity=None):
+        """
+        Return a group of the columns ``cols`` (order kept).
+
+        ``capacity``: the new group's peak rows (default this group's; at most as many). The
+        settling group keeps one: its peaks are discarded when a lane starts recording, and one
+        row keeps the kernel's peak memory going at a fraction of the copying.
+        """
         cols = list(cols)
+        capacity = self.capacity if capacity is None else min(capacity, self.capacity)
         if not cols:
-            return _Group(None, [], self.capacity)
-        return _Group(self.stepper.subset(cols), [self.live[c] for c in cols], self.capacity,
-                      (np.ascontiguousarray(self.peaks[0][:, cols]),
+            return _Group(None, [], capacity)
+        return _Group(self.stepper.subset(cols), [self.live[c] for c in cols], capacity,
+                      (np.ascontiguousarray(self.peaks[0][:capacity, cols]),
                        self.peaks[1][cols].copy()),
                       np.ascontiguousarray(self.z5_range[:, cols]))
 
+    def _peak_rows(self, capacity):
+        """Return the peak values with ``capacity`` rows (NaN rows added or rows dropped)."""
+        extra = capacity - self.peaks[0].shape[0]
+        if extra <= 0:
+            return self.peaks[0][:capacity]
+        return np.concatenate([self.peaks[0], np.full((extra, len(self.live)), np.nan)])
+
     def join(self, other):
-        """Return a group of this group's lanes followed by ``other``'s."""
-        if not other.live or not self.live:
-            return self if self.live else other
+        """Return a group of this group's lanes followed by ``other``'s, at this capacity."""
+        if not other.live:
+            return self
+        if not self.live:
+            return _Group(other.stepper, other.live, self.capacity,
+                          (np.ascontiguousarray(other._peak_rows(self.capacity)),
+                           other.peaks[1]), other.z5_range)
         return _Group(self.stepper.join(other.stepper), self.live + other.live, self.capacity,
-                      (np.ascontiguousarray(np.concatenate([self.peaks[0], other.peaks[0]],
-                                                           axis=1)),
+                      (np.ascontiguousarray(np.concatenate(
+                          [self.peaks[0], other._peak_rows(self.capacity)], axis=1)),
                        np.concatenate([self.peaks[1], other.peaks[1]])),
                       np.ascontiguousarray(np.concatenate([self.z5_range, other.z5_range],
                                                           axis=1)))

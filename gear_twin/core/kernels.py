@@ -338,6 +338,16 @@ def _set_branch(m, j, value):
 
 
 @nb.njit(inline='always')
+def _stage_forcing(tab, kp):
+    """Return (g, cos, sin) at the start, middle and end of step kp (the forcing table)."""
+    i0 = 2 * kp
+    i2 = i0 + 2 if i0 + 2 < tab.shape[0] else 0
+    return ((tab[i0, TAB_G], tab[i0, TAB_COS], tab[i0, TAB_SIN]),
+            (tab[i0 + 1, TAB_G], tab[i0 + 1, TAB_COS], tab[i0 + 1, TAB_SIN]),
+            (tab[i2, TAB_G], tab[i2, TAB_COS], tab[i2, TAB_SIN]))
+
+
+@nb.njit(inline='always')
 def _affine(r, y):
     """Return M y + c for one step map ``r`` (N_MAP numbers, ``step_maps``)."""
     return (r[0] * y[0] + r[1] * y[1] + r[2] * y[2] + r[3] * y[3] + r[4] * y[4] + r[5] * y[5]
@@ -370,13 +380,12 @@ def _linear(r, v):
 
 
 @nb.njit(inline='always')
-def _step(P, harm, maps, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2):
+def _step(P, harm, maps, tab, y, u, v, mv, tangent, h, kp, n_per):
     """
     Advance the state (and with ``tangent`` the tangent vectors) by one step of size h.
 
-    kp: the step's index within the forcing period; f0, f1, f2: (g, cos, sin) from the table at
-    its start, middle and end; maps: the lane's (3, N, N_MAP) step maps. Event location at the
-    dead-zone boundaries (module docstring).
+    kp: the step's index within the forcing period; tab: the lane's forcing table; maps: its
+    (3, N, N_MAP) step maps. Event location at the dead-zone boundaries (module docstring).
     """
     m = _modes(P, y)
     if m[0] == 1 and m[1] == 1:                 # bearings in their linear branch: the step map
@@ -390,9 +399,11 @@ def _step(P, harm, maps, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2):
                       r[MAP_MESH + 2] * mv[0] + r[MAP_MESH + 3] * mv[1])
             return trial, u, v, mv
         md = _slopes(P, m)
+        f0, f1, f2 = _stage_forcing(tab, kp)
         return _kink_step(P, harm, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2, m, md,
                           trial)
     md = _slopes(P, m)
+    f0, f1, f2 = _stage_forcing(tab, kp)
     trial = _rk4(P, md, y, h, f0, f1, f2)
     if (branch(trial[0], P[P_B1]) == m[0] and branch(trial[2], P[P_B2]) == m[1]
             and branch(trial[4], P[P_B]) == m[2]):  # no branch change
@@ -412,11 +423,7 @@ def _lane_maps(P, h, tabs, lane, out):
     for b5 in range(3):
         md = _slopes(pr, (1, 1, b5 - 1))
         for kp in range(two_n // 2):
-            i0 = 2 * kp
-            i2 = i0 + 2 if i0 + 2 < two_n else 0
-            f0 = (tab[i0, TAB_G], tab[i0, TAB_COS], tab[i0, TAB_SIN])
-            f1 = (tab[i0 + 1, TAB_G], tab[i0 + 1, TAB_COS], tab[i0 + 1, TAB_SIN])
-            f2 = (tab[i2, TAB_G], tab[i2, TAB_COS], tab[i2, TAB_SIN])
+            f0, f1, f2 = _stage_forcing(tab, kp)
             r = out[b5, kp]
             c = _rk4(pr, md, zero, h[lane], f0, f1, f2)
             for d in range(6):
@@ -576,13 +583,7 @@ def _advance_lane(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_
             j = step // n_per
             y = (reseed[j, 0, lane], reseed[j, 1, lane], reseed[j, 2, lane],
                  reseed[j, 3, lane], reseed[j, 4, lane], reseed[j, 5, lane])
-        i0 = 2 * kp
-        i2 = i0 + 2 if i0 + 2 < two_n else 0
-        f0 = (tab[i0, TAB_G], tab[i0, TAB_COS], tab[i0, TAB_SIN])
-        f1 = (tab[i0 + 1, TAB_G], tab[i0 + 1, TAB_COS], tab[i0 + 1, TAB_SIN])
-        f2 = (tab[i2, TAB_G], tab[i2, TAB_COS], tab[i2, TAB_SIN])
-        y, u, v, mv = _step(pr, harm, lane_maps, y, u, v, mv, tangent, hl, kp, n_per, f0, f1,
-                            f2)
+        y, u, v, mv = _step(pr, harm, lane_maps, tab, y, u, v, mv, tangent, hl, kp, n_per)
         kp = kp + 1 if kp + 1 < n_per else 0
         renorm_now = renorm_phase == 0
         renorm_phase = renorm_phase + 1 if renorm_phase + 1 < renorm_every else 0

@@ -305,6 +305,40 @@ def _min_median_gap(x, m):
     return medians.min()
 
 
+@nb.njit(cache=True)
+def _mean_std(x, d, lo, hi):
+    """Return the mean and standard deviation (two passes, ddof 0) of x[lo:hi, d]."""
+    n = hi - lo
+    total = 0.0
+    for j in range(lo, hi):
+        total += x[j, d]
+    mean = total / n
+    dev = 0.0
+    for j in range(lo, hi):
+        dev += (x[j, d] - mean) ** 2
+    return mean, math.sqrt(dev / n)
+
+
+@nb.njit(cache=True)
+def _halves_drift(x):
+    """
+    Return max over columns of max(|mean_1 - mean_2|, |std_1 - std_2|) / range (compiled).
+
+    The two halves of x (the second one row longer for an odd length), each column's range
+    over the whole of x (at least 1e-12): the stationarity check of ``settle_test``.
+    """
+    half = x.shape[0] // 2
+    drift = 0.0
+    for d in range(x.shape[1]):
+        lo, hi = np.inf, -np.inf
+        for j in range(x.shape[0]):
+            lo, hi = min(lo, x[j, d]), max(hi, x[j, d])
+        m1, s1 = _mean_std(x, d, 0, half)
+        m2, s2 = _mean_std(x, d, half, x.shape[0])
+        drift = max(drift, max(abs(m1 - m2), abs(s1 - s2)) / max(hi - lo, 1e-12))
+    return drift
+
+
 def settle_test(section, scale, chunk, stationary_span, rtol=DEFAULT_PERIOD_RTOL,
                 max_period=MAX_PERIOD):
     """
@@ -351,9 +385,7 @@ def settle_test(section, scale, chunk, stationary_span, rtol=DEFAULT_PERIOD_RTOL
     r1, r2 = _recurrence(first, scale, max_period), _recurrence(second, scale, max_period)
     if r2 <= SETTLE_CONVERGING * r1:
         return False, f'converging (recurrence {r1:.2g} -> {r2:.2g})'
-    span = np.maximum(np.ptp(x, axis=0), 1e-12)
-    drift = np.max(np.maximum(np.abs(first.mean(axis=0) - second.mean(axis=0)),
-                              np.abs(first.std(axis=0) - second.std(axis=0))) / span)
+    drift = _halves_drift(np.ascontiguousarray(x))
     if drift <= SETTLE_DRIFT:
         return True, f'non-periodic and stationary over {x.shape[0]} periods'
     return False, f'drifting ({drift:.2g} of the range)'

@@ -2,11 +2,12 @@
 
 import os
 import re
-import shutil
 import subprocess
 import sys
 
 import pytest
+
+from gear_twin.testing.rrd import assert_valid_rrd
 
 pytest.importorskip('rclpy')
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -34,8 +35,4 @@ def test_demo_records_and_the_replay_repeats_the_live_windows(tmp_path):
             count += 1
     assert {'/gear/state', '/gear/params', '/gear/regime', '/diagnostics'} <= topics
     assert count > 100
-    rerun = shutil.which('rerun') or os.path.join(os.path.dirname(sys.executable), 'rerun')
-    if os.path.exists(rerun):
-        verify = subprocess.run([rerun, 'rrd', 'verify', str(tmp_path / 'run.rrd')],
-                                capture_output=True, text=True, timeout=120)
-        assert verify.returncode == 0, verify.stdout + verify.stderr
+    assert_valid_rrd(tmp_path / 'run.rrd')

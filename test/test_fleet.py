@@ -165,3 +165,42 @@ def test_gear_twin_fleet_stops_everything_when_a_sim_exits(tmp_path):
     assert proc.returncode == 2, out
     assert '/gear_1/gear_sim exited (2): stopping the fleet' in out and 'time_scale' in out
     assert 'Traceback' not in out, out
+
+
+def _children(pid):
+    """Return the pids of a process's children (/proc)."""
+    kids = []
+    for task in os.listdir(f'/proc/{pid}/task'):
+        with open(f'/proc/{pid}/task/{task}/children') as f:
+            kids += [int(k) for k in f.read().split()]
+    return kids
+
+
+def _alive(pid):
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.ros
+def test_a_killed_fleet_takes_its_nodes_with_it(tmp_path):
+    """SIGKILL of `gear-twin fleet`: its nodes (own sessions) get SIGTERM from the kernel."""
+    import time
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+    proc = subprocess.Popen([GEAR_TWIN, 'fleet', '--count', '1', '--no-record'], cwd=ROOT,
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert 'processes:' in proc.stdout.readline()
+        kids = _children(proc.pid)
+        assert len(kids) == 2 and all(_alive(k) for k in kids)
+        time.sleep(3.0)                       # the nodes well into their start
+    finally:
+        proc.kill()
+        proc.wait()
+    deadline = time.monotonic() + 60
+    while any(_alive(k) for k in kids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(k) for k in kids)

@@ -28,6 +28,7 @@ from gear_twin.io import bag as io_bag  # noqa: E402
 from gear_twin.io.bag import LogReader, McapLogWriter, read_log, rostypes  # noqa: E402
 from gear_twin.io.bag.reader import SHOWN_REPEATS as SHOWN  # noqa: E402
 from gear_twin.nodes import common  # noqa: E402
+from gear_twin.testing.rrd import assert_valid_rrd  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 STATE = ('t', 'z1', 'z2', 'z3', 'z4', 'z5', 'z6', 'cycle')
@@ -430,11 +431,6 @@ def test_writer_errors_name_the_argument(tmp_path):
     w.close()
 
 
-def rerun_cli():
-    exe = shutil.which('rerun') or str(Path(sys.executable).with_name('rerun'))
-    return exe if os.path.exists(exe) else None
-
-
 def test_rrd_exports_pass_rerun_verify(tmp_path, messages):
     rerun_log = pytest.importorskip('gear_twin.io.rerun_log',
                                     reason='rerun-sdk not installed: no .rrd export to check')
@@ -480,14 +476,7 @@ def test_rrd_exports_pass_rerun_verify(tmp_path, messages):
     rerun_log.log_sweep('omega', values, results, tmp_path / 'sweep.rrd')
     for rrd in ('rec.rrd', 'sweep.rrd'):
         assert (tmp_path / rrd).stat().st_size > 1000
-    exe = rerun_cli()
-    if exe is None:
-        pytest.skip(f'`rerun rrd verify` not run: no rerun CLI on PATH or beside '
-                    f'{sys.executable} (rerun-sdk installs it); the .rrd files were written')
-    for rrd in ('rec.rrd', 'sweep.rrd'):
-        out = subprocess.run([exe, 'rrd', 'verify', str(tmp_path / rrd)], capture_output=True,
-                             text=True, timeout=60)
-        assert out.returncode == 0, out.stdout + out.stderr
+    assert_valid_rrd(tmp_path / 'rec.rrd', tmp_path / 'sweep.rrd')
 
 
 def test_rerun_text_log_level_of_a_diagnostic_status():

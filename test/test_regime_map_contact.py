@@ -13,6 +13,7 @@ from gear_twin.core.regime import REGIMES
 from gear_twin.core.study import StudySettings, analyse_attractors
 from gear_twin.offline import regime_map
 from gear_twin.offline.distributed import RunTiming, projected_seconds
+from gear_twin.testing.rrd import assert_valid_rrd
 
 ENV = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 TINY = StudySettings(transient_periods=20, record_periods=20, steps_per_period=64,
@@ -76,11 +77,7 @@ def test_map_contact_fractions_match_the_history(tmp_path):
     assert json.loads((tmp_path / 'regime_map.json').read_text()) == summary
     rows = (tmp_path / 'regime_map.csv').read_text().splitlines()
     assert len(rows) == 1 + 6 and rows[0].startswith('omega,backlash,regime')
-    rerun = os.path.join(os.path.dirname(sys.executable), 'rerun')
-    if os.path.exists(rerun):
-        verify = subprocess.run([rerun, 'rrd', 'verify', str(tmp_path / 'regime_map.rrd')],
-                                capture_output=True, text=True, timeout=120)
-        assert verify.returncode == 0, verify.stdout + verify.stderr
+    assert_valid_rrd(tmp_path / 'regime_map.rrd')
 
 
 def test_several_starts_find_both_attractors_at_omega_2_74():

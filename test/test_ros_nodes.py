@@ -35,6 +35,7 @@ from gear_twin.nodes import common  # noqa: E402
 from gear_twin.nodes.monitor import STATUS_NAME  # noqa: E402
 from gear_twin.nodes.sim import STATUS_NAME as SIM_STATUS  # noqa: E402
 from gear_twin.testing.probe import TwinProbe, wait_until  # noqa: E402
+from gear_twin.testing.rrd import assert_valid_rrd  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -269,11 +270,7 @@ def test_viz_logs_the_live_streams_to_a_valid_rrd(twin, tmp_path):
                  60, 'the .rrd growing')
         assert proc.poll() is None, open(proc.log_path).read()
         assert stop(proc, signal.SIGINT) == 0
-    rerun = os.path.join(os.path.dirname(sys.executable), 'rerun')
-    if os.path.exists(rerun):
-        verify = subprocess.run([rerun, 'rrd', 'verify', str(rrd)], capture_output=True,
-                                text=True, timeout=120)
-        assert verify.returncode == 0, verify.stdout + verify.stderr
+    assert_valid_rrd(rrd)
 
 
 def _free_port():

@@ -10,6 +10,7 @@ import pytest
 
 from gear_twin.core.presets import preset
 from gear_twin.core.study import StudySettings, analyse_attractors, analyse_points, sweep
+from gear_twin.testing.rrd import assert_valid_rrd
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -97,11 +98,7 @@ def test_sweep_outputs(tmp_path):
     assert data['lle_stderr'].shape == data['lle2_stderr'].shape == (10,)
     assert (tmp_path / 'sweep_omega.csv').read_text().count('\n') == 11
     assert (tmp_path / 'sweep_omega.png').stat().st_size > 10_000
-    rerun = os.path.join(os.path.dirname(sys.executable), 'rerun')
-    if os.path.exists(rerun):
-        verify = subprocess.run([rerun, 'rrd', 'verify', str(tmp_path / 'sweep.rrd')],
-                                capture_output=True, text=True, timeout=120)
-        assert verify.returncode == 0, verify.stdout + verify.stderr
+    assert_valid_rrd(tmp_path / 'sweep.rrd')
 
 
 def test_settling_and_two_coexisting_attractors():

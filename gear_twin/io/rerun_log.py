@@ -32,6 +32,7 @@ from ..core import streams
 from ..core.analysis import spectrum
 from ..core.regime import REGIME_COLORS, REGIMES
 from .batch import read_batch
+from .children import die_with_parent
 from .bag import LogReader, decode_message, ReadReport
 
 if TYPE_CHECKING:
@@ -324,17 +325,7 @@ DEFAULT_BIND = '127.0.0.1'
 SERVE_TIMEOUT_S = 30.0
 
 
-def _die_with_parent():
-    """In the viewer child: get SIGTERM when the parent dies, even by SIGKILL (Linux)."""
-    import ctypes
-    import signal
-    try:
-        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, int(signal.SIGTERM))  # PDEATHSIG
-    except OSError:
-        pass
-
-
-def _cli_binary():
+def cli_binary() -> str:
     """Return the Rerun CLI binary shipped with rerun-sdk (``RERUN_CLI_PATH`` overrides it)."""
     import rerun_cli
     return os.environ.get('RERUN_CLI_PATH') or os.path.join(os.path.dirname(rerun_cli.__file__),
@@ -369,10 +360,10 @@ class ServedViewer:
                     raise OSError(f'cannot serve the Rerun viewer on {host}:{port}: '
                                   f'{exc.strerror}') from None
         self.process = subprocess.Popen(
-            [_cli_binary(), '--serve-web', '--bind', bind, '--port',
+            [cli_binary(), '--serve-web', '--bind', bind, '--port',
              str(self.grpc_port), '--web-viewer-port', str(self.web_port)],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            start_new_session=True, preexec_fn=_die_with_parent)
+            start_new_session=True, preexec_fn=die_with_parent)
         deadline = time.monotonic() + timeout_s
         while True:
             if self.process.poll() is not None:

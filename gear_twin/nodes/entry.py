@@ -40,34 +40,17 @@ def _run(module, args=None):
     return node.main() if args is None else node.main(args)
 
 
-def sim():
-    """``sim``: gear_twin.nodes.sim."""
-    return _run('sim')
+def _executable(module):
+    """Return the console-script function that runs ``gear_twin.nodes.<module>``."""
+    def main():
+        return _run(module)
+    main.__doc__ = f'Run gear_twin.nodes.{module} with the early signal handler.'
+    return main
 
 
-def monitor():
-    """``monitor``: gear_twin.nodes.monitor."""
-    return _run('monitor')
-
-
-def record():
-    """``record``: gear_twin.nodes.record."""
-    return _run('record')
-
-
-def viz():
-    """``viz``: gear_twin.nodes.viz."""
-    return _run('viz')
-
-
-def replay():
-    """``replay``: gear_twin.nodes.play (republishes a recording)."""
-    return _run('play')
-
-
-def fleet():
-    """``fleet``: gear_twin.nodes.fleet."""
-    return _run('fleet')
+sim, monitor, record, viz, fleet = map(_executable, ('sim', 'monitor', 'record', 'viz', 'fleet'))
+replay = _executable('play')
+"""``replay`` republishes a recording (``nodes.play``)."""
 
 
 def gear_twin():

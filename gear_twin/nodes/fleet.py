@@ -17,6 +17,7 @@ import sys
 import time
 
 from ..core.params import FIELD_INFO
+from ..io.children import die_with_parent
 
 NAMESPACE_PREFIX = 'gear_'
 DEFAULT_OMEGA_RANGE = (2.3, 3.0)
@@ -130,9 +131,11 @@ def compose(count, omegas=None, omega_range=None, sim_parameters=None,
 
 def _child_signals():
     # SIGINT ignored until the node's common.run installs its handler: a SIGINT while the child
-    # still imports ends nothing (no KeyboardInterrupt traceback); _stop repeats it.
+    # still imports ends nothing (no KeyboardInterrupt traceback); _stop repeats it. SIGTERM
+    # when the supervisor dies, even by SIGKILL (the children run in sessions of their own).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    die_with_parent()
 
 
 def supervise(specs, python=None, stop_timeout_s=STOP_TIMEOUT_S):

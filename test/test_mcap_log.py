@@ -486,3 +486,9 @@ def test_rerun_text_log_level_of_a_diagnostic_status():
     assert isinstance(status.level, bytes)
     assert text_log_level(status.level) == 'WARN'
     assert [text_log_level(x) for x in (0, 2)] == ['INFO', 'ERROR']
+
+
+def test_type_lookups_without_an_ament_prefix_path_give_nothing_not_an_error(monkeypatch):
+    """A recorder started outside ./run (no AMENT_PREFIX_PATH) records without type hashes."""
+    monkeypatch.delenv('AMENT_PREFIX_PATH', raising=False)
+    assert rostypes.share_file('std_msgs', 'msg', 'String', '.json') is None

@@ -38,7 +38,7 @@ def share_file(package, sub, name, ext):
     try:
         from ament_index_python.packages import get_package_share_directory
         share = get_package_share_directory(package)
-    except (ImportError, LookupError, ValueError):
+    except (ImportError, LookupError, ValueError, OSError):   # OSError: AMENT_PREFIX_PATH unset
         share = None
         for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
             if prefix and os.path.isdir(os.path.join(prefix, 'share', package)):

@@ -30,10 +30,10 @@ SERIAL_BELOW = 4
 are bit-identical to the parallel kernel's (``kernels`` module docstring): this sets speed only."""
 PARALLEL_CHUNK = 4
 """Lanes per work item of the parallel kernel, handed to the threads as they become free. Lanes
-cost very different times (a chaotic lane steps through many located kinks, a periodic one few),
-and neighbouring lanes of a sweep are alike, so numba's default (each thread one contiguous
-block) left one thread idle for much of a sweep. Scheduling changes no result (lanes are
-independent)."""
+cost different times within one call (a located kink costs several steps; the seed's orbits
+have 0.2-2 per period), and neighbouring lanes of a sweep are alike, so numba's default (each
+thread one contiguous block) left one thread idle for part of a sweep (2-thread speed-up 1.37x
+before, 1.6x after). Scheduling changes no result (lanes are independent)."""
 DIVERGENCE_LIMIT = 1e6
 """|z_i| above this (or a non-finite value) counts as numerical divergence."""
 

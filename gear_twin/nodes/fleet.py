@@ -146,7 +146,8 @@ def supervise(specs, python=None, stop_timeout_s=STOP_TIMEOUT_S):
     get one SIGINT each: first sims and monitors, then the recorder. Returns 0 when a signal
     stopped a fleet whose processes all exited 0, else the first non-zero exit status.
     """
-    stop = []
+    from .entry import EARLY
+    stop = list(EARLY)                      # a signal that came during the imports
 
     def on_signal(signum, frame):
         stop.append(signum)

@@ -56,6 +56,10 @@ from .params import (GearParams, P_B, P_B1, P_B2, P_EPS, P_FAT, P_FB1, P_FB2, P_
 N_TANGENT = 3
 N_MAP = 46
 """Numbers per step map (``step_maps``): M (6 x 6, row-major), c (6), the mesh block's 2 x 2."""
+MAX_MAP_STEPS = 512
+"""Step maps are built up to this many steps per period (3 x 512 maps, 0.56 MB per lane); above
+it every step goes through the stage evaluation. The choice depends on the steps per period
+only, never on the batch, so a lane's numbers stay the same at any batch width."""
 MAP_C, MAP_MESH = 36, 42
 MAX_CROSSINGS = 6
 """Most located dead-zone crossings in one step; further ones in the same step are stepped over."""
@@ -388,7 +392,7 @@ def _step(P, harm, maps, tab, y, u, v, mv, tangent, h, kp, n_per):
     (3, N, N_MAP) step maps. Event location at the dead-zone boundaries (module docstring).
     """
     m = _modes(P, y)
-    if m[0] == 1 and m[1] == 1:                 # bearings in their linear branch: the step map
+    if m[0] == 1 and m[1] == 1 and maps.shape[1]:  # bearings linear, maps built: the step map
         r = maps[m[2] + 1, kp]
         trial = _affine(r, y)
         if branch(trial[4], P[P_B]) == m[2] and branch(trial[0], P[P_B1]) == 1 \

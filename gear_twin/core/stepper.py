@@ -114,9 +114,12 @@ class GearStepper:
 
     def _refresh_maps(self):
         """Compute the lanes' step maps (``kernels.step_maps``) for their parameters."""
+        self.map_index = np.arange(self.n_lanes, dtype=np.int64)
+        if self.steps_per_period > kernels.MAX_MAP_STEPS:       # the stage evaluation only
+            self.maps = np.empty((self.n_lanes, 0, 0, kernels.N_MAP))
+            return
         maps = kernels.step_maps if self.n_lanes >= SERIAL_BELOW else kernels.step_maps_serial
         self.maps = maps(self.P, self.h, self.tabs)
-        self.map_index = np.arange(self.n_lanes, dtype=np.int64)
 
     @property
     def params(self) -> GearParams:

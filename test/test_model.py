@@ -7,7 +7,7 @@ import pytest
 from scipy.linalg import expm
 
 from gear_twin.core import geometry
-from gear_twin.core.kernels import dead_zone, dead_zone_slope
+from gear_twin.core.kernels import dead_zone, dead_zone_slope, MAX_MAP_STEPS
 from gear_twin.core.params import GearParams
 from gear_twin.core.presets import preset
 from gear_twin.core.stepper import GearStepper, static_equilibrium
@@ -151,3 +151,14 @@ def test_tangent_integration_leaves_the_trajectory_bit_identical():
     plain.advance_periods(300)
     tangent.advance_periods(300)
     assert np.array_equal(plain.state, tangent.state)
+
+
+def test_steps_per_period_above_the_step_map_limit_use_the_stage_path_at_any_width():
+    """Above kernels.MAX_MAP_STEPS no maps are built; a lane still matches itself in a batch."""
+    n = 2 * MAX_MAP_STEPS
+    alone = GearStepper(preset().with_changes(omega=3.0), n)
+    batch = GearStepper([preset().with_changes(omega=w) for w in (3.0, 2.5, 2.7, 2.9)], n)
+    assert alone.maps.shape[1] == 0 and batch.maps.shape[1] == 0
+    alone.advance_periods(20)
+    batch.advance_periods(20)
+    assert np.array_equal(alone.Z[:, 0], batch.Z[:, 0])

@@ -23,6 +23,7 @@ from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 
 from gear_twin.io.bag import decode, decode_batch, read_log  # noqa: E402
 from gear_twin.nodes import common  # noqa: E402
+from gear_twin.testing.probe import killed_on_exit  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -88,12 +89,8 @@ def recorder(tmp_path, bag):
                                  '0.2', '--ros-args', '-p', 'discovery_interval_s:=0.2'],
                                 cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
                                 preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-        try:
+        with killed_on_exit(proc):
             yield proc
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])

@@ -34,7 +34,7 @@ from gear_twin.core import streams  # noqa: E402
 from gear_twin.nodes import common  # noqa: E402
 from gear_twin.nodes.monitor import STATUS_NAME  # noqa: E402
 from gear_twin.nodes.sim import STATUS_NAME as SIM_STATUS  # noqa: E402
-from gear_twin.testing.probe import TwinProbe, wait_until  # noqa: E402
+from gear_twin.testing.probe import killed_on_exit, TwinProbe, wait_until  # noqa: E402
 from gear_twin.testing.rrd import assert_valid_rrd  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -86,13 +86,8 @@ def log_of(proc):
 @contextlib.contextmanager
 def running(node, args, log_dir, options=()):
     """Start a node for the ``with`` body; kill it at the end if the body did not stop it."""
-    proc = start(node, args, log_dir, options)
-    try:
+    with killed_on_exit(start(node, args, log_dir, options)) as proc:
         yield proc
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
 
 
 def stop(proc, sig, timeout=20.0):

@@ -7,6 +7,7 @@ message of one twin's batch topics, gear/params, gear/regime (in ``namespace``) 
 parameters the way ``ros2 param dump`` does.
 """
 
+import contextlib
 import json
 import signal
 import subprocess
@@ -43,6 +44,17 @@ def stop(proc, timeout=60):
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait()
+
+
+@contextlib.contextmanager
+def killed_on_exit(proc):
+    """Yield ``proc``; kill it at the end if the ``with`` body did not stop it (a failed test)."""
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 def wait_until(predicate, timeout, what):

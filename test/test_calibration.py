@@ -100,3 +100,14 @@ def test_search_spaces(hypothesis, space):
     cands = calibration.search_space(hypothesis, space)
     assert len({c.key for c in cands}) == len(cands) > 10
     assert cands == calibration.search_space(hypothesis, space)     # reproducible
+
+
+def test_the_campaign_takes_the_hypotheses_in_turn():
+    hyps = ['as-printed', 'forcing-scale', 'fat-whole']
+    pool = campaign.interleaved(hyps, ('sobol',))
+    sizes = {h: len(calibration.search_space(h, 'sobol')) for h in hyps}
+    assert len(pool) == sum(sizes.values())
+    first = pool[:2 * len(hyps)]
+    assert [c.hypothesis for c in first] == hyps * 2
+    assert sorted(c.key for c in pool) == sorted(
+        c.key for h in hyps for c in calibration.search_space(h, 'sobol'))

@@ -8,6 +8,7 @@ record's key carries its ``Robustness`` tag, so other robust settings are evalua
 """
 
 from functools import partial
+from itertools import zip_longest
 import hashlib
 import json
 import os
@@ -53,19 +54,30 @@ def core_version():
     return {'commit': commit, 'core_diff_sha1': hashlib.sha1(diff).hexdigest() if diff else None}
 
 
+def interleaved(hypotheses, spaces):
+    """
+    Return the candidates of the ``spaces`` of the ``hypotheses``, taken in turn.
+
+    The first of each hypothesis, then the second ...: a run cut short by ``limit`` or a kill has
+    covered every hypothesis evenly.
+    """
+    per_hypothesis = ([c for sp in spaces for c in search_space(h, sp)] for h in hypotheses)
+    return [c for turn in zip_longest(*per_hypothesis) for c in turn if c is not None]
+
+
 def run(hypotheses, path, scheduler=None, workers=None, chunk=2, settings=SEARCH_SETTINGS,
         progress=None, limit=None, candidates=None, spaces=('grid',), robustness=None):
     """
     Evaluate the candidates not yet in ``path``; return all records.
 
-    The candidates are the ``spaces`` of the ``hypotheses``, or ``candidates`` when given.
+    The candidates are ``interleaved(hypotheses, spaces)``, or ``candidates`` when given, in
+    their order.
     ``robustness``: a ``calibration.Robustness`` for the robust score (``evaluate_robust``),
     None for the single fresh-branch score (``evaluate``).
     """
     records = load(path)
     done = {r['key'] for r in records}
-    pool = candidates if candidates is not None else [c for h in hypotheses for sp in spaces
-                                                      for c in search_space(h, sp)]
+    pool = candidates if candidates is not None else interleaved(hypotheses, spaces)
     key = (lambda c: c.key) if robustness is None else (lambda c: robust_key(c, robustness))
     todo = [c for c in pool if key(c) not in done]
     if limit is not None:

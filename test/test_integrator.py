@@ -171,3 +171,47 @@ def test_a_lane_is_bit_identical_at_any_width_thread_count_and_chunking():
         assert np.array_equal(growth, alone[1][:growth.shape[0]]), name
         if n == alone[0].shape[0]:
             assert np.array_equal(q, alone[2]), name
+
+
+def test_tangent_block_maps_are_the_products_of_their_step_maps():
+    """Each block map's tangent part is M_(k0+B-1) ... M_k0 of its branch (numpy's product)."""
+    from gear_twin.core import kernels
+    s = GearStepper(preset().with_changes(omega=2.52), 64)
+    s.enable_tangent()
+    s.advance(1)                                # a tangent advance fills the block maps in
+    B, n = kernels.TANGENT_BLOCK, 64
+    maps = s.maps[0]
+    assert maps.shape[1] == n + n // B
+    for branch in range(3):
+        for j in range(n // B):
+            steps = [maps[branch, k, :36].reshape(6, 6) for k in range(j * B, (j + 1) * B)]
+            mesh = [maps[branch, k, kernels.MAP_MESH:].reshape(2, 2)
+                    for k in range(j * B, (j + 1) * B)]
+            block = maps[branch, n + j]
+            np.testing.assert_allclose(block[:36].reshape(6, 6),
+                                       np.linalg.multi_dot(steps[::-1]), rtol=1e-13, atol=1e-15)
+            np.testing.assert_allclose(block[kernels.MAP_MESH:].reshape(2, 2),
+                                       np.linalg.multi_dot(mesh[::-1]), rtol=1e-13, atol=1e-15)
+
+
+def test_restarted_tangent_vectors_forget_an_open_block():
+    """
+    A block left open by a call (37 steps: not a multiple of the block) is dropped on a restart.
+
+    Restarting the tangent vectors there, or switching them on there for the first time, gives
+    bit-identical growths from then on; so does moving to another step index with ``reseed``.
+    """
+    p = preset().with_changes(omega=3.0)
+    restarted = GearStepper(p, 64)
+    restarted.enable_tangent()
+    restarted.advance(37)
+    restarted.reset_tangent([0])
+    fresh = GearStepper(p, 64)
+    fresh.advance(37)
+    fresh.enable_tangent()
+    a, b = restarted.advance(64 * 5).log_growth, fresh.advance(64 * 5).log_growth
+    assert np.array_equal(a, b) and np.array_equal(restarted.Q, fresh.Q)
+    for s in (restarted, fresh):
+        s.advance(13)                           # open a block again, then jump
+        s.reseed(s.state, 64 * 10)
+    assert np.array_equal(restarted.advance(64 * 3).log_growth, fresh.advance(64 * 3).log_growth)

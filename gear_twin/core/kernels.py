@@ -36,6 +36,21 @@ differently (2e-14 of the state after 200 periods on the period-1 orbit at omega
 step that leaves its branch, and steps with a bearing off its linear branch, go through the
 stage evaluation below as before.
 
+Tangent blocks. The tangent vectors need no step-by-step update while a lane stays in one
+branch: over B = TANGENT_BLOCK steps k0 .. k0 + B - 1 (k0 a multiple of B, B dividing N) that
+are all step-map steps of one branch, the tangent step is one product v -> M_(k0+B-1) ... M_k0 v,
+precomputed per block and branch (``block_maps``, B - 1 matrix products per block, filled in
+when a stepper first integrates tangent vectors). A lane holds the vectors back from a block's
+first step; the block's product is applied after its last one, and a block that is broken (a
+kink, a branch change, the stage path, a renormalisation) applies the steps held back one map
+at a time, in order, before going on as before. One multiplication per block instead of B; the
+state path is untouched. The product rounds differently from the step-by-step maps (exponents
+agree to 1e-15 relative at omega 2.52, 2.727 and 3.0). Which steps form a block depends only on
+the lane's own trajectory and the steps per period. A block still open at the end of a call is
+saved (``advance``'s ``block``) and continued by the next call, while Q gets the held-back
+steps applied one by one so that it is always current: a lane's tangent vectors are
+bit-identical at any batch width and however a run is split into calls.
+
 Determinism: no fast-math flags at all (not even FMA contraction), so every floating-point
 operation is the IEEE one written here whatever the compilation context, and a lane's result is
 bit-identical in the serial and the parallel kernel, at any batch width and thread count (no
@@ -61,6 +76,11 @@ MAX_MAP_STEPS = 512
 it every step goes through the stage evaluation. The choice depends on the steps per period
 only, never on the batch, so a lane's numbers stay the same at any batch width."""
 MAP_C, MAP_MESH = 36, 42
+TANGENT_BLOCK = 8
+"""Steps per tangent block map (``step_maps``): a power of two dividing the steps per period."""
+N_BLOCK_STATE = 16
+"""Per-lane numbers of the tangent block in progress between calls (``advance``'s ``block``):
+its step count, its map row, then u, v (6 each) and mv (2) as they were at the block's start."""
 MAX_CROSSINGS = 6
 """Most located dead-zone crossings in one step; further ones in the same step are stepped over."""
 TAB_G, TAB_COS, TAB_SIN = 0, 1, 2
@@ -384,28 +404,63 @@ def _linear(r, v):
 
 
 @nb.njit(inline='always')
-def _step(P, harm, maps, tab, y, u, v, mv, tangent, h, kp, n_per):
+def _tangent_map(r, u, v, mv):
+    """Return (M u, M v, M_mesh mv) for one step or block map ``r``."""
+    return (_linear(r, u), _linear(r, v),
+            (r[MAP_MESH] * mv[0] + r[MAP_MESH + 1] * mv[1],
+             r[MAP_MESH + 2] * mv[0] + r[MAP_MESH + 3] * mv[1]))
+
+
+@nb.njit(inline='always')
+def _flush(maps, pend, kp, u, v, mv):
+    """
+    Return the tangent vectors after the pending steps of an unfinished block, one map each.
+
+    pend = (count, map row): the steps at phases kp - count .. kp - 1, all in that branch row.
+    """
+    for i in range(kp - pend[0], kp):
+        u, v, mv = _tangent_map(maps[pend[1], i], u, v, mv)
+    return u, v, mv
+
+
+@nb.njit(inline='always')
+def _step(P, harm, maps, tab, y, u, v, mv, tangent, h, kp, n_per, pend):
     """
     Advance the state (and with ``tangent`` the tangent vectors) by one step of size h.
 
     kp: the step's index within the forcing period; tab: the lane's forcing table; maps: its
-    (3, N, N_MAP) step maps. Event location at the dead-zone boundaries (module docstring).
+    step maps (``step_maps``). Event location at the dead-zone boundaries (module docstring).
+    pend = (count, map row) of the tangent block in progress (module docstring, tangent
+    blocks); returns (state, u, v, mv, pend).
     """
     m = _modes(P, y)
     if m[0] == 1 and m[1] == 1 and maps.shape[1]:  # bearings linear, maps built: the step map
-        r = maps[m[2] + 1, kp]
+        row = m[2] + 1
+        r = maps[row, kp]
         trial = _affine(r, y)
         if branch(trial[4], P[P_B]) == m[2] and branch(trial[0], P[P_B1]) == 1 \
                 and branch(trial[2], P[P_B2]) == 1:
             if tangent:
-                u, v = _linear(r, u), _linear(r, v)
-                mv = (r[MAP_MESH] * mv[0] + r[MAP_MESH + 1] * mv[1],
-                      r[MAP_MESH + 2] * mv[0] + r[MAP_MESH + 3] * mv[1])
-            return trial, u, v, mv
+                if maps.shape[1] > n_per and (
+                        (pend[0] > 0 and row == pend[1])
+                        or (pend[0] == 0 and kp & (TANGENT_BLOCK - 1) == 0)):
+                    if pend[0] + 1 < TANGENT_BLOCK:     # the block goes on
+                        return trial, u, v, mv, (pend[0] + 1, row)
+                    u, v, mv = _tangent_map(maps[row, n_per + kp // TANGENT_BLOCK], u, v, mv)
+                    return trial, u, v, mv, (0, 0)
+                if pend[0]:
+                    u, v, mv = _flush(maps, pend, kp, u, v, mv)
+                u, v, mv = _tangent_map(r, u, v, mv)
+            return trial, u, v, mv, (0, 0)
+        if pend[0]:
+            u, v, mv = _flush(maps, pend, kp, u, v, mv)
         md = _slopes(P, m)
         f0, f1, f2 = _stage_forcing(tab, kp)
-        return _kink_step(P, harm, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2, m, md,
-                          trial)
+        y, u, v, mv = _kink_step(P, harm, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2, m,
+                                 md, trial)
+        return y, u, v, mv, (0, 0)
+    if pend[0]:
+        u, v, mv = _flush(maps, pend, kp, u, v, mv)
     md = _slopes(P, m)
     f0, f1, f2 = _stage_forcing(tab, kp)
     trial = _rk4(P, md, y, h, f0, f1, f2)
@@ -413,8 +468,10 @@ def _step(P, harm, maps, tab, y, u, v, mv, tangent, h, kp, n_per):
             and branch(trial[4], P[P_B]) == m[2]):  # no branch change
         if tangent:
             u, v, mv = _rk4_tangent(P, md, u, v, mv, h, f0[0], f1[0], f2[0])
-        return trial, u, v, mv
-    return _kink_step(P, harm, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2, m, md, trial)
+        return trial, u, v, mv, (0, 0)
+    y, u, v, mv = _kink_step(P, harm, y, u, v, mv, tangent, h, kp, n_per, f0, f1, f2, m, md,
+                             trial)
+    return y, u, v, mv, (0, 0)
 
 
 @nb.njit(cache=True)
@@ -448,6 +505,62 @@ def _lane_maps(P, h, tabs, lane, out):
                     r[MAP_MESH + 2 + j // 2] = cm[1]
 
 
+@nb.njit(inline='always')
+def _block_map(maps, k0, out):
+    """
+    Fill out with the tangent part of the product of the step maps k0 .. k0 + TANGENT_BLOCK - 1.
+
+    M = M_(k0+B-1) ... M_k0 and the mesh block's product likewise, multiplied in that order (the
+    step maps of one branch, ``maps`` (N, N_MAP)); c is left zero (blocks carry tangents only).
+    """
+    out[:] = maps[k0]
+    out[MAP_C:MAP_MESH] = 0.0
+    acc = np.empty(N_MAP)
+    for k in range(k0 + 1, k0 + TANGENT_BLOCK):
+        r = maps[k]
+        for i in range(6):
+            for j in range(6):
+                t = 0.0
+                for q in range(6):
+                    t += r[6 * i + q] * out[6 * q + j]
+                acc[6 * i + j] = t
+        for i in range(2):
+            for j in range(2):
+                acc[MAP_MESH + 2 * i + j] = (r[MAP_MESH + 2 * i] * out[MAP_MESH + j]
+                                             + r[MAP_MESH + 2 * i + 1] * out[MAP_MESH + 2 + j])
+        out[:MAP_C] = acc[:MAP_C]
+        out[MAP_MESH:] = acc[MAP_MESH:]
+
+
+@nb.njit(parallel=True, cache=True)
+def block_maps(maps, n_per):
+    """
+    Fill in the tangent block maps of ``step_maps``'s (R, 3, N + N / B, N_MAP) array.
+
+    Row N + j of each branch: the product of step maps j B .. j B + B - 1 (``_block_map``).
+    Only tangent integration reads them, so the stepper fills them in when it first needs them.
+    """
+    for row in nb.prange(maps.shape[0]):
+        for b5 in range(3):
+            for blk in range(maps.shape[2] - n_per):
+                _block_map(maps[row, b5], blk * TANGENT_BLOCK, maps[row, b5, n_per + blk])
+
+
+@nb.njit(cache=True)
+def block_maps_serial(maps, n_per):
+    """Run ``block_maps`` on the calling thread (a few lanes; the same numbers)."""
+    for row in range(maps.shape[0]):
+        for b5 in range(3):
+            for blk in range(maps.shape[2] - n_per):
+                _block_map(maps[row, b5], blk * TANGENT_BLOCK, maps[row, b5, n_per + blk])
+
+
+@nb.njit(inline='always')
+def _n_blocks(n_per):
+    """Tangent block maps per branch: N / TANGENT_BLOCK when that divides N, else none."""
+    return n_per // TANGENT_BLOCK if n_per % TANGENT_BLOCK == 0 else 0
+
+
 @nb.njit(parallel=True, cache=True)
 def step_maps(P, h, tabs):
     """
@@ -458,7 +571,7 @@ def step_maps(P, h, tabs):
     (36), c (6), the mesh block's 2 x 2 tangent map row-major (4). Module docstring.
     """
     L, n_per = P.shape[1], tabs.shape[1] // 2
-    out = np.empty((L, 3, n_per, N_MAP))
+    out = np.empty((L, 3, n_per + _n_blocks(n_per), N_MAP))
     for lane in nb.prange(L):
         _lane_maps(P, h, tabs, lane, out[lane])
     return out
@@ -468,7 +581,7 @@ def step_maps(P, h, tabs):
 def step_maps_serial(P, h, tabs):
     """Run ``step_maps`` on the calling thread (a few lanes; the same numbers)."""
     L, n_per = P.shape[1], tabs.shape[1] // 2
-    out = np.empty((L, 3, n_per, N_MAP))
+    out = np.empty((L, 3, n_per + _n_blocks(n_per), N_MAP))
     for lane in range(L):
         _lane_maps(P, h, tabs, lane, out[lane])
     return out
@@ -543,7 +656,7 @@ def _orthonormalise(wt, u, v, mv):
 
 
 @nb.njit(cache=True)
-def _advance_lane(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
+def _advance_lane(Z, Q, block, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
                   log_growth, rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed,
                   lane):
     """Advance one lane (see ``advance``); state and tangents stay in registers."""
@@ -582,18 +695,30 @@ def _advance_lane(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_
     renorm_phase = (k0 + 1) % renorm_every
     rec_phase = (k0 + 1) % rec_every
     n_reseed = reseed.shape[0]
+    pend = (0, 0)
+    if tangent and block[0, lane] > 0.0:        # a block left open by the previous call
+        pend = (int(block[0, lane]), int(block[1, lane]))
+        u = (block[2, lane], block[3, lane], block[4, lane], block[5, lane], block[6, lane],
+             block[7, lane])
+        v = (block[8, lane], block[9, lane], block[10, lane], block[11, lane], block[12, lane],
+             block[13, lane])
+        mv = (block[14, lane], block[15, lane])
     for step in range(n_steps):
         if kp == 0 and n_reseed and step < n_reseed * n_per:
             j = step // n_per
             y = (reseed[j, 0, lane], reseed[j, 1, lane], reseed[j, 2, lane],
                  reseed[j, 3, lane], reseed[j, 4, lane], reseed[j, 5, lane])
-        y, u, v, mv = _step(pr, harm, lane_maps, tab, y, u, v, mv, tangent, hl, kp, n_per)
+        y, u, v, mv, pend = _step(pr, harm, lane_maps, tab, y, u, v, mv, tangent, hl, kp, n_per,
+                                  pend)
         kp = kp + 1 if kp + 1 < n_per else 0
         renorm_now = renorm_phase == 0
         renorm_phase = renorm_phase + 1 if renorm_phase + 1 < renorm_every else 0
         rec_now = rec_phase == 0
         rec_phase = rec_phase + 1 if rec_phase + 1 < rec_every else 0
         if tangent and renorm_now:
+            if pend[0]:
+                u, v, mv = _flush(lane_maps, pend, kp, u, v, mv)
+                pend = (0, 0)
             u, v, mv, l0, l1, l2 = _orthonormalise(wt, u, v, mv)
             log_growth[n_renorm, 0, lane] = l0
             log_growth[n_renorm, 1, lane] = l1
@@ -615,6 +740,14 @@ def _advance_lane(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_
             for d in range(6):
                 rec[n_rec, d, lane] = y[d]
             n_rec += 1
+    if tangent:                                 # keep an open block for the next call
+        block[0, lane], block[1, lane] = pend[0], pend[1]
+        if pend[0]:
+            for d in range(6):
+                block[2 + d, lane] = u[d]
+                block[8 + d, lane] = v[d]
+            block[14, lane], block[15, lane] = mv[0], mv[1]
+            u, v, mv = _flush(lane_maps, pend, kp, u, v, mv)
     for d in range(6):
         Z[d, lane] = y[d]
     if tangent:
@@ -631,12 +764,16 @@ def _advance_lane(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_
 
 
 @nb.njit(parallel=True, cache=True)
-def advance(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
+def advance(Z, Q, block, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
             log_growth, rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed):
     """
     Advance every lane by ``n_steps`` RK4 steps starting at global step index ``k0``.
 
     Z (6, L) state, in/out.  Q (m, 6, L) tangent vectors, m = 0 (none) or N_TANGENT, in/out.
+    block (N_BLOCK_STATE, L): the tangent block each lane left open at the end of the previous
+    call, in/out (count 0: none; module docstring, tangent blocks). Q is always up to date; a
+    lane with an open block continues it from the stored vectors, so a run split into calls
+    anywhere rounds like one call. Zero the count whenever Q, the maps or the step index change.
     P (N_PARAMS, L) parameters; h (L,) step sizes 2 pi / (omega N);
     tabs (L, 2N, 3) each lane's forcing table (``forcing_table``); harms (L, N, H, 3) each lane's
     stiffness harmonics at the step phases (``harmonics_table``) for the forcing between them;
@@ -651,13 +788,13 @@ def advance(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
     replace the state at the start of each of the first n forcing periods of the call.
     """
     for lane in nb.prange(Z.shape[1]):
-        _advance_lane(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
+        _advance_lane(Z, Q, block, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
                       log_growth, rec_every, rec, peaks, peak_count, peak_memory, z5_range,
                       reseed, lane)
 
 
 @nb.njit(cache=True)
-def advance_serial(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
+def advance_serial(Z, Q, block, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
                    log_growth, rec_every, rec, peaks, peak_count, peak_memory, z5_range, reseed):
     """
     Run ``advance`` on the calling thread, lane after lane (bit-identical results).
@@ -666,6 +803,6 @@ def advance_serial(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm
     OpenMP threads keep spinning for a while after it, slowing the caller's next numpy calls.
     """
     for lane in range(Z.shape[1]):
-        _advance_lane(Z, Q, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
+        _advance_lane(Z, Q, block, P, h, tabs, harms, maps, map_index, k0, n_steps, renorm_every,
                       log_growth, rec_every, rec, peaks, peak_count, peak_memory, z5_range,
                       reseed, lane)

@@ -81,6 +81,7 @@ class GearStepper:
         self._tab_harmonics = None
         self._refresh()
         self.Q = np.zeros((0, 6, self.n_lanes))
+        self.tangent_block = np.zeros((kernels.N_BLOCK_STATE, self.n_lanes))
         self.peak_memory = np.full((2, self.n_lanes), np.nan)
         self.reset(state)
 
@@ -115,11 +116,23 @@ class GearStepper:
     def _refresh_maps(self):
         """Compute the lanes' step maps (``kernels.step_maps``) for their parameters."""
         self.map_index = np.arange(self.n_lanes, dtype=np.int64)
+        self._close_blocks()                    # an open tangent block used the old maps
+        self._block_maps_ready = False          # filled in by the first tangent ``advance``
         if self.steps_per_period > kernels.MAX_MAP_STEPS:       # the stage evaluation only
             self.maps = np.empty((self.n_lanes, 0, 0, kernels.N_MAP))
             return
         maps = kernels.step_maps if self.n_lanes >= SERIAL_BELOW else kernels.step_maps_serial
         self.maps = maps(self.P, self.h, self.tabs)
+
+    def _close_blocks(self, lanes=slice(None)):
+        """
+        Forget the tangent blocks left open (``kernels.advance``'s ``block``) of ``lanes``.
+
+        Q is always up to date, so nothing is lost: the next call starts new blocks. Needed
+        whenever Q, the step maps or the step index change other than by ``advance``.
+        """
+        if hasattr(self, 'tangent_block'):
+            self.tangent_block[0, lanes] = 0.0
 
     @property
     def params(self) -> GearParams:
@@ -145,6 +158,7 @@ class GearStepper:
         if not np.all(np.isfinite(state)):
             raise ValueError('state must be finite')
         self.Z = np.ascontiguousarray(state.copy())
+        self._close_blocks()
         self.step_index = int(step_index)
         self.t = np.zeros(self.n_lanes)
         self.peak_memory[:] = np.nan
@@ -162,6 +176,7 @@ class GearStepper:
         self.step_index = int(step_index)
         self.t = self.step_index * self.h
         self.peak_memory[:] = np.nan
+        self._close_blocks()
 
     @property
     def state(self) -> NDArray[np.float64]:
@@ -190,6 +205,7 @@ class GearStepper:
         mesh block (z5, z6) alone (lambda_mesh).
         """
         self.Q = np.repeat(self._initial_tangent(seed)[:, :, None], self.n_lanes, axis=2)
+        self._close_blocks()
 
     @staticmethod
     def _initial_tangent(seed):
@@ -209,7 +225,9 @@ class GearStepper:
         """
         if not self.Q.shape[0]:
             self.enable_tangent(seed)
-        self.Q[:, :, np.asarray(lanes, dtype=int)] = self._initial_tangent(seed)[:, :, None]
+        lanes = np.asarray(lanes, dtype=int)
+        self.Q[:, :, lanes] = self._initial_tangent(seed)[:, :, None]
+        self._close_blocks(lanes)
 
     def subset(self, lanes: Iterable[int]) -> GearStepper:
         """
@@ -228,8 +246,10 @@ class GearStepper:
         new.tabs = np.ascontiguousarray(self.tabs[lanes])
         new.harms = np.ascontiguousarray(self.harms[lanes])
         new.maps, new.map_index = self.maps, self.map_index[lanes]   # shared, not copied
+        new._block_maps_ready = self._block_maps_ready
         new.Z = np.ascontiguousarray(self.Z[:, lanes])
         new.Q = np.ascontiguousarray(self.Q[:, :, lanes])
+        new.tangent_block = np.ascontiguousarray(self.tangent_block[:, lanes])
         new.peak_memory = np.ascontiguousarray(self.peak_memory[:, lanes])
         new.step_index, new.t = self.step_index, self.t[lanes].copy()
         return new
@@ -255,8 +275,10 @@ class GearStepper:
             new.harms = np.ascontiguousarray(np.concatenate([self.harms, other.harms]))
             if other.maps is self.maps:                     # subsets of one stepper
                 new.map_index = np.concatenate([self.map_index, other.map_index])
+                new._block_maps_ready = self._block_maps_ready or other._block_maps_ready
             else:
                 new.maps = np.concatenate([self.maps, other.maps])
+                new._block_maps_ready = self._block_maps_ready and other._block_maps_ready
                 new.map_index = np.concatenate([self.map_index,
                                                 other.map_index + self.maps.shape[0]])
         else:
@@ -266,6 +288,9 @@ class GearStepper:
         m = max(self.Q.shape[0], other.Q.shape[0])
         qs = [q if q.shape[0] == m else np.zeros((m, 6, q.shape[2])) for q in (self.Q, other.Q)]
         new.Q = np.ascontiguousarray(np.concatenate(qs, axis=2))
+        new.tangent_block = np.ascontiguousarray(np.concatenate(
+            [s.tangent_block if s.Q.shape[0] == m else np.zeros_like(s.tangent_block)
+             for s in (self, other)], axis=1))
         new.peak_memory = np.ascontiguousarray(np.concatenate([self.peak_memory,
                                                                other.peak_memory], axis=1))
         new.t = np.concatenate([self.t, other.t])
@@ -274,6 +299,7 @@ class GearStepper:
     def disable_tangent(self) -> None:
         """Stop integrating the tangent vectors."""
         self.Q = np.zeros((0, 6, self.n_lanes))
+        self._close_blocks()
 
     # -- stepping ------------------------------------------------------------------------
     def advance(self, n_steps: int, record_every: int = 0, renorm_every: Optional[int] = None,
@@ -321,10 +347,15 @@ class GearStepper:
             if reseed.ndim == 2:
                 reseed = np.repeat(reseed[:, :, None], L, axis=2)
             reseed = np.ascontiguousarray(reseed)
-        kernel = kernels.advance if self.n_lanes >= SERIAL_BELOW else kernels.advance_serial
+        serial = self.n_lanes < SERIAL_BELOW
+        if m and not self._block_maps_ready:
+            fill = kernels.block_maps_serial if serial else kernels.block_maps
+            fill(self.maps, self.steps_per_period)
+            self._block_maps_ready = True
+        kernel = kernels.advance_serial if serial else kernels.advance
         with numba.parallel_chunksize(PARALLEL_CHUNK):
-            kernel(self.Z, self.Q, self.P, self.h, self.tabs, self.harms, self.maps,
-                   self.map_index, k0, n_steps, renorm_every, log_growth,
+            kernel(self.Z, self.Q, self.tangent_block, self.P, self.h, self.tabs, self.harms,
+                   self.maps, self.map_index, k0, n_steps, renorm_every, log_growth,
                    max(int(record_every), 1), rec, peak_values, peak_count, self.peak_memory,
                    rng, reseed)
         self.step_index += n_steps

@@ -458,10 +458,8 @@ READY = {'sim': 'gear_sim: omega', 'monitor': 'gear_monitor: twin mode',
     ('monitor', signal.SIGINT, signal.SIGINT, 0.005),
     ('record', signal.SIGINT, signal.SIGINT, 0.0),
     ('record', signal.SIGINT, signal.SIGTERM, 0.05), ('viz', signal.SIGINT, signal.SIGINT, 0.01)])
-def test_a_repeated_signal_exits_cleanly(twin, tmp_path, node, first, second, delay):
+def test_a_repeated_signal_exits_cleanly(tmp_path, node, first, second, delay):
     """Ctrl-C under ros2 launch: the terminal's SIGINT and launch's forwarded one, close by."""
-    _, procs = twin
-    assert all(p.poll() is not None for p in procs.values())   # the earlier tests stopped them
     options = {'record': ['--output', str(tmp_path / 'x.mcap')]}.get(node, [])
     args = ['-p', f'rrd:={tmp_path / "x.rrd"}'] if node == 'viz' else []
     with running(node, ['-r', '__ns:=/signals', *args], str(tmp_path), options) as proc:

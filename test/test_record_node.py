@@ -23,7 +23,7 @@ from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 
 from gear_twin.io.bag import decode, decode_batch, read_log  # noqa: E402
 from gear_twin.nodes import common  # noqa: E402
-from gear_twin.testing.probe import killed_on_exit  # noqa: E402
+from gear_twin.testing.probe import killed_on_exit, wait_for  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -52,15 +52,6 @@ def probe_parameters(node, target):
     executor.shutdown()
     assert len(values) == len(names) > 5, (names, values)
     return {n: rclpy.parameter.parameter_value_to_python(v) for n, v in zip(names, values)}
-
-
-def wait_for(predicate, timeout, what):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.02)
-    pytest.fail(f'timed out after {timeout} s waiting for {what}')
 
 
 @pytest.fixture

@@ -117,7 +117,7 @@ def test_publish_replays_the_topics_with_clock():
     pytest.importorskip('rclpy')
     from rosgraph_msgs.msg import Clock
 
-    from gear_twin.testing.probe import TwinProbe, wait_until
+    from gear_twin.testing.probe import TwinProbe, wait_for
     domain = 131 + os.getpid() % 60
     probe = TwinProbe(domain, 'gear_twin_replay_probe')
     clocks = []
@@ -127,7 +127,7 @@ def test_publish_replays_the_topics_with_clock():
                              '--rate', '4'], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
-        wait_until(lambda: len(probe.batches['state']) >= 20, 60, 'republished /gear/state')
+        wait_for(lambda: len(probe.batches['state']) >= 20, 60, 'republished /gear/state')
         assert proc.wait(60) == 0, proc.stderr.read()
         assert clocks and probe.latest_params()['params']['omega'] == 3.0
         stamps = [c.clock.sec + c.clock.nanosec * 1e-9 for c in clocks]

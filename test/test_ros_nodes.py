@@ -34,7 +34,7 @@ from gear_twin.core import streams  # noqa: E402
 from gear_twin.nodes import common  # noqa: E402
 from gear_twin.nodes.monitor import STATUS_NAME  # noqa: E402
 from gear_twin.nodes.sim import STATUS_NAME as SIM_STATUS  # noqa: E402
-from gear_twin.testing.probe import killed_on_exit, TwinProbe, wait_until  # noqa: E402
+from gear_twin.testing.probe import killed_on_exit, TwinProbe, wait_for  # noqa: E402
 from gear_twin.testing.rrd import assert_valid_rrd  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -100,14 +100,6 @@ def stop(proc, sig, timeout=20.0):
         proc.kill()
         proc.wait()
         pytest.fail(f'{proc.args[1]} did not exit within {timeout} s of {sig!r}')
-
-
-def wait_for(predicate, timeout, what):
-    """Poll until ``predicate`` gives something true; a timeout fails the test."""
-    try:
-        return wait_until(predicate, timeout, what)
-    except TimeoutError as exc:
-        pytest.fail(str(exc))
 
 
 def values(status):
@@ -348,9 +340,14 @@ def test_live_ramp_moves_omega_in_the_stream(twin):
         assert client.set_parameter(name, value).successful, name
     wait_for(lambda: latest_params(client)['params']['omega'] == 2.9
              and not latest_params(client)['ramp']['active'], 15, 'the end of the ramp')
-    omegas = {round(float(w), 6) for m in client.since(client.batches['state'], t0)
-              for w in common.read_batch(m)[1][:, 8]}
-    assert {3.0, 2.9} <= omegas and len(omegas) > 3       # intermediate values were streamed
+
+    def streamed():
+        return {round(float(w), 6) for m in client.since(client.batches['state'], t0)
+                for w in common.read_batch(m)[1][:, 8]}
+    # /gear/params can arrive before the last batch of the ramp: it is another topic
+    wait_for(lambda: 2.9 in streamed(), 5, 'a /gear/state batch at the ramp end')
+    omegas = streamed()
+    assert 3.0 in omegas and len(omegas) > 3          # intermediate values were streamed
     assert latest_params(client)['ramp']['active'] is False      # the ramp ended by itself
 
 

@@ -57,6 +57,21 @@ def killed_on_exit(proc):
             proc.wait()
 
 
+TIMEOUT_SLACK = 3.0
+"""Factor on the tests' wait ceilings (``wait_for``). A wait ends as soon as its condition holds,
+so a generous ceiling costs nothing when things work; the suite once ran at half speed on this
+2-core VM (12.5 against 5.7 min) and 5 ROS tests then failed on 10-120 s ceilings."""
+
+
+def wait_for(predicate, timeout, what):
+    """``wait_until`` with TIMEOUT_SLACK x ``timeout``; a timeout fails the pytest test."""
+    import pytest
+    try:
+        return wait_until(predicate, TIMEOUT_SLACK * timeout, what)
+    except TimeoutError as exc:
+        pytest.fail(str(exc))
+
+
 def wait_until(predicate, timeout, what):
     """Poll ``predicate`` until it returns something true; TimeoutError after ``timeout`` s."""
     deadline = time.monotonic() + timeout

@@ -143,6 +143,10 @@ def _calibrate_parser(sub):
                      help='robust: relative nudge half-width (1e-3 = 0.1 %%)')
     cal.add_argument('--initial-conditions', type=int, default=2,
                      help='robust: seeded starts besides the static equilibrium')
+    cal.add_argument('--screen', default=None, metavar='SCREEN.jsonl',
+                     help='with --robust: compare the robust scores with this single-branch '
+                          "screen's (rank correlation per hypothesis; where the screen ranked "
+                          'each robust best and the tier-1 candidates)')
     cal.add_argument('--no-progress', action='store_true', help='no progress bar')
     cal.add_argument('--json', action='store_true', help='print the ranking as JSON')
     _add_distributed_options(cal, default_local=True)
@@ -363,6 +367,8 @@ def run_map(args):
 def run_calibrate(args):
     from .core.calibration import Robustness, search_space
     from .offline import campaign
+    if args.screen and not args.robust:
+        raise ValueError('--screen compares robust scores with a screen: give it with --robust')
     if args.robust_top and (args.robust or args.rescore):
         raise ValueError('--robust-top is the second stage of a single-branch search: '
                          'give it without --robust and --rescore')
@@ -411,6 +417,15 @@ def run_calibrate(args):
             else:
                 print(f"  {r['score']:.3f}  samples {r['s_samples']:.2f}  grid "
                       f"{r['s_grid']:.2f}  boundaries {r['boundary_distance']:.2f}  {r['key']}")
+    if args.screen:
+        print(f'against the single-branch screen {args.screen}:')
+        rows = campaign.screen_agreement(campaign.load(args.screen), records, args.hypothesis)
+        for h, row in rows.items():
+            rho = 'n/a' if row['spearman'] is None else f"{row['spearman']:.2f}"
+            print(f"  {h}: {row['n']} candidates, rank correlation {rho}; robust best at "
+                  f"screen rank {row['best_screen_rank']}; {row['tier1']} in tier 1"
+                  + (f", screen ranks up to {row['tier1_worst_screen_rank']}"
+                     if row['tier1'] else ''))
     overall = campaign.ranking([r for r in records if 'score_stderr' in r])
     if overall:
         from .core.calibration import robust_winner

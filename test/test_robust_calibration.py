@@ -165,6 +165,31 @@ def test_ranking_by_lower_bound_with_ties():
     assert [r['tier'] for r in ranked] == sorted(r['tier'] for r in ranked)
 
 
+def test_screen_agreement_finds_where_the_screen_ranked_the_robust_best():
+    cands = [calibration.Candidate('as-printed', k, 2.0, 0.1) for k in (2.0, 3.0, 4.0, 5.0)]
+    other = calibration.Candidate('fat-whole', 2.0, 2.0, 0.1)
+
+    def plain(c, score):
+        return {'key': c.key, 'candidate': c.__dict__, 'score': score, 'rejected': None}
+
+    def robust(c, mean, se):
+        return dict(plain(c, mean), key=c.key + '|tag', score_stderr=se)
+    screen = [plain(c, s) for c, s in zip(cands, (0.4, 0.3, 0.2, 0.1))] + [plain(other, 0.5)]
+    scores = [robust(c, m, 0.01) for c, m in zip(cands, (0.20, 0.35, 0.36, 0.10))]
+    scores.append(robust(other, 0.30, 0.01))
+    rows = campaign.screen_agreement(screen, scores, ['as-printed', 'fat-whole', 'shared-bc'])
+    row = rows['as-printed']
+    # The robust best (k33 = 4) was the screen's 3rd; k33 = 3 ties it: tier 1 holds both.
+    assert row['best'] == cands[2].key + '|tag' and row['best_screen_rank'] == 3
+    assert row['tier1'] == 2 and row['tier1_worst_screen_rank'] == 3
+    # Spearman by hand: screen ranks 4 3 2 1 against robust ranks 2 3 4 1: 1 - 6 * 8 / 60.
+    assert row['n'] == 4 and abs(row['spearman'] - 0.2) < 1e-12
+    assert rows['fat-whole'] == {'n': 1, 'spearman': None, 'best': other.key + '|tag',
+                                 'best_screen_rank': 1, 'tier1': 0,
+                                 'tier1_worst_screen_rank': None}
+    assert 'shared-bc' not in rows                  # nothing scored there
+
+
 def test_records_without_spread_are_never_distinguishable():
     one = {'key': 'x', 'score': 0.9, 'rejected': None}
     assert not calibration.distinguishable(one, _rec('y', 0.1, 0.0))
@@ -219,3 +244,11 @@ def test_calibrate_robust_top_scores_the_screens_best_robustly(small_grid, tmp_p
     assert robust[0]['candidate'] == best['candidate'] and 'score_stderr' in robust[0]
     assert 'no robust winner' not in capsys.readouterr().out      # one candidate: it wins
     assert main(args + ['--robust-top', '1', '--robust']) == 2      # one stage or the other
+    capsys.readouterr()
+    robust_path = str(tmp_path / 'screen.robust.jsonl')
+    assert main(['calibrate', '--hypothesis', 'as-printed', '--space', 'grid', '--robust',
+                 '--limit', '0', '--results', robust_path, '--screen', results,
+                 '--no-progress']) == 0
+    out = capsys.readouterr().out
+    assert 'as-printed: 1 candidates, rank correlation n/a; robust best at screen rank 1' in out
+    assert main(args + ['--screen', results]) == 2                  # a screen needs --robust

@@ -147,6 +147,9 @@ def _calibrate_parser(sub):
                      help='with --robust: compare the robust scores with this single-branch '
                           "screen's (rank correlation per hypothesis; where the screen ranked "
                           'each robust best and the tier-1 candidates)')
+    cal.add_argument('--verdict', default=None, metavar='OUT.md',
+                     help='with robust scores: write the best of each hypothesis, its constants '
+                          'and regime sequences beside the published ones as markdown')
     cal.add_argument('--no-progress', action='store_true', help='no progress bar')
     cal.add_argument('--json', action='store_true', help='print the ranking as JSON')
     _add_distributed_options(cal, default_local=True)
@@ -417,6 +420,13 @@ def run_calibrate(args):
             else:
                 print(f"  {r['score']:.3f}  samples {r['s_samples']:.2f}  grid "
                       f"{r['s_grid']:.2f}  boundaries {r['boundary_distance']:.2f}  {r['key']}")
+    if args.verdict:
+        scored = [r for r in records if 'score_stderr' in r]
+        if not scored:
+            raise ValueError('--verdict needs robust scores (--robust or --robust-top)')
+        with open(args.verdict, 'w') as f:
+            f.write(campaign.verdict_markdown(scored, args.hypothesis) + '\n')
+        print(f'verdict tables written to {args.verdict}')
     if args.screen:
         print(f'against the single-branch screen {args.screen}:')
         rows = campaign.screen_agreement(campaign.load(args.screen), records, args.hypothesis)

@@ -248,7 +248,8 @@ def test_calibrate_robust_top_scores_the_screens_best_robustly(small_grid, tmp_p
     robust_path = str(tmp_path / 'screen.robust.jsonl')
     assert main(['calibrate', '--hypothesis', 'as-printed', '--space', 'grid', '--robust',
                  '--limit', '0', '--results', robust_path, '--screen', results,
-                 '--no-progress']) == 0
+                 '--verdict', str(tmp_path / 'verdict.md'), '--no-progress']) == 0
     out = capsys.readouterr().out
+    assert '| as-printed | k33 = ' in (tmp_path / 'verdict.md').read_text()
     assert 'as-printed: 1 candidates, rank correlation n/a; robust best at screen rank 1' in out
     assert main(args + ['--screen', results]) == 2                  # a screen needs --robust

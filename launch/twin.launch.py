@@ -2,46 +2,69 @@
 Sim + monitor with config/params.yaml: ``ros2 launch gear_twin twin.launch.py``.
 
 ``params_file:=...`` picks another parameter file; ``time_scale:=1.0`` (or ``1``: the value is
-passed as a double) runs in physical time; ``namespace:=left`` moves the twin (topics, nodes
-and status names). The launch shuts down when the sim exits. ``sigterm_timeout`` (launch's
-setting, 60 s here: ``nodes.fleet.LAUNCH_SIGTERM_TIMEOUT_S``) lets a first start finish compiling.
+passed as a double) runs in physical time; ``omega:=2.7`` / ``backlash:=0.5`` set the sim's
+forcing frequency (/ omega_n) and half backlash (/ b_c) over the parameter file's (empty, the
+default: the file's value); ``namespace:=left`` moves the twin (topics, nodes and status names).
+A value out of range (``core.params.FIELD_INFO``) stops the launch before any node starts. The
+composition is ``gear_twin.nodes.fleet.twin``. The launch shuts down when the sim exits.
+``sigterm_timeout`` (launch's setting, 60 s here: ``nodes.fleet.LAUNCH_SIGTERM_TIMEOUT_S``) lets
+a first start finish compiling.
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, \
+    RegisterEventHandler
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
-from launch_ros.parameter_descriptions import ParameterValue
 
-from gear_twin.nodes.fleet import LAUNCH_SIGTERM_TIMEOUT_S
+from gear_twin.nodes.fleet import LAUNCH_SIGTERM_TIMEOUT_S, twin
+
+OVERRIDES = ('omega', 'backlash')
+"""gear_sim parameters that a non-empty launch argument of the same name sets."""
+
+
+def _twin(context):
+    value = lambda name: LaunchConfiguration(name).perform(context).strip()   # noqa: E731
+    sim = {'time_scale': value('time_scale')}
+    sim.update({name: value(name) for name in OVERRIDES if value(name)})
+    params_file = value('params_file')
+    actions = []
+    for spec in twin(value('namespace'), sim):
+        # the file first: the explicit launch arguments win
+        node = Node(package='gear_twin', executable=spec.executable, name=spec.name,
+                    namespace=spec.namespace, output='screen',
+                    parameters=[params_file] + ([spec.parameters] if spec.parameters else []),
+                    arguments=list(spec.arguments))
+        actions.append(node)
+        if spec.executable == 'sim':
+            actions.append(RegisterEventHandler(OnProcessExit(target_action=node, on_exit=[
+                EmitEvent(event=Shutdown(reason=f'{spec.fully_qualified_name} exited'))])))
+    return actions
 
 
 def generate_launch_description():
     default_params = os.path.join(get_package_share_directory('gear_twin'), 'config',
                                   'params.yaml')
-    params_file = LaunchConfiguration('params_file')
-    namespace = LaunchConfiguration('namespace')
-    time_scale = ParameterValue(LaunchConfiguration('time_scale'), value_type=float)
-    sim = Node(package='gear_twin', executable='sim', name='gear_sim', namespace=namespace,
-               output='screen', parameters=[params_file, {'time_scale': time_scale}])
-    monitor = Node(package='gear_twin', executable='monitor', name='gear_monitor',
-                   namespace=namespace, output='screen', parameters=[params_file])
     return LaunchDescription([
         DeclareLaunchArgument('params_file', default_value=default_params,
                               description='parameter file for gear_sim and gear_monitor'),
         DeclareLaunchArgument('time_scale', default_value='0.004',
                               description='simulated seconds per wall-clock second (double)'),
+        DeclareLaunchArgument('omega', default_value='',
+                              description='forcing frequency / omega_n of the sim (double; '
+                                          'empty: the parameter file\'s)'),
+        DeclareLaunchArgument('backlash', default_value='',
+                              description='half backlash / b_c of the sim (double; empty: the '
+                                          'parameter file\'s)'),
         DeclareLaunchArgument('namespace', default_value='',
                               description='namespace of the twin (empty: the root)'),
         DeclareLaunchArgument('sigterm_timeout', default_value=str(LAUNCH_SIGTERM_TIMEOUT_S),
                               description='s from SIGINT to SIGTERM (launch default 5: too short '
                                           'for a first start that compiles the kernels)'),
-        sim, monitor,
-        RegisterEventHandler(OnProcessExit(target_action=sim, on_exit=[
-            EmitEvent(event=Shutdown(reason='gear_sim exited'))])),
+        OpaqueFunction(function=_twin),
     ])

@@ -1,7 +1,8 @@
 """
 The fleet: its composition, the monitor's /gear/params check, ``gear-twin fleet`` as a process.
 
-The composition is ``nodes.fleet.compose`` (what fleet.launch.py and ``gear-twin fleet`` start);
+The composition is ``nodes.fleet.compose`` (what fleet.launch.py and ``gear-twin fleet`` start),
+one ``nodes.fleet.twin`` (what twin.launch.py starts) per namespace;
 the process test runs two twins in two namespaces, one monitor each, one recorder: no
 cross-talk, distinct status names.
 """
@@ -15,7 +16,8 @@ import sys
 import numpy as np
 import pytest
 
-from gear_twin.nodes.fleet import compose, omegas_for, yaml_value
+from gear_twin.nodes import fleet
+from gear_twin.nodes.fleet import compose, NodeSpec, omegas_for, twin, yaml_value
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GEAR_TWIN = os.path.join(os.path.dirname(sys.executable), 'gear-twin')
@@ -43,6 +45,86 @@ def test_compose_names_namespaces_and_parameters():
     assert compose(2, omegas=[2.5], record=False)[2].parameters['omega'] == 2.5
     recorder = compose(1, record_arguments=('--output', 'x.mcap'))[-1]
     assert recorder.command('python')[3:5] == ['--output', 'x.mcap']
+
+
+def test_twin_names_namespace_and_parameters():
+    """What twin.launch.py starts: its arguments arrive as text, the doubles leave as floats."""
+    sim, monitor = twin()
+    assert (sim.executable, monitor.executable) == ('sim', 'monitor')
+    assert [s.fully_qualified_name for s in (sim, monitor)] == ['/gear_sim', '/gear_monitor']
+    assert sim.parameters == monitor.parameters == {}      # all from the parameter file
+    for namespace in ('', '/'):
+        assert [s.namespace for s in twin(namespace)] == ['/', '/']
+    for namespace in ('left', '/left', '/left/'):
+        assert [s.fully_qualified_name for s in twin(namespace)] == [
+            '/left/gear_sim', '/left/gear_monitor']
+    # time_scale:=1 from the command line: a double, or rcl refuses it for gear_sim
+    for given in ('1', 1, '1.0'):
+        got = twin(sim_parameters={'time_scale': given})[0].parameters['time_scale']
+        assert got == 1.0 and type(got) is float
+    # no omega / backlash argument: no override (the parameter file's value stays)
+    sim, monitor = twin('left', {'time_scale': '0.004'})
+    assert sim.parameters == {'time_scale': 0.004} and monitor.parameters == {}
+    given = {'time_scale': '1', 'omega': '2.7', 'backlash': '0.5'}
+    sim, monitor = twin('left', given)
+    assert list(sim.parameters.items()) == [('time_scale', 1.0), ('omega', 2.7), ('backlash', 0.5)]
+    assert all(type(v) is float for v in sim.parameters.values())
+    assert monitor.parameters == {} and given['omega'] == '2.7'          # the input untouched
+    assert sim.command('python')[3:] == ['--ros-args', '-r', '__node:=gear_sim', '-r',
+                                         '__ns:=/left', '-p', 'time_scale:=1.0', '-p',
+                                         'omega:=2.7', '-p', 'backlash:=0.5']
+    assert twin(sim_parameters={'samples_per_period': 4, 'preset': 'seed'})[0].parameters == {
+        'samples_per_period': 4, 'preset': 'seed'}                       # not doubles: as given
+    sim, monitor = twin('/x', {'omega': 2.5}, {'hop_periods': 8}, hardware_id='x')
+    assert sim.parameters == {'omega': 2.5, 'hardware_id': 'x'}
+    assert monitor.parameters == {'hop_periods': 8, 'hardware_id': 'x'}
+    assert twin()[0].command('python')[3:] == ['--ros-args', '-r', '__node:=gear_sim']  # root
+
+
+@pytest.mark.parametrize('sim_parameters, words', [
+    ({'omega': '-1'}, r'omega must be in \[0.01, 20\], got -1'),
+    ({'omega': 25.0}, r'omega must be in \[0.01, 20\]'),
+    ({'backlash': '-0.5'}, r'backlash must be in \[0, 10\], got -0.5'),
+    ({'omega': 'fast'}, "omega must be a number, got 'fast'"),
+    ({'omega': True}, 'omega must be a number'),
+    ({'time_scale': 'nan'}, 'time_scale must be finite'),
+    ({'time_scale': ''}, 'time_scale must be a number'),
+    ({'k11': 'inf'}, 'k11 must be finite')])
+def test_twin_rejects_what_the_sim_would(sim_parameters, words):
+    with pytest.raises(ValueError, match=words):
+        twin('left', sim_parameters)
+
+
+def test_compose_is_one_twin_per_namespace(monkeypatch):
+    """``compose`` builds each twin with ``twin``; its specs are what they were before it did."""
+    sim = {'time_scale': 0.05}
+    before = [
+        NodeSpec('sim', 'gear_sim', '/gear_1', {'time_scale': 0.05, 'omega': 2.4,
+                                                'hardware_id': 'gear_1'}),
+        NodeSpec('monitor', 'gear_monitor', '/gear_1', {'hop_periods': 8,
+                                                        'hardware_id': 'gear_1'}),
+        NodeSpec('sim', 'gear_sim', '/gear_2', {'time_scale': 0.05, 'omega': 2.9,
+                                                'hardware_id': 'gear_2'}),
+        NodeSpec('monitor', 'gear_monitor', '/gear_2', {'hop_periods': 8,
+                                                        'hardware_id': 'gear_2'}),
+        NodeSpec('record', 'gear_recorder', '/', {}, ('--output', 'x.mcap'))]
+    specs = compose(2, [2.4, 2.9], None, sim, {'hop_periods': 8},
+                    record_arguments=('--output', 'x.mcap'))
+    assert specs == before
+    assert [list(s.parameters) for s in specs] == [list(s.parameters) for s in before]
+    assert sim == {'time_scale': 0.05}                                   # the input untouched
+    calls = []
+
+    def spy(*args, **kwargs):
+        calls.append((args, kwargs))
+        return [NodeSpec('sim', 'spy', '/spy')]
+    monkeypatch.setattr(fleet, 'twin', spy)
+    assert [s.name for s in compose(2, [2.4, 2.9], None, sim, {'hop_periods': 8},
+                                    record=False)] == ['spy', 'spy']
+    assert calls == [(('/gear_1', {'time_scale': 0.05, 'omega': 2.4}, {'hop_periods': 8}),
+                      {'hardware_id': 'gear_1'}),
+                     (('/gear_2', {'time_scale': 0.05, 'omega': 2.9}, {'hop_periods': 8}),
+                      {'hardware_id': 'gear_2'})]
 
 
 @pytest.mark.parametrize('kwargs, words', [({'count': 0}, 'count'),

@@ -1,8 +1,9 @@
 """
 A fleet of twins: N sim + monitor pairs in namespaces ``gear_1 .. gear_N`` and one recorder.
 
-``compose`` is the fleet's composition (node names, namespaces, parameters), a pure function
-with no ROS or launch import: ``launch/fleet.launch.py`` turns its ``NodeSpec``s into launch_ros
+``twin`` is one twin's composition (node names, namespace, parameters) and ``compose`` the
+fleet's, one ``twin`` per namespace: pure functions with no ROS or launch import.
+``launch/twin.launch.py`` and ``launch/fleet.launch.py`` turn their ``NodeSpec``s into launch_ros
 ``Node`` actions, ``gear-twin fleet --count N`` (``main``) starts the same processes without
 launch and stops them all on SIGINT / SIGTERM (or when a sim exits, as the launch file does):
 sims and monitors first, the recorder last, so that it records to the end and closes its file.
@@ -10,6 +11,7 @@ sims and monitors first, the recorder last, so that it records to the end and cl
 
 import argparse
 from dataclasses import dataclass, field
+import math
 import os
 import signal
 import subprocess
@@ -105,25 +107,65 @@ def omegas_for(count, omegas=None, omega_range=None):
     return values
 
 
+SIM_DOUBLES = ('time_scale',) + tuple(name for name, (_, rng) in FIELD_INFO.items() if rng)
+"""gear_sim parameters of type double: ``twin`` passes them as floats (rcl rejects an integer
+for a double parameter: ``time_scale:=1`` from a launch command line must arrive as 1.0)."""
+
+
+def _double(name, value):
+    """Return ``value`` (a number or its text, e.g. a launch argument) as a finite float."""
+    try:
+        if isinstance(value, bool):
+            raise ValueError
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} must be a number, got {value!r}') from None
+    if not math.isfinite(number):
+        raise ValueError(f'{name} must be finite, got {value!r}')
+    rng = FIELD_INFO[name][1] if name in FIELD_INFO else None
+    if rng and not rng[0] <= number <= rng[1]:
+        raise ValueError(f'{name} must be in [{rng[0]:g}, {rng[1]:g}], got {number:g}')
+    return number
+
+
+def twin(namespace='/', sim_parameters=None, monitor_parameters=None, hardware_id=None):
+    """
+    Return the two ``NodeSpec``s of one twin: ``gear_sim`` and ``gear_monitor``, in start order.
+
+    ``namespace``: '' or '/' the root, 'left' or '/left' the namespace ``/left`` (made absolute).
+    ``sim_parameters`` / ``monitor_parameters``: ROS parameters of the nodes, on top of whatever
+    parameter file the caller also gives (a name left out keeps the file's or the node's value).
+    The sim's double parameters (``SIM_DOUBLES``: ``time_scale``, simulated s per wall-clock s,
+    and the model fields of ``core.params.FIELD_INFO``, nondimensional: ``omega`` = forcing
+    frequency / omega_n, ``backlash`` = half backlash / b_c, ...) may be numbers or their text
+    and become floats; a model field outside its ``FIELD_INFO`` range raises ValueError naming
+    it. ``hardware_id`` (the /diagnostics statuses' hardware_id) goes to both nodes when given.
+    """
+    ns = '/' + namespace.strip('/')
+    sim = {name: _double(name, value) if name in SIM_DOUBLES else value
+           for name, value in (sim_parameters or {}).items()}
+    monitor = dict(monitor_parameters or {})
+    if hardware_id is not None:
+        sim['hardware_id'] = monitor['hardware_id'] = hardware_id
+    return [NodeSpec('sim', 'gear_sim', ns, sim), NodeSpec('monitor', 'gear_monitor', ns, monitor)]
+
+
 def compose(count, omegas=None, omega_range=None, sim_parameters=None,
             monitor_parameters=None, record=True, record_arguments=(),
             prefix=NAMESPACE_PREFIX):
     """
     Return the fleet's ``NodeSpec``s, in start order.
 
-    Per twin i = 1..count, ``gear_sim`` and ``gear_monitor`` in namespace ``/<prefix>i`` (omega
-    from ``omegas_for``, ``hardware_id`` = the namespace's name), then one ``gear_recorder`` in
-    the root namespace recording every twin (its default selection) when ``record``.
-    ``sim_parameters`` / ``monitor_parameters`` apply to every twin.
+    Per twin i = 1..count, ``twin``'s ``gear_sim`` and ``gear_monitor`` in namespace
+    ``/<prefix>i`` (omega from ``omegas_for``, ``hardware_id`` = the namespace's name), then one
+    ``gear_recorder`` in the root namespace recording every twin (its default selection) when
+    ``record``. ``sim_parameters`` / ``monitor_parameters`` apply to every twin.
     """
     specs = []
     for i, omega in enumerate(omegas_for(count, omegas, omega_range), start=1):
         ns = f'/{prefix}{i}'
-        hardware_id = ns.strip('/')
-        specs.append(NodeSpec('sim', 'gear_sim', ns, dict(sim_parameters or {}, omega=omega,
-                                                          hardware_id=hardware_id)))
-        specs.append(NodeSpec('monitor', 'gear_monitor', ns,
-                              dict(monitor_parameters or {}, hardware_id=hardware_id)))
+        specs += twin(ns, dict(sim_parameters or {}, omega=omega), monitor_parameters,
+                      hardware_id=ns.strip('/'))
     if record:
         specs.append(NodeSpec('record', 'gear_recorder', '/', {}, tuple(record_arguments)))
     return specs

@@ -28,7 +28,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <!-- zstd chunk compression of the MCAP writer (imported by mcap). -->
   <exec_depend>python3-zstandard</exec_depend>
-  <!-- Not in rosdep's base keys: numba, mcap, mcap-ros2-support, rerun-sdk and dask come from
+  <!-- Not in rosdep's base keys: numba, mcap, mcap-ros2-support, rosbags, rerun-sdk and dask come from
        PyPI (requirements.txt). -->
   <exec_depend>python3-numba</exec_depend>
 

@@ -17,7 +17,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools', 'numpy', 'numba', 'scipy', 'matplotlib', 'tqdm', 'mcap',
-                      'mcap-ros2-support', 'zstandard', 'pyyaml', 'rerun-sdk', 'dask',
+                      'mcap-ros2-support', 'rosbags', 'zstandard', 'pyyaml', 'rerun-sdk', 'dask',
                       'distributed'],
     zip_safe=True,
     maintainer='gear_twin developers',

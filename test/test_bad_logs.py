@@ -226,3 +226,34 @@ def test_a_foreign_type_decodes_from_its_recorded_definition(cases):
     decoded = decode_message(msg)
     assert decoded.samples == [0.5] * 3 and decoded.note == 'other system'
     assert not os.path.isdir(os.path.join(sys.prefix, 'share', 'acme_msgs'))
+
+
+def test_batches_decode_alike_with_rosbags_and_with_mcap_ros2():
+    """Every batch of the sample logs: the rosbags path gives mcap_ros2's channels and rows."""
+    import numpy as np
+    from gear_twin.core.streams import BATCH_TYPE
+    from gear_twin.io.bag import decode_batch
+    from gear_twin.io.batch import read_batch
+    batches = 0
+    for log in sorted((ROOT / 'bags').iterdir()):
+        for raw in LogReader(log):
+            if raw.type_name == BATCH_TYPE:
+                channels, rows = decode_batch(raw)
+                reference = read_batch(decode_message(raw))
+                assert channels == reference[0] and np.array_equal(rows, reference[1])
+                rows[0, 0] = 0.0                        # the rows are the caller's to change
+                batches += 1
+    assert batches > 1000
+
+
+def test_only_the_stock_batch_definition_takes_the_rosbags_path():
+    import re
+    from gear_twin.core.streams import BATCH_TYPE
+    from gear_twin.io.bag import decode_batch, DecodeError, decoding, rostypes
+    stock = rostypes.message_definition(BATCH_TYPE)
+    assert stock and decoding._batch_store(stock.encode()) is not None
+    for changed in (re.sub(r'float64\[\]\s+data', 'float32[] data', stock),
+                    stock + '\nuint8 extra', 'not a message definition {'):
+        assert changed != stock and decoding._batch_store(changed.encode()) is None, changed
+    with pytest.raises(DecodeError):
+        decode_batch(b'\x00\x01\x00\x00\xff\xff')           # truncated CDR: an error, no crash

@@ -6,6 +6,13 @@ with mcap_ros2 (``DecoderFactory``) even when the package that defined the type 
 (logs from other systems). Without a recorded definition the installed one is used
 (``rostypes.message_definition``). Decoded messages are plain objects with the ROS field names
 (arrays as lists). Anything that does not decode is a ``DecodeError`` naming the type.
+
+The batch type (``streams.BATCH_TYPE``, most of every recording) decodes with rosbags' CDR
+deserialiser instead when its recorded definition is the stock one field by field
+(``_batch_store``): mcap_ros2 reads a float64[] element by element, rosbags with one numpy call,
+4-5x faster on the 15 x 5 batches of bags/, where mcap_ros2's decoding was 38 % of a replay's
+time. The rows are the same numbers. Any other definition under the batch's name, and every
+other type, goes through mcap_ros2.
 """
 
 import functools
@@ -61,14 +68,54 @@ def decode(type_name: str, data: bytes, definition: Optional[Union[bytes, str]] 
                           f'({exc.__class__.__name__}: {exc})') from None
 
 
-def decode_message(raw: 'RawMessage') -> Any:
-    """Decode a ``RawMessage`` with its recorded definition (installed one if none recorded)."""
+def _recorded_definition(raw: 'RawMessage') -> Optional[bytes]:
+    """Return the ``ros2msg`` definition recorded for a CDR ``RawMessage`` (None: none)."""
     if raw.encoding != 'cdr':
         raise DecodeError(f'{raw.topic}: message encoding {raw.encoding!r}, not cdr')
     schema = raw.schema
-    definition = schema.data if schema is not None and schema.encoding == 'ros2msg' \
+    return bytes(schema.data) if schema is not None and schema.encoding == 'ros2msg' \
         and schema.data else None
-    return decode(raw.type_name, raw.data, definition)
+
+
+def decode_message(raw: 'RawMessage') -> Any:
+    """Decode a ``RawMessage`` with its recorded definition (installed one if none recorded)."""
+    return decode(raw.type_name, raw.data, _recorded_definition(raw))
+
+
+_BATCH_TYPES = (streams.BATCH_TYPE, 'std_msgs/msg/MultiArrayLayout',
+                'std_msgs/msg/MultiArrayDimension')
+
+
+@functools.lru_cache(maxsize=64)
+def _batch_store(definition):
+    """
+    Return rosbags' jazzy typestore if ``definition`` is the stock batch type, else None.
+
+    ``definition``: the recorded ``ros2msg`` text (bytes), None when none was recorded (the
+    installed type is then meant, which is the stock one). It must parse to exactly the
+    typestore's fields of the batch type and its two nested types.
+    """
+    from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+    store = get_typestore(Stores.ROS2_JAZZY)
+    if definition is None:
+        return store
+    try:
+        types = get_types_from_msg(definition.decode(), streams.BATCH_TYPE)
+    except Exception:   # noqa: B902 - any definition rosbags cannot read: not the stock one
+        return None
+    stock = set(types) == set(_BATCH_TYPES) and all(
+        types[name] == store.fielddefs.get(name) for name in _BATCH_TYPES)
+    return store if stock else None
+
+
+def _decode_stock_batch(store, data):
+    try:
+        msg = store.deserialize_cdr(bytes(data), streams.BATCH_TYPE)
+    except Exception as exc:   # noqa: B902 - malformed bytes raise anything in a CDR parser
+        raise DecodeError(f'{streams.BATCH_TYPE}: {len(data)} bytes do not decode '
+                          f'({exc.__class__.__name__}: {exc})') from None
+    channels, rows = read_batch(msg)
+    return channels, rows.copy()                # rosbags' arrays view the read-only bytes
 
 
 def decode_batch(raw: Union['RawMessage', bytes]) -> Tuple[List[str], np.ndarray]:
@@ -78,8 +125,11 @@ def decode_batch(raw: Union['RawMessage', bytes]) -> Tuple[List[str], np.ndarray
     ``raw``: a ``RawMessage`` (its recorded type must be the batch type) or CDR bytes.
     """
     if isinstance(raw, (bytes, bytearray, memoryview)):
-        return read_batch(decode(streams.BATCH_TYPE, raw))
+        return _decode_stock_batch(_batch_store(None), raw)
     if raw.type_name != streams.BATCH_TYPE:
         raise DecodeError(f'{raw.topic} is {raw.type_name or "untyped"}, not '
                           f'{streams.BATCH_TYPE}')
-    return read_batch(decode_message(raw))
+    store = _batch_store(_recorded_definition(raw))
+    if store is None:                           # another definition under the batch's name
+        return read_batch(decode_message(raw))
+    return _decode_stock_batch(store, raw.data)

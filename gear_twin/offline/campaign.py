@@ -124,8 +124,9 @@ def screen_agreement(screen, robust, hypotheses, z=2.0):
     ``screen``: plain records (``evaluate``); ``robust``: robust records (``evaluate_robust``);
     candidates match by their constants. Per hypothesis with matched candidates a dict: 'n',
     'spearman' (scipy's rank correlation of the two scores), 'best' (the key of the hypothesis's
-    robust best), 'best_screen_rank' (where the screen ranked it among that hypothesis's
-    candidates, 1 = the screen's best), 'tier1' (how many of the hypothesis's candidates share
+    robust best: the first of ``ranking(robust, hypothesis)``), 'best_screen_rank' (where the
+    screen ranked it among that hypothesis's candidates, 1 = the screen's best), 'tier1' (how
+    many of the hypothesis's candidates share
     tier 1 of the robust ranking of all) and 'tier1_worst_screen_rank' (the screen's worst rank
     among them, None without any): a two-stage campaign that takes the screen's best K per
     hypothesis robustly misses a tier-1 candidate exactly when K is below that rank.
@@ -136,16 +137,14 @@ def screen_agreement(screen, robust, hypotheses, z=2.0):
         for r in ranking(screen, h):
             key = candidate_of(r).key
             screen_rank[key], screen_score[key] = r['rank'], r['score']
-    overall = ranking(robust, z=z)
-    tier1 = {candidate_of(r).key for r in overall if r['tier'] == 1}
+    tier1 = {candidate_of(r).key for r in ranking(robust, z=z) if r['tier'] == 1}
     rows = {}
     for h in hypotheses:
-        ranked = [r for r in overall if r['candidate']['hypothesis'] == h
-                  and candidate_of(r).key in screen_rank]
+        ranked = [r for r in ranking(robust, h, z) if candidate_of(r).key in screen_rank]
         if not ranked:
             continue
         keys = [candidate_of(r).key for r in ranked]
-        best = min(ranked, key=lambda r: r['rank'])
+        best = ranked[0]
         first = [screen_rank[k] for k in keys if k in tier1]
         rows[h] = {'n': len(ranked),
                    'spearman': float(spearmanr([screen_score[k] for k in keys],

@@ -149,7 +149,8 @@ def _calibrate_parser(sub):
                           'each robust best and the tier-1 candidates)')
     cal.add_argument('--verdict', default=None, metavar='OUT.md',
                      help='with robust scores: write the best of each hypothesis, its constants '
-                          'and regime sequences beside the published ones as markdown')
+                          'and regime sequences beside the published ones, and where the '
+                          'published boundaries appear in all sequences, as markdown')
     cal.add_argument('--no-progress', action='store_true', help='no progress bar')
     cal.add_argument('--json', action='store_true', help='print the ranking as JSON')
     _add_distributed_options(cal, default_local=True)
@@ -425,7 +426,9 @@ def run_calibrate(args):
         if not scored:
             raise ValueError('--verdict needs robust scores (--robust or --robust-top)')
         with open(args.verdict, 'w') as f:
-            f.write(campaign.verdict_markdown(scored, args.hypothesis) + '\n')
+            f.write(campaign.verdict_markdown(scored, args.hypothesis) + '\n\n'
+                    + campaign.boundaries_markdown(campaign.published_boundaries(scored))
+                    + '\n')
         print(f'verdict tables written to {args.verdict}')
     if args.screen:
         print(f'against the single-branch screen {args.screen}:')

@@ -190,6 +190,30 @@ def test_screen_agreement_finds_where_the_screen_ranked_the_robust_best():
     assert 'shared-bc' not in rows                  # nothing scored there
 
 
+def test_published_boundaries_are_found_where_the_sequences_have_them():
+    from gear_twin.core.published import STUDIES
+
+    def record(key, labeller, branches=('fresh', 'up')):
+        sweeps = {s.name: [labeller(s, v) for v in calibration.grid(s)] for s in STUDIES}
+        return {'key': key, 'score': 0.5, 'score_stderr': 0.01, 'rejected': None,
+                'sweeps': {b: sweeps for b in branches}}
+    published = record('published', lambda s, v: s.label_at(v) or s.intervals[-1][2])
+    chaos = record('chaos', lambda s, v: 'chaos')
+    rows = campaign.published_boundaries([published, chaos])
+    boundaries = [r for r in rows if 'boundary' in r]
+    assert len(boundaries) == sum(len(s.boundaries) + 1 for s in STUDIES)
+    for row in boundaries:           # the published sequence, on both branches; chaos: none
+        assert (row['sequences'], row['total'], row['candidates']) == (2, 4, 1), row
+        assert row['best']['key'] == 'published'
+    assert [r['most'] for r in rows if 'most' in r] == [len(s.boundaries) for s in STUDIES]
+    shifted = record('shifted', lambda s, v: s.label_at(v - 0.2 * (s.stop - s.start))
+                     or s.intervals[0][2], branches=('fresh',))
+    rows = campaign.published_boundaries([shifted], tolerance=0.05)
+    assert all(r['sequences'] == 0 for r in rows if 'boundary' in r)   # 20 % off: too far
+    assert '| frequency | P1 -> chaos at 2.35 | 0 of 1 | 0 | - |' in \
+        campaign.boundaries_markdown(rows)
+
+
 def test_records_without_spread_are_never_distinguishable():
     one = {'key': 'x', 'score': 0.9, 'rejected': None}
     assert not calibration.distinguishable(one, _rec('y', 0.1, 0.0))

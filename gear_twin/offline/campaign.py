@@ -15,7 +15,8 @@ import os
 import subprocess
 
 from ..core.calibration import (SEARCH_SETTINGS, Candidate, evaluate, evaluate_robust, grid,
-                                label_runs, rank, robust_key, search_space)
+                                label_runs, predicted_boundaries, rank, robust_key,
+                                search_space)
 from ..core.published import STUDIES
 from .distributed import chunked, run_chunks
 
@@ -192,6 +193,75 @@ def sequence(values, labels):
 def published_sequence(study):
     """Return a published study's intervals in the form of ``sequence``."""
     return ' | '.join(f'{_short(lab)} {lo:g}-{hi:g}' for lo, hi, lab in study.intervals)
+
+
+def published_boundaries(records, tolerance=0.05, z=2.0):
+    """
+    Return where the published boundaries appear in the records' regime sequences.
+
+    Every branch sequence of every scored record (nudge 0) counts. A boundary appears in a
+    sequence when ``calibration.predicted_boundaries`` finds the same two labels next to each
+    other within ``tolerance`` x the study's range of the published value. Per study, one dict
+    per boundary ('study', 'boundary' as text, 'sequences' with it, 'total' sequences,
+    'candidates' with it on every branch, 'best': the best ranked of those or None), then one
+    'all' row for sequences with every boundary of the study, and 'most': the most boundaries of
+    the study in one sequence.
+    """
+    ranked = ranking(records, z=z)
+    out = []
+    for study in STUDIES:
+        values, span = grid(study), study.stop - study.start
+        n = len(study.boundaries)
+        seen = [0] * (n + 1)
+        everywhere = [[] for _ in range(n + 1)]
+        total, most = 0, 0
+        for r in ranked:
+            sweeps = r['sweeps'] if 'fresh' in r['sweeps'] else {'fresh': r['sweeps']}
+            on_all = [True] * (n + 1)
+            for sweep in sweeps.values():
+                if study.name not in sweep:
+                    continue
+                total += 1
+                hit = [p is not None and abs(p - v) <= tolerance * span
+                       for v, _, _, p in predicted_boundaries(study, values, sweep[study.name])]
+                hit.append(all(hit))
+                most = max(most, sum(hit[:n]))
+                for i, h in enumerate(hit):
+                    seen[i] += h
+                    on_all[i] &= h
+            for i in range(n + 1):
+                if on_all[i]:
+                    everywhere[i].append(r)
+        names = [f'{_short(below)} -> {_short(above)} at {value:g}'
+                 for value, below, above in study.boundaries] + ['all of them']
+        for i, name in enumerate(names):
+            best = everywhere[i][0] if everywhere[i] else None
+            out.append({'study': study.name, 'boundary': name, 'sequences': seen[i],
+                        'total': total, 'candidates': len(everywhere[i]),
+                        'best': None if best is None else
+                        {'key': best['key'], 'score': best['score'],
+                         'score_stderr': best.get('score_stderr'), 'tier': best['tier']}})
+        out.append({'study': study.name, 'most': most, 'of': n})
+    return out
+
+
+def boundaries_markdown(rows, tolerance=0.05):
+    """Return ``published_boundaries``' rows as a markdown table (README: 'Reproduction')."""
+    lines = [f'Published boundaries in the regime sequences (within {tolerance:g} x the '
+             "study's range; every branch of nudge 0):", '',
+             '| study | boundary | sequences | candidates, every branch | best of those |',
+             '|---|---|---|---|---|']
+    for row in rows:
+        if 'most' in row:
+            lines.append(f"| {row['study']} | most in one sequence | {row['most']} of "
+                         f"{row['of']} | | |")
+            continue
+        b = row['best']
+        best = '-' if b is None else (f"{b['key'].split('|')[0]}: {b['score']:.3f} +- "
+                                      f"{b['score_stderr'] or 0:.3f}, tier {b['tier']}")
+        lines.append(f"| {row['study']} | {row['boundary']} | {row['sequences']} of "
+                     f"{row['total']} | {row['candidates']} | {best} |")
+    return '\n'.join(lines)
 
 
 def verdict_markdown(records, hypotheses, branch='fresh', z=2.0):

@@ -9,14 +9,11 @@ twin.launch.py.
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, \
-    RegisterEventHandler
-from launch.event_handlers import OnProcessExit
-from launch.events import Shutdown
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
 
 from gear_twin.nodes.fleet import compose, DEFAULT_OMEGA_RANGE, LAUNCH_SIGTERM_TIMEOUT_S
+from gear_twin.nodes.launching import node_actions
 
 
 def _fleet(context):
@@ -26,16 +23,7 @@ def _fleet(context):
     specs = compose(int(value('count')), omegas or None,
                     (float(value('omega_min')), float(value('omega_max'))), sim,
                     record=value('record').lower() in ('true', '1'))
-    actions = []
-    for spec in specs:
-        node = Node(package='gear_twin', executable=spec.executable, name=spec.name,
-                    namespace=spec.namespace, output='screen', parameters=[spec.parameters],
-                    arguments=list(spec.arguments))
-        actions.append(node)
-        if spec.executable == 'sim':
-            actions.append(RegisterEventHandler(OnProcessExit(target_action=node, on_exit=[
-                EmitEvent(event=Shutdown(reason=f'{spec.fully_qualified_name} exited'))])))
-    return actions
+    return node_actions(specs)
 
 
 def generate_launch_description():

@@ -15,14 +15,11 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, \
-    RegisterEventHandler
-from launch.event_handlers import OnProcessExit
-from launch.events import Shutdown
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
 
 from gear_twin.nodes.fleet import LAUNCH_SIGTERM_TIMEOUT_S, twin
+from gear_twin.nodes.launching import node_actions
 
 OVERRIDES = ('omega', 'backlash')
 """gear_sim parameters that a non-empty launch argument of the same name sets."""
@@ -32,19 +29,8 @@ def _twin(context):
     value = lambda name: LaunchConfiguration(name).perform(context).strip()   # noqa: E731
     sim = {'time_scale': value('time_scale')}
     sim.update({name: value(name) for name in OVERRIDES if value(name)})
-    params_file = value('params_file')
-    actions = []
-    for spec in twin(value('namespace'), sim):
-        # the file first: the explicit launch arguments win
-        node = Node(package='gear_twin', executable=spec.executable, name=spec.name,
-                    namespace=spec.namespace, output='screen',
-                    parameters=[params_file] + ([spec.parameters] if spec.parameters else []),
-                    arguments=list(spec.arguments))
-        actions.append(node)
-        if spec.executable == 'sim':
-            actions.append(RegisterEventHandler(OnProcessExit(target_action=node, on_exit=[
-                EmitEvent(event=Shutdown(reason=f'{spec.fully_qualified_name} exited'))])))
-    return actions
+    # the parameter file first: the explicit launch arguments win
+    return node_actions(twin(value('namespace'), sim), [value('params_file')])
 
 
 def generate_launch_description():

@@ -143,6 +143,10 @@ def _calibrate_parser(sub):
                      help='robust: relative nudge half-width (1e-3 = 0.1 %%)')
     cal.add_argument('--initial-conditions', type=int, default=2,
                      help='robust: seeded starts besides the static equilibrium')
+    cal.add_argument('--refine-tier1', type=int, default=0, metavar='N',
+                     help='with --robust: score tier 1 of the robust ranking again with N new '
+                          'nudges each (seed + 1, its other settings kept) into RESULTS with '
+                          'suffix .tier1-nN.jsonl and rank those')
     cal.add_argument('--screen', default=None, metavar='SCREEN.jsonl',
                      help='with --robust: compare the robust scores with this single-branch '
                           "screen's (rank correlation per hypothesis; where the screen ranked "
@@ -371,6 +375,8 @@ def run_map(args):
 def run_calibrate(args):
     from .core.calibration import Robustness, search_space
     from .offline import campaign
+    if args.refine_tier1 and not args.robust:
+        raise ValueError('--refine-tier1 refines robust results: give it with --robust')
     if args.screen and not args.robust:
         raise ValueError('--screen compares robust scores with a screen: give it with --robust')
     if args.robust_top and (args.robust or args.rescore):
@@ -401,6 +407,10 @@ def run_calibrate(args):
             args.workers, Robustness(args.nudges, args.nudge_size, args.initial_conditions),
             settings=SEARCH_SETTINGS, suffix='.robust')
         print(f'the best {args.robust_top} per hypothesis scored robustly: {path}')
+    if args.refine_tier1:
+        records, path = campaign.refine_tier1(records, args.results, args.refine_tier1,
+                                              args.scheduler, args.workers)
+        print(f'tier 1 scored again with {args.refine_tier1} nudges each: {path}')
     ranking = {h: campaign.ranking(records, h)[:args.top] for h in args.hypothesis}
     if args.json:
         keys = ('key', 'score', 'score_stderr', 'score_q25', 'score_q75', 'tier', 'tier_size',
@@ -409,7 +419,7 @@ def run_calibrate(args):
                           for h, rs in ranking.items()}))
         return 0
     rejected = sum(1 for r in records if r.get('rejected'))
-    shown = path if args.rescore or args.robust_top else args.results
+    shown = path if args.rescore or args.robust_top or args.refine_tier1 else args.results
     print(f'{len(records)} candidates in {shown} ({rejected} rejected as implausible)')
     for h, rs in ranking.items():
         print(f'hypothesis {h}: best {len(rs)}')

@@ -277,3 +277,15 @@ def test_calibrate_robust_top_scores_the_screens_best_robustly(small_grid, tmp_p
     assert '| as-printed | k33 = ' in (tmp_path / 'verdict.md').read_text()
     assert 'as-printed: 1 candidates, rank correlation n/a; robust best at screen rank 1' in out
     assert main(args + ['--screen', results]) == 2                  # a screen needs --robust
+    capsys.readouterr()
+    assert main(['calibrate', '--hypothesis', 'as-printed', '--space', 'grid', '--robust',
+                 '--limit', '0', '--results', robust_path, '--refine-tier1', '3',
+                 '--workers', '1', '--no-progress']) == 0
+    refined = campaign.load(str(tmp_path / 'screen.robust.tier1-n3.jsonl'))
+    assert len(refined) == 1 and refined[0]['candidate'] == robust[0]['candidate']
+    assert len(refined[0]['nudge_scores']) == 3
+    # new nudges: the selection's copies are not scored again
+    assert refined[0]['robustness']['seed'] == robust[0]['robustness']['seed'] + 1
+    assert refined[0]['nudge_scores'][:2] != robust[0]['nudge_scores']
+    assert 'tier 1 scored again with 3 nudges' in capsys.readouterr().out
+    assert main(args + ['--refine-tier1', '3']) == 2                # it refines robust results

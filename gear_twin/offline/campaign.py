@@ -178,6 +178,28 @@ def rescore(records, hypotheses, best, path, scheduler=None, workers=None, robus
                candidates=candidates, robustness=robustness), out
 
 
+def refine_tier1(records, path, nudges, scheduler=None, workers=None, z=2.0):
+    """
+    Score tier 1 of robust ``records`` again with ``nudges`` new nudged copies each.
+
+    More copies narrow the standard error (4 nudges give it 3 degrees of freedom). The nudges
+    are new ones (the records' seed + 1), common to the refined candidates: tier 1 was picked
+    on the records' own nudges, and scoring on them again would carry that selection's luck
+    into the refined means. The other robust settings are the records' (``robustness``). The
+    records go to ``<path>.tier1-n<nudges>.jsonl`` (resumed like ``run``); return (records,
+    file).
+    """
+    from ..core.calibration import Robustness
+    first = [r for r in ranking(records, z=z) if r['tier'] == 1]
+    if not first:
+        raise ValueError('no robust records to refine')
+    settings = dict(first[0]['robustness'], nudges=int(nudges))
+    settings['seed'] += 1
+    out = path.replace('.jsonl', '') + f'.tier1-n{int(nudges)}.jsonl'
+    return run([], out, scheduler, workers, 1, candidates=[candidate_of(r) for r in first],
+               robustness=Robustness(**settings)), out
+
+
 def _short(lab):
     if lab.startswith('period-'):
         return 'P' + lab.split('-')[1]

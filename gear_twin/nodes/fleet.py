@@ -24,12 +24,16 @@ from ..io.children import die_with_parent
 NAMESPACE_PREFIX = 'gear_'
 DEFAULT_OMEGA_RANGE = (2.3, 3.0)
 """omega spread over the seed's chaotic band into its period-1 range (README, "The model")."""
-STOP_TIMEOUT_S = 20.0
 LAUNCH_SIGTERM_TIMEOUT_S = 60
 """The launch files' ``sigterm_timeout`` (launch's own setting; its default is 5 s): a node
 stops within 0.1 s of a SIGINT once it runs, but one still being built (about 30 s on a first
 start, while numba compiles and caches the kernels) stops only after that, and launch's 5 s to
 SIGTERM plus 10 s to SIGKILL killed it (found with the real jazzy launch)."""
+STOP_TIMEOUT_S = float(LAUNCH_SIGTERM_TIMEOUT_S)
+"""How long ``gear-twin fleet`` waits for its nodes after the SIGINTs before it kills them: as
+long as launch, for the same reason. With 20 s, a Ctrl-C during a first start (4 nodes
+compiling at once on 2 cores, over 80 s) killed every sim and monitor, so their kernels were
+never cached and the next start compiled again."""
 
 
 @dataclass(frozen=True)

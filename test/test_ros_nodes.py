@@ -393,6 +393,13 @@ def test_every_message_fault_is_skipped_and_the_monitor_stays_up(twin):
     wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME)
                       if any(kv.key == 'omega' for kv in s.values)], 30,
              "the monitor to hold the sim's parameters")
+    # The plant must have settled first: the earlier tests' live changes (the ramp to omega 2.9,
+    # wall-clock timed, so a new trajectory each run) can leave a chaotic transient of a few
+    # thousand periods, which the monitor rightly reports as chaotic after its settling windows.
+    wait_for(lambda: (lambda latest: latest and latest[-1].level == DiagnosticStatus.OK
+                      and latest[-1].message == 'periodic')(
+                          [s for _, s in client.statuses(STATUS_NAME)]),
+             60, 'the plant settled (OK, periodic)')
     good = latest_params(client)
     faults = [dict(good, samples_per_period=0), dict(good, samples_per_period=7),
               dict(good, steps_per_period='256'), dict(good, params={'omega': -1.0}),

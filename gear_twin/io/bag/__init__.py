@@ -4,7 +4,8 @@ Recordings as rosbag2 writes them (MCAP), without a ROS graph: write, read, reco
 - ``rostypes``: ROS type introspection (definitions, type hashes, QoS names, message classes).
 - ``writer``: ``McapLogWriter``, the recorder's policy (split, flush, metadata.yaml).
 - ``reader``: ``LogReader`` / ``read_log``, indexed reading with a recovery scan; ``ReadReport``.
-- ``decoding``: ``decode``, ``decode_message``, ``decode_batch`` (mcap_ros2, no rclpy).
+- ``decoding``: ``decode``, ``decode_message``, ``decode_batch`` (mcap_ros2; rosbags for the
+  stock batch type; no rclpy).
 - ``reindex``: ``reindex``, the repair behind ``gear-twin reindex`` (``ros2 bag reindex``).
 """
 

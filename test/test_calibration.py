@@ -82,6 +82,24 @@ def test_calibration_run_on_a_local_cluster_is_resumable(tmp_path):
     assert campaign.candidate_of(saved) == cands[0]
 
 
+def test_results_files_may_be_gzip_compressed(tmp_path):
+    path = str(tmp_path / 'results.jsonl.gz')
+    cands = [calibration.Candidate('as-printed', 4.0, 2.0, 0.2),
+             calibration.Candidate('forcing-scale', 1.0, 2.0, 0.1, 4.0)]
+    first = campaign.run([], path, workers=1, chunk=1, settings=TINY, candidates=cands[:1])
+    records = campaign.run([], path, workers=1, chunk=1, settings=TINY, candidates=cands)
+    assert [r['key'] for r in records] == [c.key for c in cands]     # resumed: one new
+    assert records[0] == first[0] and campaign.load(path) == records
+    with open(path, 'rb') as f:
+        assert f.read(2) == b'\x1f\x8b'                   # gzip on disk
+    data = open(path, 'rb').read()
+    with open(path, 'wb') as f:                          # a kill in the last write
+        f.write(data[:-20])
+    assert campaign.load(path) == records[:1]
+    assert campaign.sibling(path, '.robust') == str(tmp_path / 'results.robust.jsonl.gz')
+    assert campaign.sibling('a/r.jsonl', '.tier1-n12') == 'a/r.tier1-n12.jsonl'
+
+
 def test_regime_map_on_a_local_cluster_matches_in_process(tmp_path):
     omegas, backlashes = np.array([2.3, 2.7, 3.0]), np.array([0.5, 1.0])
     rmap = regime_map.compute_map(preset(), omegas, backlashes, TINY, workers=1, chunk=2)

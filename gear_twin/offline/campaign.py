@@ -1,18 +1,21 @@
 """
 The calibration campaign: every candidate of the chosen hypotheses, chunked over a dask cluster.
 
-Results are appended to a JSON-lines file as they arrive (one record per candidate, see
+Results are appended to a JSON-lines file as they arrive (gzip-compressed when its name ends in
+``.gz``; one record per candidate, see
 ``core.calibration.evaluate``, or ``evaluate_robust`` with ``robustness``), so an interrupted run
 resumes where it stopped: candidates whose key is already in the file are skipped (a robust
 record's key carries its ``Robustness`` tag, so other robust settings are evaluated anew).
 """
 
 from functools import partial
+import gzip
 from itertools import zip_longest
 import hashlib
 import json
 import os
 import subprocess
+import zlib
 
 from ..core.calibration import (SEARCH_SETTINGS, Candidate, evaluate, evaluate_robust, grid,
                                 label_runs, predicted_boundaries, rank, robust_key,
@@ -21,16 +24,29 @@ from ..core.published import STUDIES
 from .distributed import chunked, run_chunks
 
 
+def _open(path, mode):
+    """Open a results file as text: gzip-compressed when its name ends in ``.gz``."""
+    return gzip.open(path, mode + 't') if path.endswith('.gz') else open(path, mode)
+
+
+def sibling(path, suffix):
+    """Return the results file beside ``path`` with ``suffix`` before ``.jsonl`` (``.gz`` kept)."""
+    gz = path.endswith('.gz')
+    stem = path[:-3] if gz else path
+    stem = stem[:-len('.jsonl')] if stem.endswith('.jsonl') else stem
+    return stem + suffix + '.jsonl' + ('.gz' if gz else '')
+
+
 def load(path):
-    """Return the records saved so far (an unreadable trailing line, from a kill, is dropped)."""
+    """Return the records saved so far (an unreadable tail, from a kill, is dropped)."""
     records = []
     if os.path.exists(path):
-        with open(path) as f:
-            for line in f:
-                try:
+        with _open(path, 'r') as f:
+            try:
+                for line in f:
                     records.append(json.loads(line))
-                except json.JSONDecodeError:
-                    break
+            except (json.JSONDecodeError, EOFError, gzip.BadGzipFile, zlib.error):
+                pass
     return records
 
 
@@ -87,7 +103,7 @@ def run(hypotheses, path, scheduler=None, workers=None, chunk=2, settings=SEARCH
         partial(evaluate_robust, settings=settings, robustness=robustness)
     if todo:
         core = core_version()
-        with open(path, 'a') as f:
+        with _open(path, 'a') as f:
             for _, recs in run_chunks(fn, chunked(todo, chunk), scheduler, workers):
                 for rec in recs:
                     rec['core'] = core
@@ -169,11 +185,11 @@ def rescore(records, hypotheses, best, path, scheduler=None, workers=None, robus
     ``settings``: default the full ``StudySettings``; robustly when ``robustness`` is given
     (the second stage of a campaign: a single-branch screen picks, the robust score ranks).
 
-    The records go to ``<path><suffix>.jsonl`` (resumed like ``run``); return (records, file).
+    The records go to ``sibling(path, suffix)`` (resumed like ``run``); return (records, file).
     """
     from ..core.study import StudySettings
     candidates = [candidate_of(r) for h in hypotheses for r in ranking(records, h)[:best]]
-    out = path.replace('.jsonl', '') + suffix + '.jsonl'
+    out = sibling(path, suffix)
     return run([], out, scheduler, workers, 1, settings=settings or StudySettings(),
                candidates=candidates, robustness=robustness), out
 
@@ -186,8 +202,8 @@ def refine_tier1(records, path, nudges, scheduler=None, workers=None, z=2.0):
     are new ones (the records' seed + 1), common to the refined candidates: tier 1 was picked
     on the records' own nudges, and scoring on them again would carry that selection's luck
     into the refined means. The other robust settings are the records' (``robustness``). The
-    records go to ``<path>.tier1-n<nudges>.jsonl`` (resumed like ``run``); return (records,
-    file).
+    records go to ``sibling(path, '.tier1-n<nudges>')`` (resumed like ``run``); return
+    (records, file).
     """
     from ..core.calibration import Robustness
     first = [r for r in ranking(records, z=z) if r['tier'] == 1]
@@ -195,7 +211,7 @@ def refine_tier1(records, path, nudges, scheduler=None, workers=None, z=2.0):
         raise ValueError('no robust records to refine')
     settings = dict(first[0]['robustness'], nudges=int(nudges))
     settings['seed'] += 1
-    out = path.replace('.jsonl', '') + f'.tier1-n{int(nudges)}.jsonl'
+    out = sibling(path, f'.tier1-n{int(nudges)}')
     return run([], out, scheduler, workers, 1, candidates=[candidate_of(r) for r in first],
                robustness=Robustness(**settings)), out
 

@@ -372,23 +372,6 @@ def _stage_forcing(tab, kp):
 
 
 @nb.njit(inline='always')
-def _affine(r, y):
-    """Return M y + c for one step map ``r`` (N_MAP numbers, ``step_maps``)."""
-    return (r[0] * y[0] + r[1] * y[1] + r[2] * y[2] + r[3] * y[3] + r[4] * y[4] + r[5] * y[5]
-            + r[MAP_C],
-            r[6] * y[0] + r[7] * y[1] + r[8] * y[2] + r[9] * y[3] + r[10] * y[4] + r[11] * y[5]
-            + r[MAP_C + 1],
-            r[12] * y[0] + r[13] * y[1] + r[14] * y[2] + r[15] * y[3] + r[16] * y[4]
-            + r[17] * y[5] + r[MAP_C + 2],
-            r[18] * y[0] + r[19] * y[1] + r[20] * y[2] + r[21] * y[3] + r[22] * y[4]
-            + r[23] * y[5] + r[MAP_C + 3],
-            r[24] * y[0] + r[25] * y[1] + r[26] * y[2] + r[27] * y[3] + r[28] * y[4]
-            + r[29] * y[5] + r[MAP_C + 4],
-            r[30] * y[0] + r[31] * y[1] + r[32] * y[2] + r[33] * y[3] + r[34] * y[4]
-            + r[35] * y[5] + r[MAP_C + 5])
-
-
-@nb.njit(inline='always')
 def _linear(r, v):
     """Return M v for one step map ``r`` (the tangent step)."""
     return (r[0] * v[0] + r[1] * v[1] + r[2] * v[2] + r[3] * v[3] + r[4] * v[4] + r[5] * v[5],
@@ -401,6 +384,14 @@ def _linear(r, v):
             + r[29] * v[5],
             r[30] * v[0] + r[31] * v[1] + r[32] * v[2] + r[33] * v[3] + r[34] * v[4]
             + r[35] * v[5])
+
+
+@nb.njit(inline='always')
+def _affine(r, y):
+    """Return M y + c for one step map ``r`` (N_MAP numbers, ``step_maps``)."""
+    m = _linear(r, y)
+    return (m[0] + r[MAP_C], m[1] + r[MAP_C + 1], m[2] + r[MAP_C + 2], m[3] + r[MAP_C + 3],
+            m[4] + r[MAP_C + 4], m[5] + r[MAP_C + 5])
 
 
 @nb.njit(inline='always')
@@ -532,6 +523,14 @@ def _block_map(maps, k0, out):
         out[MAP_MESH:] = acc[MAP_MESH:]
 
 
+@nb.njit(inline='always')
+def _row_block_maps(maps, n_per):
+    """Fill in one parameter set's block maps: ``maps`` (3, N + N / B, N_MAP)."""
+    for b5 in range(3):
+        for blk in range(maps.shape[1] - n_per):
+            _block_map(maps[b5], blk * TANGENT_BLOCK, maps[b5, n_per + blk])
+
+
 @nb.njit(parallel=True, cache=True)
 def block_maps(maps, n_per):
     """
@@ -541,18 +540,14 @@ def block_maps(maps, n_per):
     Only tangent integration reads them, so the stepper fills them in when it first needs them.
     """
     for row in nb.prange(maps.shape[0]):
-        for b5 in range(3):
-            for blk in range(maps.shape[2] - n_per):
-                _block_map(maps[row, b5], blk * TANGENT_BLOCK, maps[row, b5, n_per + blk])
+        _row_block_maps(maps[row], n_per)
 
 
 @nb.njit(cache=True)
 def block_maps_serial(maps, n_per):
     """Run ``block_maps`` on the calling thread (a few lanes; the same numbers)."""
     for row in range(maps.shape[0]):
-        for b5 in range(3):
-            for blk in range(maps.shape[2] - n_per):
-                _block_map(maps[row, b5], blk * TANGENT_BLOCK, maps[row, b5, n_per + blk])
+        _row_block_maps(maps[row], n_per)
 
 
 @nb.njit(inline='always')
@@ -564,11 +559,13 @@ def _n_blocks(n_per):
 @nb.njit(parallel=True, cache=True)
 def step_maps(P, h, tabs):
     """
-    Return (L, 3, N, N_MAP): each lane's RK4 step maps, per backlash branch and step phase.
+    Return (L, 3, N + N / B, N_MAP): each lane's RK4 step maps, per backlash branch and phase.
 
     Branch index m5 + 1 (m5 the branch of z5: -1, 0, +1), the bearings in their linear branch;
     phase k = 0 .. N-1 (the step from phase k to k + 1, step size h[lane]). Numbers: M row-major
-    (36), c (6), the mesh block's 2 x 2 tangent map row-major (4). Module docstring.
+    (36), c (6), the mesh block's 2 x 2 tangent map row-major (4). Rows N .. N + N / B - 1 are
+    left for the tangent block maps (``block_maps``; none when B = TANGENT_BLOCK does not
+    divide N). Module docstring.
     """
     L, n_per = P.shape[1], tabs.shape[1] // 2
     out = np.empty((L, 3, n_per + _n_blocks(n_per), N_MAP))

@@ -143,10 +143,10 @@ def screen_agreement(screen, robust, hypotheses, z=2.0):
     'spearman' (scipy's rank correlation of the two scores), 'best' (the key of the hypothesis's
     robust best: the first of ``ranking(robust, hypothesis)``), 'best_screen_rank' (where the
     screen ranked it among that hypothesis's candidates, 1 = the screen's best), 'tier1' (how
-    many of the hypothesis's candidates share
-    tier 1 of the robust ranking of all) and 'tier1_worst_screen_rank' (the screen's worst rank
-    among them, None without any): a two-stage campaign that takes the screen's best K per
-    hypothesis robustly misses a tier-1 candidate exactly when K is below that rank.
+    many of the hypothesis's candidates share tier 1 of the robust ranking of all) and
+    'tier1_worst_screen_rank' (the screen's worst rank among them, None without any): a
+    two-stage campaign that takes the screen's best K per hypothesis robustly misses a tier-1
+    candidate exactly when K is below that rank.
     """
     from scipy.stats import spearmanr
     screen_rank, screen_score = {}, {}

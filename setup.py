@@ -15,6 +15,9 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
+        # The executables of `ros2 run gear_twin NAME`, in <prefix>/lib/gear_twin (not on PATH:
+        # a pip install puts only `gear-twin` there).
+        ('lib/' + package_name, sorted(glob('scripts/*'))),
     ],
     install_requires=['setuptools', 'numpy', 'numba', 'scipy', 'matplotlib', 'tqdm', 'mcap',
                       'mcap-ros2-support', 'rosbags', 'zstandard', 'pyyaml', 'rerun-sdk', 'dask',
@@ -25,15 +28,5 @@ setup(
     description='Digital twin of a spur-gear pair that watches for nonlinear and chaotic motion.',
     license='Apache-2.0',
     tests_require=['pytest'],
-    entry_points={
-        'console_scripts': [
-            'gear-twin = gear_twin.nodes.entry:gear_twin',
-            'sim = gear_twin.nodes.entry:sim',
-            'monitor = gear_twin.nodes.entry:monitor',
-            'record = gear_twin.nodes.entry:record',
-            'viz = gear_twin.nodes.entry:viz',
-            'replay = gear_twin.nodes.entry:replay',
-            'fleet = gear_twin.nodes.entry:fleet',
-        ],
-    },
+    entry_points={'console_scripts': ['gear-twin = gear_twin.cli:main']},
 )

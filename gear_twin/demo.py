@@ -185,7 +185,7 @@ def main(argv=None):
         print(f'\nRerun recording: {rrd}')
         print('look at it:   ./run rerun ' + os.path.relpath(rrd))
     print('replay it:    ./run gear-twin replay ' + os.path.relpath(bag))
-    print('republish it: ./run gear-twin replay ' + os.path.relpath(bag) + ' --publish')
+    print('republish it: ./run gear-twin play ' + os.path.relpath(bag))
     return 0 if all(code == 0 for code in codes.values()) else 1
 
 

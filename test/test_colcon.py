@@ -41,7 +41,7 @@ def _env(prefix):
 
 
 def test_install_layout(install):
-    for exe in ('sim', 'monitor', 'record', 'viz', 'replay', 'fleet'):
+    for exe in ('sim', 'monitor', 'record', 'viz', 'play', 'fleet'):
         path = install / 'lib' / 'gear_twin' / exe
         assert path.exists() and os.access(path, os.X_OK), exe
     assert (install / 'share' / 'ament_index' / 'resource_index' / 'packages' /

@@ -123,8 +123,7 @@ def test_publish_replays_the_topics_with_clock():
     clocks = []
     probe.node.create_subscription(Clock, '/clock', clocks.append, 10)
     env = dict(os.environ, PYTHONPATH=ROOT, ROS_DOMAIN_ID=str(domain))
-    proc = subprocess.Popen([GEAR_TWIN, 'replay', BAG, '--publish',
-                             '--rate', '4'], env=env, stdout=subprocess.PIPE,
+    proc = subprocess.Popen([GEAR_TWIN, 'play', BAG, '4'], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
         wait_for(lambda: len(probe.batches['state']) >= 20, 60, 'republished /gear/state')

@@ -546,7 +546,7 @@ def test_a_bad_start_up_parameter_gives_one_line_and_exit_2(tmp_path, node, args
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 
-@pytest.mark.parametrize('node', ['sim', 'monitor', 'record', 'viz', 'fleet'])
+@pytest.mark.parametrize('node', ['sim', 'monitor', 'record', 'viz', 'play', 'fleet'])
 def test_help_is_answered_by_each_entry_point(node):
     proc = subprocess.run([GEAR_TWIN, node, '--help'], cwd=ROOT, env=node_env(),
                           capture_output=True, text=True, timeout=120)

@@ -1,15 +1,13 @@
 """
-Plumbing shared by the gear_twin nodes: parameter descriptors, batch messages, QoS, ``main``.
+Plumbing shared by the gear_twin nodes: parameter descriptors, batch messages, QoS, statuses.
+
+The process side of an executable (signals, start-up errors, spinning) is ``runtime``.
 
 Batch messages (encode / decode) live in ``gear_twin.io.batch``; re-exported here.
 """
 
-import argparse
 import math
-import os
 import re
-import signal
-import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
@@ -132,25 +130,6 @@ def status(name, level, message, values, hardware_id='gear_twin'):
                             values=key_values(values))
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (exit 2) and ROS arguments described in ``--help``."""
-
-    def error(self, message):
-        self.exit(2, f'{self.prog}: error: {message}\n')
-
-
-ROS_ARGS_HELP = ('ROS arguments follow --ros-args: -p NAME:=VALUE sets a parameter, '
-                 '--params-file FILE reads a parameter file, -r __ns:=/NAMESPACE moves the '
-                 'node and its topics, -r __node:=NAME renames it.')
-
-
-def node_parser(prog, doc):
-    """Return the option parser of a node executable: ``--help`` and no options of its own."""
-    lines = (doc or '').strip().splitlines()
-    return _Parser(prog=prog, description=lines[0].replace('``', '').strip() if lines else None,
-                   epilog=ROS_ARGS_HELP)
-
-
 def validated(changes, validators):
     """
     Check a parameter change set; return the reason it must be rejected, or None.
@@ -178,119 +157,3 @@ def validated(changes, validators):
     except (ValueError, TypeError) as exc:
         return str(exc)
     return None
-
-
-def _ignore(signum, frame):
-    pass
-
-
-def _quiet_signals():
-    """
-    Ignore SIGINT and SIGTERM from now on (the node is shutting down).
-
-    With a Python handler that does nothing, not SIG_IGN: a signal that arrived just before
-    would otherwise be reported by Python as "ignored due to race condition".
-    """
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, _ignore)
-
-
-class _Stop:
-    """
-    SIGINT / SIGTERM: the first signal asks the spin loop to stop, later ones are ignored.
-
-    No exception is raised asynchronously, so a signal at any moment (node
-    construction, ``destroy_node``, a second Ctrl-C forwarded by ``ros2 launch``) leaves no
-    half-built object and no traceback.
-    """
-
-    def __init__(self):
-        from .entry import EARLY
-        self.signal = EARLY[0] if EARLY else None     # received during the imports (entry)
-        self.wake = None          # the executor to wake, once it exists
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, self._on_signal)
-
-    def _on_signal(self, signum, frame):
-        _quiet_signals()
-        if self.signal is None:
-            self.signal = signum
-            if self.wake is not None:
-                self.wake.wake()
-
-    def __bool__(self):
-        return self.signal is not None
-
-
-class StartupError(Exception):
-    """A node cannot start (bad parameter, unusable output path): one line, exit status 2."""
-
-
-def run(node_factory, args=None, parser=None, overrides=None):
-    """
-    Run a node executable: the ``main`` of every gear_twin node.
-
-    ``args``: the full argv (program name first; default ``sys.argv``). The arguments outside
-    ``--ros-args`` go to ``parser`` (default: ``node_parser``, i.e. ``--help`` only);
-    ``overrides(options)`` turns its result into parameter overrides that win over ``-p``.
-    The node is built with ``node_factory(overrides)`` and spun until SIGINT / SIGTERM or
-    until its ``finished`` future (if it has one) completes. Exit status: 0 on a signal at
-    any moment (repeated signals while shutting down included), no traceback; 2 with one line
-    on stderr for a bad start-up parameter or option; else the node's ``exit_code``.
-    """
-    stop = _Stop()
-    import numba
-    import rclpy
-    from rclpy.exceptions import InvalidParameterTypeException, \
-        InvalidParameterValueException, ParameterException
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-    from rclpy.utilities import remove_ros_args
-
-    argv = list(sys.argv if args is None else args)
-    prog = os.path.basename(argv[0]) if argv and argv[0] else 'gear_twin'
-    if parser is None:
-        parser = node_parser(prog, sys.modules[node_factory.__module__].__doc__)
-    options = parser.parse_args(remove_ros_args(args=argv)[1:])    # --help, bad options: exit
-    # Single-lane steppers gain nothing from threads, and a parallel region waits for a worker
-    # thread that a busy machine may not schedule for milliseconds.
-    numba.set_num_threads(1)
-    startup_errors = (ParameterException, InvalidParameterTypeException,
-                      InvalidParameterValueException, StartupError, ValueError, TypeError,
-                      OSError)
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    context = rclpy.get_default_context()
-    node, code = None, 0
-    try:
-        executor = SingleThreadedExecutor(context=context)
-        stop.wake = executor
-        try:
-            if stop:                            # stopped before the node was built
-                return code
-            node = node_factory(list(overrides(options)) if overrides is not None else [])
-        except startup_errors as exc:
-            if not stop:
-                # A bad parameter override or configuration at start-up: one line, no traceback.
-                print(f'{prog}: cannot start: {exc}', file=sys.stderr)
-                code = 2
-            return code
-        executor.add_node(node)
-        finished = getattr(node, 'finished', None)
-        while not stop and context.ok() and not (finished is not None and finished.done()):
-            executor.spin_once(timeout_sec=0.1)
-        if not stop:
-            code = getattr(node, 'exit_code', 0)
-    except ExternalShutdownException:
-        pass
-    finally:
-        _quiet_signals()
-        try:
-            if node is not None:
-                node.destroy_node()
-        finally:
-            rclpy.try_shutdown()
-            # Python's finalisation restores SIG_DFL where a Python handler was set: a signal
-            # during the interpreter's exit would end it with -SIGINT. Ignore them for good.
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                signal.signal(sig, signal.SIG_IGN)
-    return code

@@ -20,6 +20,7 @@ import time
 
 from ..core.params import FIELD_INFO
 from ..io.children import die_with_parent
+from . import runtime
 
 NAMESPACE_PREFIX = 'gear_'
 DEFAULT_OMEGA_RANGE = (2.3, 3.0)
@@ -176,7 +177,7 @@ def compose(count, omegas=None, omega_range=None, sim_parameters=None,
 
 
 def _child_signals():
-    # SIGINT ignored until the node's common.run installs its handler: a SIGINT while the child
+    # SIGINT ignored until the node's runtime.run installs its handler: a SIGINT while the child
     # still imports ends nothing (no KeyboardInterrupt traceback); _stop repeats it. SIGTERM
     # when the supervisor dies, even by SIGKILL (the children run in sessions of their own).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -192,8 +193,8 @@ def supervise(specs, python=None, stop_timeout_s=STOP_TIMEOUT_S):
     get one SIGINT each: first sims and monitors, then the recorder. Returns 0 when a signal
     stopped a fleet whose processes all exited 0, else the first non-zero exit status.
     """
-    from .entry import EARLY
-    stop = list(EARLY)                      # a signal that came during the imports
+    early = runtime.early_signal()
+    stop = [early] if early is not None else []     # a signal that came during the imports
 
     def on_signal(signum, frame):
         stop.append(signum)

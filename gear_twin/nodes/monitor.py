@@ -56,7 +56,7 @@ from ..core.analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD
 from ..core.presets import preset
 from ..core.stepper import GearStepper
 from ..core.window import CYCLE_TOL, MIN_WINDOW_PERIODS, WindowTracker
-from . import common
+from . import common, runtime
 
 LEVELS = {'periodic': DiagnosticStatus.OK, 'quasi-periodic': DiagnosticStatus.WARN,
           'intermittent': DiagnosticStatus.WARN, 'chaotic': DiagnosticStatus.ERROR}
@@ -322,7 +322,7 @@ class GearMonitor(Node):
 
 
 def main(args=None):
-    return common.run(GearMonitor, args)
+    return runtime.run(GearMonitor, args)
 
 
 if __name__ == '__main__':

@@ -1,7 +1,8 @@
 """
-``gear_replay``: republish a recording to its original topics, like ``ros2 bag play``.
+``gear_player``: republish a recording to its original topics, like ``ros2 bag play``.
 
-``gear-twin replay LOG --publish [--rate R]`` or ``ros2 run gear_twin replay LOG [RATE]``.
+``ros2 run gear_twin play LOG [RATE] [--remap FROM:=TO ...]``, or ``gear-twin play`` with the
+same arguments (``gear-twin replay`` re-analyses a recording offline instead).
 Messages go out serialized (as recorded) at their recorded log-time spacing divided by ``rate``,
 with ``/clock`` (rosgraph_msgs/Clock) carrying the recorded log time, so a live monitor (and any
 node with ``use_sim_time``) can run on the recording. Topics recorded as transient_local
@@ -10,6 +11,8 @@ topic names are kept: a recording of ``/left/gear/state`` is replayed on ``/left
 (``--remap FROM:=TO`` moves it).
 """
 
+import argparse
+import os
 import sys
 import time
 
@@ -20,7 +23,7 @@ from rosgraph_msgs.msg import Clock
 
 from ..core import streams
 from ..io.bag import LogReader, message_class
-from . import common
+from . import runtime
 
 WAIT_FOR_SUBSCRIBERS_S = 5.0
 
@@ -34,14 +37,14 @@ def _qos(metadata):
                       else DurabilityPolicy.VOLATILE)
 
 
-class GearReplay(Node):
+class GearPlayer(Node):
     """Publish every message of a log at its recorded pace; ``finished`` completes at the end."""
 
     def __init__(self, path, rate=1.0, remap=None, wait_for_subscribers_s=WAIT_FOR_SUBSCRIBERS_S,
                  overrides=()):
         if not rate > 0:
             raise ValueError(f'--rate must be > 0, got {rate}')
-        super().__init__('gear_replay', parameter_overrides=list(overrides))
+        super().__init__('gear_player', parameter_overrides=list(overrides))
         self._reader = LogReader(path, remap=remap)
         metadata = self._reader.channel_metadata()
         self._clock_pub = self.create_publisher(Clock, streams.CLOCK_TOPIC, 10)
@@ -92,34 +95,39 @@ class GearReplay(Node):
         super().destroy_node()
 
 
-def parser(prog='replay'):
-    p = common.node_parser(prog, __doc__)
+def _remap_rule(text):
+    """Parse one ``--remap FROM:=TO`` rule into ``(FROM, TO)``."""
+    src, sep, dst = text.partition(':=')
+    if not sep or not src or not dst:
+        raise argparse.ArgumentTypeError(f'takes FROM:=TO, got {text!r}')
+    return src, dst
+
+
+def parser(prog='play'):
+    """Return the player's option parser: LOG, RATE and ``--remap``."""
+    p = runtime.node_parser(prog, __doc__)
     p.add_argument('log', help='bare .mcap file or rosbag2 directory')
     p.add_argument('rate', nargs='?', type=float, default=1.0,
                    help='playback rate (default 1.0)')
+    p.add_argument('--remap', nargs='*', type=_remap_rule, default=[], metavar='FROM:=TO',
+                   help='publish the recorded topic FROM on TO')
     return p
 
 
-def main(args=None, rate=None, remap=None):
-    """
-    Run the player.
-
-    ``args``: the full argv ``[prog, LOG, RATE, --ros-args ...]`` (ros2 run; default
-    sys.argv), or a LOG path with ``rate`` and ``remap`` (``gear-twin replay --publish``).
-    """
-    if isinstance(args, str):
-        argv = ['gear-twin replay', args, str(rate or 1.0)]
-    else:
-        argv = list(sys.argv if args is None else args)
+def main(args=None):
+    """Run the player; ``args`` the full argv ``[prog, LOG, RATE, ...]`` (default sys.argv)."""
+    argv = list(sys.argv if args is None else args)
     options = {}
 
     def factory(overrides):
-        return GearReplay(options['log'], options['rate'], remap, overrides=overrides)
+        return GearPlayer(options['log'], options['rate'], options['remap'],
+                          overrides=overrides)
 
     def keep(parsed):
-        options.update(log=parsed.log, rate=parsed.rate)
+        options.update(log=parsed.log, rate=parsed.rate, remap=dict(parsed.remap))
         return []
-    return common.run(factory, argv, parser(argv[0].rsplit('/', 1)[-1] or 'replay'), keep)
+    prog = os.path.basename(argv[0]) if argv and argv[0] else 'play'
+    return runtime.run(factory, argv, parser(prog), keep)
 
 
 if __name__ == '__main__':

@@ -40,7 +40,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from ..core import streams
 from ..io.bag import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S, McapLogWriter, \
     message_class
-from . import common
+from . import runtime
 
 DEFAULT_MARKER = '/' + streams.TOPIC_PREFIX
 DEFAULT_TOPICS = (streams.DIAGNOSTICS_TOPIC,)
@@ -173,7 +173,7 @@ class GearRecorder(Node):
 
 def parser(prog='gear_recorder'):
     """Return the recorder's own options (they win over the same ``-p`` parameters)."""
-    p = common.node_parser(prog, __doc__)
+    p = runtime.node_parser(prog, __doc__)
     p.add_argument('--output', help="'*.mcap' bare file, else a rosbag2 directory")
     p.add_argument('--topics', nargs='+', help='topics to record (default: every namespace\'s '
                                                'gear topics, /diagnostics)')
@@ -199,7 +199,7 @@ def main(args=None):
     """Run the recorder; ``args`` is a full argv (program name first), default sys.argv."""
     argv = sys.argv if args is None else args
     prog = argv[0].rsplit('/', 1)[-1] if argv and argv[0] else 'gear_recorder'
-    return common.run(GearRecorder, argv, parser(prog), overrides)
+    return runtime.run(GearRecorder, argv, parser(prog), overrides)
 
 
 if __name__ == '__main__':

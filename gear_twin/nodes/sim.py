@@ -48,7 +48,7 @@ from ..core.params import check_state, FIELD_INFO, STUDY_PARAMETERS, Z1, Z2, Z3,
 from ..core.presets import PRESET_NAMES, preset
 from ..core.stepper import DEFAULT_STEPS_PER_PERIOD, DIVERGENCE_LIMIT, GearStepper, \
     static_equilibrium
-from . import common
+from . import common, runtime
 
 NODE_NAME = 'gear_sim'
 STATUS_NAME = streams.status_name(NODE_NAME, streams.SIM_TASK)
@@ -475,7 +475,7 @@ class GearSim(Node):
 
 def main(args=None):
     """Run gear_sim; ``args``: the full argv (default sys.argv)."""
-    return common.run(GearSim, args)
+    return runtime.run(GearSim, args)
 
 
 if __name__ == '__main__':

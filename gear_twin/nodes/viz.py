@@ -17,7 +17,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from ..core import streams
 from ..io import rerun_log
-from . import common
+from . import common, runtime
 
 BATCH_TOPICS = (streams.STATE_TOPIC, streams.POINCARE_TOPIC, streams.FORCE_TOPIC,
                 streams.LLE_TOPIC)
@@ -77,7 +77,7 @@ class GearViz(Node):
 
 def main(args=None):
     """Run gear_viz; ``args``: the full argv (default sys.argv)."""
-    return common.run(GearViz, args)
+    return runtime.run(GearViz, args)
 
 
 if __name__ == '__main__':

@@ -1,28 +1,27 @@
 """
-The gear-twin command: the source's study, calibration, replay, and the ROS nodes.
+The offline subcommands of ``gear-twin``: the source's study, calibration, replay and repair.
 
-Subcommands: the study (point, sweep, map), calibration, reproduction, replay and repair
-(reindex) of recordings, and the ROS executables (sim, monitor, record, viz).
+Subcommands: the study (point, sweep, map), calibration, reproduction, re-analysis (replay)
+and repair (reindex) of recordings; the ROS executables are listed for ``--help`` and run by
+``gear_twin.cli.main`` before this module is imported.
 
 Parse and dispatch only: the work is done by ``gear_twin.offline`` (study outputs, campaigns,
-re-analysis) and ``gear_twin.nodes`` (``gear-twin sim|monitor|record|viz ARGS`` hands every
-argument, ``--ros-args`` and ``--help`` included, to the node's own ``main``). Bad arguments give
-one line on stderr and exit status 2, never a traceback.
+re-analysis) and ``gear_twin.io``. Bad arguments give one line on stderr and exit status 2,
+never a traceback.
 """
 
 import argparse
-import importlib
 import json
 import math
 import os
 import sys
 
-from .core.calibration import HYPOTHESES, SPACES
-from .core.presets import PRESET_NAMES, preset
-from .core.stepper import DEFAULT_STEPS_PER_PERIOD
-from .core.study import (CONVERGED, SWEEP_MODES, StudySettings, analyse_attractors,
-                         analyse_points, sweep, sweep_values)
-from .nodes.entry import ROS_COMMANDS
+from ..core.calibration import HYPOTHESES, SPACES
+from ..core.presets import PRESET_NAMES, preset
+from ..core.stepper import DEFAULT_STEPS_PER_PERIOD
+from ..core.study import (CONVERGED, SWEEP_MODES, StudySettings, analyse_attractors,
+                          analyse_points, sweep, sweep_values)
+from ..nodes.runtime import EXECUTABLES
 
 
 class _Parser(argparse.ArgumentParser):
@@ -186,9 +185,6 @@ def _replay_parser(sub):
     rp.add_argument('--out-json', default=None, help='write the timeline as JSON')
     rp.add_argument('--json', action='store_true', help='print the timeline as JSON')
     rp.add_argument('--rerun', default=None, metavar='OUT.rrd', help='export to Rerun')
-    rp.add_argument('--publish', action='store_true',
-                    help='republish to the original topics with /clock (like ros2 bag play)')
-    rp.add_argument('--rate', type=_finite, default=1.0, help='playback rate for --publish')
 
 
 def _reindex_parser(sub):
@@ -201,13 +197,14 @@ def _reindex_parser(sub):
 
 def build_parser():
     """Return the ``gear-twin`` argument parser (the ROS subcommands are listed for --help)."""
-    parser = _Parser(prog='gear-twin', description=__doc__.splitlines()[1].rstrip('.'))
+    parser = _Parser(prog='gear-twin', description='the twin of a spur-gear pair: the source\'s '
+                     'study, calibration, replay of recordings, and the ROS executables')
     sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
     for add in (_point_parser, _sweep_parser, _map_parser, _calibrate_parser,
                 _reproduce_parser, _replay_parser, _reindex_parser):
         add(sub)
-    for name, text in ROS_COMMANDS.items():
-        sub.add_parser(name, help=f'{text}; every further argument goes to the node')
+    for name, (_, text) in EXECUTABLES.items():
+        sub.add_parser(name, help=f'{text}; every further argument goes to it')
     return parser
 
 
@@ -255,7 +252,7 @@ def run_point(args):
         (res,) = analyse_points([params], settings)
     out = _out_dir(args)
     if out:
-        from .offline.outputs import point_files
+        from ..offline.outputs import point_files
         point_files(out, res, settings.samples_per_period)
     summary = res.summary()
     if args.json:
@@ -297,7 +294,7 @@ def run_sweep(args):
             if args.mode != 'fresh':
                 raise ValueError('continuation sweeps are sequential: use --mode fresh with '
                                  '--scheduler or --workers')
-            from .offline.distributed import distributed_sweep
+            from ..offline.distributed import distributed_sweep
             results = distributed_sweep(base, args.parameter, values, settings, args.scheduler,
                                         args.workers,
                                         progress=(lambda f: bar.update(f * bar.total))
@@ -310,10 +307,10 @@ def run_sweep(args):
             bar.close()
     out = _out_dir(args)
     if out:
-        from .offline.outputs import sweep_files
+        from ..offline.outputs import sweep_files
         sweep_files(out, args.parameter, values, results, branches)
     if args.rerun:
-        from .io.rerun_log import log_sweep
+        from ..io.rerun_log import log_sweep
         log_sweep(args.parameter, values, results, args.rerun)
     if args.json:
         rows = [{'parameter': float(v), 'regime': r.regime, 'period': r.period, 'lle': r.lle,
@@ -331,8 +328,8 @@ def run_sweep(args):
 
 def run_map(args):
     import numpy as np
-    from .core.published import STUDIES
-    from .offline import regime_map
+    from ..core.published import STUDIES
+    from ..offline import regime_map
     base = preset(args.preset).with_changes(bearing_clearances=bool(args.bearing_clearances))
     for lo, hi, name in ((*args.omega, 'omega'), (*args.backlash, 'backlash')):
         sweep_values(name, lo, hi, 2)
@@ -373,8 +370,8 @@ def run_map(args):
 
 
 def run_calibrate(args):
-    from .core.calibration import Robustness, search_space
-    from .offline import campaign
+    from ..core.calibration import Robustness, search_space
+    from ..offline import campaign
     if args.refine_tier1 and not args.robust:
         raise ValueError('--refine-tier1 refines robust results: give it with --robust')
     if args.screen and not args.robust:
@@ -401,7 +398,7 @@ def run_calibrate(args):
                                          args.scheduler, args.workers, robust)
         print(f'rescored with the full settings: {path}')
     if args.robust_top:
-        from .core.calibration import SEARCH_SETTINGS
+        from ..core.calibration import SEARCH_SETTINGS
         records, path = campaign.rescore(
             records, args.hypothesis, args.robust_top, args.results, args.scheduler,
             args.workers, Robustness(args.nudges, args.nudge_size, args.initial_conditions),
@@ -451,7 +448,7 @@ def run_calibrate(args):
                      if row['tier1'] else ''))
     overall = campaign.ranking([r for r in records if 'score_stderr' in r])
     if overall:
-        from .core.calibration import robust_winner
+        from ..core.calibration import robust_winner
         first = [r['key'] for r in overall if r['tier'] == 1]
         winner = robust_winner(overall)
         print(f"all hypotheses, robust: tier 1 holds {len(first)} ({', '.join(first)}); "
@@ -460,7 +457,7 @@ def run_calibrate(args):
 
 
 def run_reproduce(args):
-    from .offline.reproduce import run
+    from ..offline.reproduce import run
     if min(args.map_points) < 2:
         raise ValueError('--map-points must be >= 2 in both directions')
     if args.map_ics < 1:
@@ -474,22 +471,19 @@ def run_reproduce(args):
 
 
 def run_replay(args):
-    from .offline.reanalyse import format_table, replay, write_outputs
+    from ..offline.reanalyse import format_table, replay, write_outputs
     remap = {}
     for item in args.remap:
         if ':=' not in item:
             raise ValueError(f'--remap takes FROM:=TO, got {item!r}')
         src, dst = item.split(':=', 1)
         remap[src] = dst
-    if args.publish:
-        from .nodes.play import main as publish_main
-        return publish_main(args.log, args.rate, remap)
     try:
         result = replay(args.log, args.window_periods, args.hop_periods,
                         args.hysteresis_windows, remap=remap)
         write_outputs(result, args.csv, args.out_json)
         if args.rerun:
-            from .io.rerun_log import log_recording
+            from ..io.rerun_log import log_recording
             log_recording(args.log, args.rerun, remap=remap)
     except OSError as exc:
         raise ValueError(f'{exc.filename or args.log}: {exc.strerror or exc}') from None
@@ -509,7 +503,7 @@ def run_replay(args):
 
 
 def run_reindex(args):
-    from .io.bag.reindex import reindex
+    from ..io.bag.reindex import reindex
     try:
         report = reindex(args.log, args.output)
     except OSError as exc:
@@ -525,17 +519,8 @@ HANDLERS = {'point': run_point, 'sweep': run_sweep, 'map': run_map, 'calibrate':
             'reproduce': run_reproduce, 'replay': run_replay, 'reindex': run_reindex}
 
 
-def run_node(name, node_args):
-    """Run the ROS node ``name`` with ``node_args`` exactly as ``ros2 run gear_twin name``."""
-    node = importlib.import_module(f'.nodes.{name}', __package__)
-    return node.main([f'gear-twin {name}'] + list(node_args))
-
-
-def main(argv=None):
-    """Entry point of ``gear-twin``; returns the exit status."""
-    argv = sys.argv[1:] if argv is None else list(argv)
-    if argv and argv[0] in ROS_COMMANDS:
-        return run_node(argv[0], argv[1:])
+def main(argv):
+    """Run the offline subcommand ``argv`` (``sys.argv[1:]`` form); return the exit status."""
     args = build_parser().parse_args(argv)
     try:
         return HANDLERS[args.command](args)
@@ -544,7 +529,3 @@ def main(argv=None):
         return 2
     except KeyboardInterrupt:
         return 130
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -3,8 +3,10 @@
 import numpy as np
 import pytest
 
-from gear_twin.core.analysis import (detect_period, laminar_mask, run_lengths, spectral_peaks,
-                                     spectrum, zero_one_test)
+from scipy import signal
+
+from gear_twin.core.analysis import detect_period, laminar_mask, run_lengths, spectrum, \
+    zero_one_test
 from gear_twin.core.regime import Indicators, classify
 
 
@@ -44,7 +46,8 @@ def test_spectrum_shows_the_subharmonic_of_period_doubling():
     t = np.arange(spp * periods) / spp * 2 * np.pi            # omega t
     x = np.cos(t) + 0.3 * np.cos(0.5 * t + 0.2) + 0.1 * np.cos(2 * t)
     freq, amp = spectrum(x, spp)
-    peaks = dict(spectral_peaks(freq, amp))
+    lines, _ = signal.find_peaks(amp, height=1e-2 * amp.max())
+    peaks = {float(freq[i]): float(amp[i]) for i in lines}
     assert set(np.round(list(peaks), 6)) == {0.5, 1.0, 2.0}
     assert peaks[1.0] == pytest.approx(1.0, rel=1e-3)
     assert peaks[0.5] == pytest.approx(0.3, rel=1e-3)

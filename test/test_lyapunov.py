@@ -5,11 +5,12 @@ from dataclasses import replace
 import numba as nb
 import numpy as np
 import pytest
+from reference_lyapunov import flow_spectrum, map_spectrum, wolf_lle
 import reference_model
 
-from gear_twin.core.lyapunov import block_exponents, flow_spectrum, map_spectrum
+from gear_twin.core.lyapunov import block_exponents
 from gear_twin.core.presets import preset
-from gear_twin.core.study import CONVERGED, StudySettings, analyse_points, wolf_lle
+from gear_twin.core.study import CONVERGED, StudySettings, analyse_points
 
 
 @nb.njit

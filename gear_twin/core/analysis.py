@@ -206,20 +206,6 @@ def spectrum(x, samples_per_period):
     return freq, amp
 
 
-def spectral_peaks(freq, amp, rel_height=1e-2, max_peaks=8):
-    """
-    Return the strongest lines of a spectrum: [(frequency / omega, amplitude), ...].
-
-    Parameters: ``freq``, ``amp`` from ``spectrum``; lines below ``rel_height`` times the
-    largest are ignored; at most ``max_peaks`` lines, in order of frequency.
-
-    Reference: scipy.signal.find_peaks.
-    """
-    idx, _ = signal.find_peaks(amp, height=rel_height * amp.max() if amp.size else 0.0)
-    idx = idx[np.argsort(amp[idx])[::-1][:max_peaks]]
-    return [(float(freq[i]), float(amp[i])) for i in sorted(idx)]
-
-
 def zero_one_test(phi, n_c=100, seed=0):
     """
     Return the 0-1 test for chaos K: about 0 for regular motion, about 1 for chaos.

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD, detect_periods, settle_test
-from .lyapunov import MIN_BLOCKS, two_trajectory_lle
+from .lyapunov import MIN_BLOCKS
 from .params import FIELD_INFO, STUDY_PARAMETERS
 from .regime import ZERO_SIGMAS, classify, indicators_from_section, zero_floor
 from .stepper import DEFAULT_STEPS_PER_PERIOD, GearStepper, static_equilibrium
@@ -605,23 +605,3 @@ def sweep(base, name, values, settings=StudySettings(), mode='fresh', progress=N
         results[i] = res
         state = res.final_state if np.all(np.isfinite(res.final_state)) else None
     return results
-
-
-def wolf_lle(params, state, n_periods, steps_per_period=DEFAULT_STEPS_PER_PERIOD, d0=1e-8,
-             seed=0):
-    """
-    Largest exponent of the gear by two trajectories (Wolf), renormalised once per period.
-
-    Uses the same stepper as everything else, with the reference and the neighbour as two lanes.
-    ``state``: the starting state (on the attractor, after a transient). Returns lambda_1 per unit
-    of nondimensional time.
-    """
-    stepper = GearStepper([params, params], steps_per_period)
-
-    def advance(X):
-        stepper.reseed(X, stepper.step_index)
-        stepper.advance_periods(1)
-        X[:] = stepper.Z
-
-    lle, _ = two_trajectory_lle(advance, state, 2.0 * np.pi / params.omega, n_periods, d0, seed)
-    return lle

@@ -1,4 +1,4 @@
-"""The layers of the package as a rule: arrows point down, no circles, offline work needs no rclpy."""
+"""The layers of the package as a rule: arrows point down, no circle, offline needs no rclpy."""
 
 import ast
 import pathlib

@@ -28,6 +28,11 @@ RAMP = (3.0, 2.3)
 TIME_SCALE = 0.01
 
 
+def _shown(value):
+    """Return a status number as the demo prints it ('?' when absent)."""
+    return '?' if value is None else f'{value:.6g}'
+
+
 def _warm_kernels():
     """Compile (or load from numba's cache) the kernels once, before three processes need them."""
     from .core.presets import preset
@@ -79,18 +84,19 @@ def _watch(duration, domain, warmup, ramp):
 
     def on_diag(msg):
         for st in msg.status:
-            values = {kv.key: kv.value for kv in st.values}
             key = (st.level, st.message)
             if last.get(st.name) == key:
                 continue
             last[st.name] = key
             if st.name == STATUS_NAME:
-                period = values.get('period', '')
-                shown = f' (period {period})' if period.lower() not in ('', 'none') else ''
+                try:
+                    values = streams.RegimeStatus.from_message(st)
+                except ValueError:
+                    values = streams.RegimeStatus()
+                shown = f' (period {values.period})' if values.period is not None else ''
                 alerts.append((time.monotonic() - start, LEVEL_NAMES[st.level], st.message))
                 print(f'{stamp()} ALERT {LEVEL_NAMES[st.level]:5s} {st.message}{shown}  '
-                      f"omega={values.get('omega', '?')} lambda1={values.get('lle', '?')}",
-                      flush=True)
+                      f'omega={_shown(values.omega)} lambda1={_shown(values.lle)}', flush=True)
             elif st.name.startswith('gear_sim') and st.level == DiagnosticStatus.ERROR:
                 print(f'{stamp()} SIM {st.message}', flush=True)
 

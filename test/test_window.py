@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import reference_model
 
+from gear_twin.core import streams
 from gear_twin.core.presets import preset
 from gear_twin.core.stepper import GearStepper
 from gear_twin.core.study import StudySettings, analyse_points
@@ -84,7 +85,7 @@ def test_tracker_is_data_driven_and_resets_on_gaps():
     # A gap (a dropped batch) restarts the window instead of spanning it.
     tr_gap, with_gap = run([rows[:400], rows[420:]])
     assert any('not continuous' in why for why in tr_gap.resets)
-    assert all(np.allclose(np.diff(e.rows[:, 7]), 1 / 8) for e in with_gap)
+    assert all(np.allclose(np.diff(e.rows[:, streams.STATE['cycle']]), 1 / 8) for e in with_gap)
 
 
 @pytest.mark.parametrize('omega, regime', [(2.4, 'chaotic'), (3.0, 'periodic')])

@@ -15,10 +15,11 @@ Batch topics are ``std_msgs/Float64MultiArray`` with the channel names in the la
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 import json
 import math
-from typing import Any, Iterator, Optional, Sequence
+import re
+from typing import Any, Iterator, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -81,6 +82,19 @@ class Layout:
                              f'(has {",".join(channels)})')
         return rows[:, [list(channels).index(c) for c in self.channels]]
 
+    def columns(self, channels: Sequence[str], rows: np.ndarray,
+                *names: str) -> tuple[Optional[np.ndarray], ...]:
+        """
+        Return the columns of ``rows`` (laid out as ``channels``) holding channels ``names``.
+
+        Each an array (n,), one per name, None where the batch lacks the channel (a viewer
+        shows what there is); a name that is not a channel of this layout raises KeyError.
+        """
+        for name in names:
+            self[name]
+        where = {c: i for i, c in enumerate(channels)}
+        return tuple(rows[:, where[n]] if n in where else None for n in names)
+
 
 STATE = Layout(('t',) + STATE_NAMES + ('cycle', 'omega', 'backlash'),
                ('1',) * 7 + ('cycle', '1', '1'))
@@ -118,6 +132,111 @@ TOPIC_TYPES = {**{t: BATCH_TYPE for t in BATCH_LAYOUTS},
 """The message type each topic carries: readers skip a recorded topic of another type."""
 
 
+NONE_VALUE = 'none'
+"""How an absent value is written in a status's key-value pairs."""
+
+
+@dataclass
+class RegimeStatus:
+    """
+    The key-value pairs of the monitor's regime status (/gear/regime and /diagnostics).
+
+    The field names are the keys. Always present: ``regime`` (the alert after hysteresis,
+    'undecided' before one), ``mode`` ('twin' or 'data'), ``settling`` (the plant may still be
+    in a transient: the first windows after a window reset or a parameter change),
+    ``rejected_messages``, ``windows`` (analysed so far), ``windows_since_reset``,
+    ``window_resets``, ``stream_start`` (section cycle where the tangent vectors last started),
+    ``publishers`` (publishers of the analysed batch topic). Of the last window (absent before
+    one): ``window_regime``, ``period``, ``lle``, ``lle2``, ``lle_mesh`` (per unit t),
+    ``zero_one``, ``confidence``, ``window`` (periods), ``t_start``, ``t_end`` (nondimensional,
+    written exactly: a replay matches windows by them), ``residual_max`` (b_c), ``reason``. Of
+    the parameters (absent before /gear/params): ``omega``, ``backlash`` (nondimensional),
+    ``epoch``.
+    """
+
+    regime: Optional[str] = None
+    mode: Optional[str] = None
+    settling: Optional[bool] = None
+    rejected_messages: Optional[int] = None
+    windows: Optional[int] = None
+    windows_since_reset: Optional[int] = None
+    window_resets: Optional[int] = None
+    stream_start: Optional[int] = None
+    publishers: Optional[int] = None
+    window_regime: Optional[str] = None
+    period: Optional[int] = None
+    lle: Optional[float] = None
+    lle2: Optional[float] = None
+    lle_mesh: Optional[float] = None
+    zero_one: Optional[float] = None
+    confidence: Optional[float] = None
+    window: Optional[int] = None
+    t_start: Optional[float] = None
+    t_end: Optional[float] = None
+    residual_max: Optional[float] = None
+    reason: Optional[str] = None
+    omega: Optional[float] = None
+    backlash: Optional[float] = None
+    epoch: Optional[int] = None
+
+    ALWAYS = ('regime', 'mode', 'settling', 'rejected_messages', 'windows',
+              'windows_since_reset', 'window_resets', 'stream_start', 'publishers')
+    """The keys written even when their value is absent (as NONE_VALUE)."""
+    EXACT = ('t_start', 't_end')
+    """Floats written with every digit (``repr``); the others with 6 significant digits."""
+
+    def to_values(self) -> dict[str, str]:
+        """Return the key-value pairs as text: None as NONE_VALUE, absent groups left out."""
+        out = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if value is None:
+                if f.name in self.ALWAYS:
+                    out[f.name] = NONE_VALUE
+                continue
+            if isinstance(value, float) and f.name in self.EXACT:
+                out[f.name] = repr(float(value))
+            elif isinstance(value, float):
+                out[f.name] = f'{value:.6g}' if math.isfinite(value) else str(value)
+            else:
+                out[f.name] = str(value)
+        return out
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, str]) -> RegimeStatus:
+        """
+        Read key-value pairs (key -> text) back; missing keys and NONE_VALUE give None.
+
+        Unknown keys are ignored; a value that does not read as its field's type raises
+        ValueError naming the key.
+        """
+        kwargs = {}
+        for f in fields(cls):
+            text = values.get(f.name)
+            if text is None or text == NONE_VALUE:
+                continue
+            kind = f.type.replace('Optional[', '').rstrip(']')
+            try:
+                if kind == 'bool':
+                    if text not in ('True', 'False'):
+                        raise ValueError(text)
+                    kwargs[f.name] = text == 'True'
+                elif kind == 'int':
+                    kwargs[f.name] = int(text)
+                elif kind == 'float':
+                    kwargs[f.name] = float(text)
+                else:
+                    kwargs[f.name] = str(text)
+            except ValueError:
+                raise ValueError(f'status value {f.name}={text!r} is not a {kind}') from None
+        return cls(**kwargs)
+
+    @classmethod
+    def from_message(cls, status: Any) -> RegimeStatus:
+        """Read a DiagnosticStatus (anything with ``values`` of ``key`` / ``value``)."""
+        return cls.from_values({kv.key: kv.value for kv in status.values})
+
+
 MAX_STEPS_PER_PERIOD = MAX_SAMPLES_PER_PERIOD = 8192
 """Bounds of the sim's steps_per_period and samples_per_period, checked by every reader."""
 DATA_MODE_SAMPLES_DIVISOR = 4
@@ -143,6 +262,85 @@ def finite_field(info: dict, name: str, default: Optional[float] = None,
     return float(value)
 
 
+MAX_PARAMS_CHARS = 65536
+"""Longest /gear/params text read (the sim's announcements hold about 1.5 kB)."""
+MAX_JSON_DEPTH = 16
+"""Deepest nesting of arrays and objects read in a /gear/params text (the sim's: 3)."""
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+
+
+def load_json_object(text: str, max_chars: int = MAX_PARAMS_CHARS,
+                     max_depth: int = MAX_JSON_DEPTH) -> dict[str, Any]:
+    """
+    Return the JSON object in ``text``; ValueError says why not (size, depth, syntax, type).
+
+    The size and the nesting depth are checked before parsing: the json module has no depth
+    bound and recurses, so a deeply nested text from any node would raise RecursionError.
+    """
+    if not isinstance(text, str):
+        raise ValueError(f'not a JSON text: {type(text).__name__}')
+    if len(text) > max_chars:
+        raise ValueError(f'JSON text of {len(text)} characters, more than the '
+                         f'{max_chars} read')
+    bare = _JSON_STRING.sub('""', text)          # brackets inside strings do not nest
+    depth = deepest = 0
+    for piece in re.findall(r'[\[{\]}]+', bare):
+        for ch in piece:
+            depth += 1 if ch in '[{' else -1
+            deepest = max(deepest, depth)
+        if deepest > max_depth:
+            raise ValueError(f'JSON nested deeper than {max_depth} levels')
+    try:
+        info = json.loads(text)
+    except ValueError as exc:
+        raise ValueError(f'not JSON: {exc}') from None
+    if not isinstance(info, dict):
+        raise ValueError(f'not a JSON object: {type(info).__name__}')
+    return info
+
+
+@dataclass(frozen=True)
+class ParamsHeader:
+    """
+    What a viewer shows of a /gear/params announcement; each field None when absent or invalid.
+
+    ``omega_n_rad_s``: the natural frequency (rad/s) dividing nondimensional time;
+    ``samples_per_period``: samples per forcing period; ``epoch``: the parameter epoch;
+    ``omega``, ``backlash``: nondimensional; ``mesh_frequency_hz``: in Hz.
+    """
+
+    omega_n_rad_s: Optional[float] = None
+    samples_per_period: Optional[int] = None
+    epoch: Optional[int] = None
+    omega: Optional[float] = None
+    backlash: Optional[float] = None
+    mesh_frequency_hz: Optional[float] = None
+
+    @classmethod
+    def from_text(cls, text: str) -> ParamsHeader:
+        """Read the header of a /gear/params text (``load_json_object``; ValueError if none)."""
+        info = load_json_object(text)
+        params = info.get('params') if isinstance(info.get('params'), dict) else {}
+
+        def number(d, name, positive=False):
+            try:
+                return finite_field(d, name, positive=positive)
+            except ValueError:
+                return None
+
+        def integer(d, name, high):
+            try:
+                return positive_int_field(d, name, high)
+            except ValueError:
+                return None
+        epoch = info.get('epoch')
+        return cls(number(info, 'omega_n_rad_s', True),
+                   integer(info, 'samples_per_period', MAX_SAMPLES_PER_PERIOD),
+                   epoch if isinstance(epoch, int) and not isinstance(epoch, bool) else None,
+                   number(params, 'omega'), number(params, 'backlash'),
+                   number(info, 'mesh_frequency_hz'))
+
+
 def parse_params(text: str, mode: str = 'twin') -> dict[str, Any]:
     """
     Return the /gear/params JSON ``text`` as a dict checked for ``mode``; ValueError says why.
@@ -150,17 +348,13 @@ def parse_params(text: str, mode: str = 'twin') -> dict[str, Any]:
     The one check of a parameter announcement, for the live monitor and the offline
     re-analysis alike; ``info['model']`` holds the GearParams.
 
-    Checked: a JSON object; ``params`` valid GearParams; ``steps_per_period`` and
+    Checked: a JSON object of bounded size and depth (``load_json_object``); ``params`` a
+    complete, valid GearParams; ``steps_per_period`` and
     ``samples_per_period`` integers in the sim's ranges, the second dividing the first (and a
     multiple of 4 in data mode); ``epoch`` an integer or absent; ``since_cycle`` finite;
     in data mode ``omega_n_rad_s`` and ``b_c_m`` finite and positive.
     """
-    try:
-        info = json.loads(text)
-    except ValueError as exc:
-        raise ValueError(f'not JSON: {exc}') from None
-    if not isinstance(info, dict):
-        raise ValueError(f'not a JSON object: {type(info).__name__}')
+    info = load_json_object(text)
     if 'params' not in info:
         raise ValueError("no 'params'")
     info['model'] = GearParams.from_dict(info['params'])

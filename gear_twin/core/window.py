@@ -35,6 +35,7 @@ import numpy as np
 
 from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD
 from .lyapunov import MIN_BLOCKS, block_statistics, rosenstein_lle
+from .params import Z5, Z6
 from . import streams
 from .regime import classify, indicators_from_section, zero_floor
 from .stepper import GearStepper
@@ -197,12 +198,12 @@ def analyse_window(params, steps_per_period, states, cycles, period_rtol=DEFAULT
     exps = exponents if exponents is not None else \
         window_exponents(params, steps_per_period, section, first_cycle, stepper)
     lo, hi = idx[0], idx[-1] + 1
-    scale = float(np.ptp(states[lo:hi, 4]))
+    scale = float(np.ptp(states[lo:hi, Z5]))
     lle, lle2 = exps.lle, exps.lle2
     if not (np.all(np.isfinite(section)) and math.isfinite(lle)):
         lle = lle2 = float('nan')
     first = params[0] if isinstance(params, (list, tuple)) else params
-    ind = indicators_from_section(section[:, 4:6], scale, lle, lle2, period_rtol, max_period,
+    ind = indicators_from_section(section[:, Z5:Z6 + 1], scale, lle, lle2, period_rtol, max_period,
                                   exps.lle_stderr, exps.lle2_stderr, zero_floor(first))
     reg = classify(ind)
     return WindowResult(reg.regime, reg.period, reg.confidence, reg.reason, float(lle),
@@ -250,7 +251,11 @@ def analyse_series(z5, cycles, samples_per_period, omega, period_rtol=DEFAULT_PE
 
 MODES = {'twin': streams.STATE, 'data': streams.SERIES}
 """Row layout of the tracker's input in each mode (``core.streams``)."""
+TIME_COLUMN = streams.STATE['t']
+assert all(layout['t'] == TIME_COLUMN for layout in MODES.values())
 CYCLE_TOL = 1e-6
+Z_COLUMNS = (streams.STATE['z1'], streams.STATE['z6'] + 1)
+"""The slice of z1 .. z6 in a ``streams.STATE`` row."""
 
 
 @dataclass
@@ -265,11 +270,13 @@ class WindowEvent:
 
     @property
     def t_start(self):
-        return float(self.rows[0, 0])
+        """Return the nondimensional time of the window's first row."""
+        return float(self.rows[0, TIME_COLUMN])
 
     @property
     def t_end(self):
-        return float(self.rows[-1, 0])
+        """Return the nondimensional time of the window's last row."""
+        return float(self.rows[-1, TIME_COLUMN])
 
 
 class WindowTracker:
@@ -309,6 +316,8 @@ class WindowTracker:
         self.epoch = None
         self.alert = None
         self.resets = []
+        self.discontinuities = 0      # resets because the stream was not continuous
+        self.alert_current = False    # the alert was confirmed by windows since the last reset
         self.windows = 0
         self.windows_since_reset = 0
         self._shadow = None
@@ -333,6 +342,7 @@ class WindowTracker:
         """Empty the window (and forget the alert with ``clear_alert``); record why."""
         self.resets.append(why)
         self.windows_since_reset = 0
+        self.alert_current = False
         self._clear()
         self._candidate, self._count = None, 0
         if clear_alert:
@@ -388,12 +398,14 @@ class WindowTracker:
             return []
         step = 1.0 / self.samples_per_period
         joined = np.concatenate([self._rows[-1:], rows])
-        dc, dt = np.diff(joined[:, self._cycle]), np.diff(joined[:, self.layout['t']])
+        t = self.layout['t']
+        dc, dt = np.diff(joined[:, self._cycle]), np.diff(joined[:, t])
         bad = np.flatnonzero((np.abs(dc - step) > CYCLE_TOL) | ~(dt > 0))
         if bad.size:
             j, c = bad[-1], self._cycle
+            self.discontinuities += 1
             self.reset(f'sample stream not continuous: cycle {joined[j, c]:.6g} -> '
-                       f'{joined[j + 1, c]:.6g}, t {joined[j, 0]:.6g} -> {joined[j + 1, 0]:.6g} '
+                       f'{joined[j + 1, c]:.6g}, t {joined[j, t]:.6g} -> {joined[j + 1, t]:.6g} '
                        f'(expected a cycle step of {step:g})')
             self._rows = joined[j + 1:]
         else:
@@ -429,7 +441,7 @@ class WindowTracker:
         todo = np.arange(start, sec.size - 1)
         if todo.size == 0:
             return
-        z = streams.STATE['z1'], streams.STATE['z6'] + 1
+        z = Z_COLUMNS
         for a, b, params in self._param_runs(self._rows[sec[todo + 1]]):
             if params is not self._shadow.params:
                 self._shadow.set_params(params)
@@ -494,7 +506,7 @@ class WindowTracker:
         window = self._rows[sec[end - W]:sec[end] + 1]
         self._last_end = float(cycles[end])
         if self.mode == 'twin':
-            z = window[:, streams.STATE['z1']:streams.STATE['z6'] + 1]
+            z = window[:, Z_COLUMNS[0]:Z_COLUMNS[1]]
             growth, predicted, durations = self._window_periods(int(cycles[end - W]), W)
             received = z[sec[end - W + 1:end + 1] - sec[end - W]]
             exps = exponents_from_growth(growth, durations, predicted, received)
@@ -512,8 +524,9 @@ class WindowTracker:
             self._count += 1
         else:
             self._candidate, self._count = result.regime, 1
-        changed = self._count >= self.hysteresis_windows and result.regime != self.alert
-        if changed:
-            self.alert = result.regime
-        return WindowEvent(result, window, sec[end - W:end + 1] - sec[end - W], self.alert,
-                           changed)
+        confirmed = self._count >= self.hysteresis_windows
+        changed = confirmed and result.regime != self.alert
+        if confirmed:
+            self.alert, self.alert_current = result.regime, True
+        return WindowEvent(result, window.copy(), sec[end - W:end + 1] - sec[end - W],
+                           self.alert, changed)

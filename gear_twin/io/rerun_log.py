@@ -18,7 +18,6 @@ z6 reads upwards as usual; hover values show -z6.
 
 from __future__ import annotations
 
-import json
 import os
 from typing import Any, Mapping, Optional, Sequence, TYPE_CHECKING, Union
 import uuid
@@ -160,29 +159,26 @@ class TwinLogger:
     # -- topics
     def _params(self, msg):
         try:
-            info = json.loads(msg.data)
+            info = streams.ParamsHeader.from_text(msg.data)
         except ValueError:
             return
-        self.omega_n = float(info.get('omega_n_rad_s') or 1.0)
-        self.samples_per_period = info.get('samples_per_period') or self.samples_per_period
-        params = info.get('params', {})
+        self.omega_n = info.omega_n_rad_s or 1.0
+        self.samples_per_period = info.samples_per_period or self.samples_per_period
         self._at_now()
         self.rec.log('log/params', rr.TextLog(
-            f"parameters: epoch {info.get('epoch')}, omega {params.get('omega')}, backlash "
-            f"{params.get('backlash')}, mesh frequency {info.get('mesh_frequency_hz', 0):.4g} Hz",
-            level='INFO'))
+            f'parameters: epoch {info.epoch}, omega {info.omega}, backlash {info.backlash}, '
+            f'mesh frequency {info.mesh_frequency_hz or 0:.4g} Hz', level='INFO'))
 
     def _state(self, msg):
         names, rows = read_batch(msg)
-        if not rows.shape[0] or 'z5' not in names:
+        t, z5, z6 = streams.STATE.columns(names, rows, 't', 'z5', 'z6')
+        if not rows.shape[0] or t is None or z5 is None:
             return
-        t = rows[:, names.index('t')] / self.omega_n
-        z5 = rows[:, names.index('z5')]
+        t = t / self.omega_n
         self._columns('series/z5', t, z5)
         self.time_s = float(t[-1])
-        if 'z6' in names:
+        if z6 is not None:
             self._at_now()
-            z6 = rows[:, names.index('z6')]
             self.rec.log('phase', rr.Points2D(np.column_stack([z5, -z6]), radii=-1.5,
                                               colors=(40, 110, 220)))
         self._spectrum(z5)
@@ -202,49 +198,50 @@ class TwinLogger:
 
     def _poincare(self, msg):
         names, rows = read_batch(msg)
-        if not rows.shape[0] or 'z5' not in names or 'z6' not in names:
+        t, z5, z6 = streams.STATE.columns(names, rows, 't', 'z5', 'z6')
+        if not rows.shape[0] or t is None or z5 is None or z6 is None:
             return
-        t = rows[:, names.index('t')] / self.omega_n
-        self.rec.set_time(TIMELINE, duration=float(t[-1]))
-        pts = np.column_stack([rows[:, names.index('z5')], -rows[:, names.index('z6')]])
+        self.rec.set_time(TIMELINE, duration=float(t[-1] / self.omega_n))
+        pts = np.column_stack([z5, -z6])
         self.rec.log('poincare', rr.Points2D(pts, radii=-2.0, colors=(220, 40, 40)))
 
     def _force(self, msg):
         names, rows = read_batch(msg)
-        if rows.shape[0] and 'mesh_force_n' in names:
-            t = rows[:, names.index('time_s')]
-            self._columns('series/mesh_force', t, rows[:, names.index('mesh_force_n')])
+        t, force = streams.FORCE.columns(names, rows, 'time_s', 'mesh_force_n')
+        if rows.shape[0] and t is not None and force is not None:
+            self._columns('series/mesh_force', t, force)
             self.time_s = max(self.time_s, float(t[-1]))
 
     def _lle(self, msg):
         names, rows = read_batch(msg)
-        if not rows.shape[0]:
+        t, lle1, lle2 = streams.LLE.columns(names, rows, 't', 'lle1', 'lle2')
+        if not rows.shape[0] or t is None:
             return
-        t = rows[:, names.index('t')] / self.omega_n
-        for name, path in (('lle1', 'lle/lambda1'), ('lle2', 'lle/lambda2')):
-            if name in names:
-                self._columns(path, t, rows[:, names.index(name)])
+        t = t / self.omega_n
+        for values, path in ((lle1, 'lle/lambda1'), (lle2, 'lle/lambda2')):
+            if values is not None:
+                self._columns(path, t, values)
 
     def _regime(self, status):
-        values = {kv.key: kv.value for kv in status.values}
-        regime = values.get('regime', status.message or 'undecided')
+        values = streams.RegimeStatus.from_message(status)
+        regime = values.regime or status.message or 'undecided'
         if regime not in REGIME_COLORS:
             regime = 'undecided'
-        t_end = values.get('t_end')
-        if t_end not in (None, 'none'):
-            self.rec.set_time(TIMELINE, duration=float(t_end) / self.omega_n)
+        if values.t_end is not None:
+            self.rec.set_time(TIMELINE, duration=values.t_end / self.omega_n)
         else:
             self._at_now()
-        lle = values.get('lle')
-        if lle not in (None, 'none'):
-            self.rec.log(f'lle/regime/{regime}', rr.Scalars(float(lle)))
-        key = ('regime', regime, values.get('period'))
+        lle = values.lle
+        if lle is not None:
+            self.rec.log(f'lle/regime/{regime}', rr.Scalars(lle))
+        key = ('regime', regime, values.period)
         if self._last_status.get(streams.REGIME_TOPIC) != key:
             self._last_status[streams.REGIME_TOPIC] = key
-            period = values.get('period', 'none')
             self.rec.log('log/regime', rr.TextLog(
-                f'regime {regime}' + (f', period {period}' if period != 'none' else '')
-                + (f', lambda_1 {lle}' if lle else ''), level=text_log_level(status.level)))
+                f'regime {regime}'
+                + (f', period {values.period}' if values.period is not None else '')
+                + (f', lambda_1 {lle:.6g}' if lle is not None else ''),
+                level=text_log_level(status.level)))
 
     def _diagnostics(self, array):
         self._at_now()

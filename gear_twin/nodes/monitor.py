@@ -38,9 +38,11 @@ The windows one received batch completes go out in one message per topic.
   during the first ``settling_windows`` windows after a window reset a chaotic reading is a WARN
   ("settling"): the plant may still be in the transient that a parameter change starts.
 
-Every received message is validated: a malformed /gear/params or batch, a non-finite sample or a
-row the model rejects is logged (each kind at most once per 5 s, with a count) and skipped, and
-a non-finite sample resets the window with the reason; no message stops the node.
+Every received message is validated: a malformed /gear/params or batch is logged (each kind at
+most once per 5 s, with a count) and skipped; batches go through ``core.ingest.StreamIngest``,
+the offline re-analysis's ingest too: rows holding NaN or inf are dropped (the window resets
+there, with the reason), a repeated batch is dropped, rows the model rejects reset the window.
+No message stops the node. The status's keys are ``core.streams.RegimeStatus``.
 """
 
 import time
@@ -54,6 +56,7 @@ from std_msgs.msg import Float64MultiArray, String
 from ..core import streams
 from ..core.analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD
 from ..core.presets import preset
+from ..core.ingest import StreamIngest
 from ..core.stepper import GearStepper
 from ..core.window import CYCLE_TOL, MIN_WINDOW_PERIODS, WindowTracker
 from . import common, runtime
@@ -109,6 +112,9 @@ class GearMonitor(Node):
         self._tracker = WindowTracker(g('window_periods').value, g('hop_periods').value,
                                       g('hysteresis_windows').value, g('period_rtol').value,
                                       g('max_period').value, mode=self._mode)
+        source = streams.STATE_TOPIC if self._mode == 'twin' else streams.DISPLACEMENT_TOPIC
+        self._source = self.resolve_topic_name(source)
+        self._ingest = StreamIngest(self._tracker, self._source)
         warm = GearStepper(preset('seed'), 256)
         warm.enable_tangent()
         warm.advance(0)                    # compile (or load) the kernel now
@@ -141,9 +147,8 @@ class GearMonitor(Node):
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.create_timer(0.1, self._check_stale)
         self.create_timer(1.0, self._publish_diagnostics)
-        source = streams.STATE_TOPIC if self._mode == 'twin' else streams.DISPLACEMENT_TOPIC
         self.get_logger().info(
-            f'gear_monitor: {self._mode} mode on {self.resolve_topic_name(source)}, windows of '
+            f'gear_monitor: {self._mode} mode on {self._source}, windows of '
             f"{g('window_periods').value} periods every {g('hop_periods').value}, status "
             f'{self._status_name!r}')
 
@@ -156,9 +161,11 @@ class GearMonitor(Node):
         self._stale_timeout = self.get_parameter('stale_timeout').value
 
     # -- input ---------------------------------------------------------------------------
-    def _log_resets(self):
+    def _log_resets(self, logged=''):
+        """Log the window resets not logged yet (but those already said in ``logged``)."""
         for why in self._tracker.resets[self._logged_resets:]:
-            self._reset_log(' '.join(why.split()[:2]), f'window reset: {why}', level='info')
+            if why not in logged:
+                self._reset_log(' '.join(why.split()[:2]), f'window reset: {why}', level='info')
         self._logged_resets = len(self._tracker.resets)
 
     def _on_params(self, msg):
@@ -180,7 +187,7 @@ class GearMonitor(Node):
         except (ValueError, TypeError) as exc:
             self._reject(self._reject.kind_of('state', exc), f'/gear/state batch skipped: {exc}')
             return
-        self._receive(rows, streams.STATE_TOPIC)
+        self._receive(rows)
 
     def _on_displacement(self, msg):
         """Feed the data mode: z5 = p / b_c, t = omega_n time_s from the sensor-like topic."""
@@ -195,34 +202,27 @@ class GearMonitor(Node):
             return
         rows = rows[:, [streams.DISPLACEMENT[c] for c in ('time_s', 'p_m', 'cycle')]]
         rows = rows * np.array([self._info['omega_n_rad_s'], 1.0 / self._info['b_c_m'], 1.0])
-        self._receive(rows, streams.DISPLACEMENT_TOPIC)
+        self._receive(rows)
 
-    def _receive(self, rows, topic):
+    def _receive(self, rows):
+        """Feed a batch in the tracker's layout through the ingest; publish what it gives."""
         self._last_rx = time.monotonic()
         if self._stale:
             self._stale = False
             self.get_logger().info('data again after a stale period')
             self._publish_diagnostics()
-        if rows.size == 0:
-            return
-        bad = ~np.all(np.isfinite(rows), axis=1)
-        if bad.any():
-            first = rows[np.flatnonzero(bad)[0]]
-            why = (f'{int(bad.sum())} non-finite sample(s) on {topic} (first at cycle '
-                   f'{float(first[-1] if topic == streams.DISPLACEMENT_TOPIC else first[7]):g})')
-            self._tracker.reset(why)
-            self._reject('non-finite', f'window reset: {why}; batch skipped')
-            self._logged_resets = len(self._tracker.resets)
-            return
         try:
-            events = self._tracker.add(rows)
+            got = self._ingest.add(rows)
         except Exception as exc:   # noqa: B902 - no message may stop the monitor
-            why = f'{topic} batch rejected by the model ({type(exc).__name__}: {exc})'
+            why = f'{self._source} batch rejected ({type(exc).__name__}: {exc})'
             self._tracker.reset(why)
             self._reject(self._reject.kind_of('model', exc), f'window reset: {why}')
             self._logged_resets = len(self._tracker.resets)
             return
-        self._log_resets()
+        if got.problem is not None:
+            self._reject(self._reject.kind_of(got.kind, got.problem), got.problem)
+        self._log_resets(got.problem or '')
+        events = got.events
         for event in events:
             if event.alert_changed:
                 self.get_logger().info(f'regime alert: {event.alert}')
@@ -275,26 +275,28 @@ class GearMonitor(Node):
         return np.column_stack([on_section[new, streams.STATE['t']], res, res / scale])
 
     def _values(self):
+        """Return the regime status's key-value pairs (``streams.RegimeStatus``)."""
         tracker = self._tracker
-        values = {'regime': tracker.alert or 'undecided', 'mode': self._mode,
-                  'settling': tracker.alert is not None
-                  and 0 < tracker.windows_since_reset <= self._settling,
-                  'rejected_messages': sum(self._reject.counts.values()),
-                  'windows': tracker.windows, 'windows_since_reset': tracker.windows_since_reset,
-                  'window_resets': len(tracker.resets), 'stream_start': tracker.stream_start}
+        status = streams.RegimeStatus(
+            regime=tracker.alert or 'undecided', mode=self._mode,
+            settling=tracker.alert is not None
+            and 0 < tracker.windows_since_reset <= self._settling,
+            rejected_messages=sum(self._reject.counts.values()), windows=tracker.windows,
+            windows_since_reset=tracker.windows_since_reset, window_resets=len(tracker.resets),
+            stream_start=tracker.stream_start)
         if self._last is not None:
             r = self._last.result
-            values.update({
-                'window_regime': r.regime, 'period': r.period, 'lle': r.lle, 'lle2': r.lle2,
-                'lle_mesh': r.lle_mesh, 'zero_one': r.zero_one, 'confidence': r.confidence,
-                'window': r.n_periods, 't_start': repr(self._last.t_start),
-                't_end': repr(self._last.t_end),   # exact: replay matches windows by it
-                'residual_max': float(np.max(r.residual)) if r.residual.size else None,
-                'reason': r.reason})
+            status.window_regime, status.period = r.regime, r.period
+            status.lle, status.lle2, status.lle_mesh = r.lle, r.lle2, r.lle_mesh
+            status.zero_one, status.confidence, status.window = r.zero_one, r.confidence, \
+                r.n_periods
+            status.t_start, status.t_end = self._last.t_start, self._last.t_end
+            status.residual_max = float(np.max(r.residual)) if r.residual.size else None
+            status.reason = r.reason
         if tracker.params is not None:
-            values.update({'omega': tracker.params.omega, 'backlash': tracker.params.backlash,
-                           'epoch': tracker.epoch})
-        return values
+            status.omega, status.backlash = tracker.params.omega, tracker.params.backlash
+            status.epoch = tracker.epoch
+        return status.to_values()
 
     def _level(self):
         """Return (level, message) of the regime status now."""

@@ -14,10 +14,10 @@ import json
 import math
 import time
 
-import numpy as np
 
 from ..core import streams
-from ..core.window import CYCLE_TOL, WindowTracker
+from ..core.ingest import StreamIngest
+from ..core.window import WindowTracker
 from ..io.bag import decode_batch, decode_message, LogReader
 
 
@@ -84,12 +84,12 @@ def _live_stream_starts(path, regime_topic, remap):
     starts = {}
     for msg in LogReader(path, topics={regime_topic}, remap=remap):
         try:
-            values = {kv.key: kv.value for kv in decode_message(msg).values}
-            epoch, start = int(values['epoch']), float(values['stream_start'])
+            status = streams.RegimeStatus.from_message(decode_message(msg))
         except (ValueError, KeyError, TypeError, AttributeError):
             continue
-        if math.isfinite(start):
-            starts.setdefault(epoch, start)
+        if status.epoch is not None and status.stream_start is not None \
+                and math.isfinite(status.stream_start):
+            starts.setdefault(status.epoch, float(status.stream_start))
     return starts
 
 
@@ -110,14 +110,14 @@ def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=
     reader = LogReader(path, topics=set(topics), remap=remap)
     report = reader.report
     tracker = WindowTracker(window_periods, hop_periods, hysteresis_windows)
+    ingest = StreamIngest(tracker, state_topic)
+    counts = ingest.counts
     live_starts = _live_stream_starts(path, regime_topic, remap)
-    cycle = streams.STATE['cycle']
     omega_n = None
     events, live = [], {}
     first_log = last_log = None
     t_first = t_last = None
     wrong_type = Counter()                  # (topic, recorded type) -> messages skipped
-    rows_total = rows_bad = bad_messages = rows_early = rows_used = 0
     for msg in reader:
         first_log = msg.log_time_ns if first_log is None else first_log
         last_log = msg.log_time_ns
@@ -133,43 +133,36 @@ def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=
             elif msg.topic == state_topic:
                 channels, rows = decode_batch(msg)
                 rows = streams.STATE.take(channels, rows)
-                rows_total += rows.shape[0]
-                finite = np.isfinite(rows).all(axis=1)
-                if not finite.all():
-                    rows_bad += int((~finite).sum())
-                    bad_messages += 1
-                    rows = rows[finite]
-                if not rows.shape[0]:
-                    continue
-                if tracker.params is None:
-                    rows_early += rows.shape[0]
-                    continue
-                start = live_starts.get(tracker.epoch)
-                if start is not None:             # where the live monitor's stream started
-                    rows = rows[rows[:, cycle] >= start - CYCLE_TOL]
-                    if not rows.shape[0]:
-                        continue
-                rows_used += rows.shape[0]
-                t_first = rows[0, 0] if t_first is None else t_first
-                t_last = rows[-1, 0]
-                events.extend(tracker.add(rows))
+                # from where the live monitor's stream started (None: wherever it starts)
+                got = ingest.add(rows, from_cycle=live_starts.get(tracker.epoch))
+                if got.t_last is not None:
+                    t_first = got.t_first if t_first is None else t_first
+                    t_last = got.t_last
+                events.extend(got.events)
             else:
-                values = {kv.key: kv.value for kv in decode_message(msg).values}
-                if 't_end' in values and 'window_regime' in values:
-                    live[float(values['t_end'])] = values['window_regime']
+                status = streams.RegimeStatus.from_message(decode_message(msg))
+                if status.t_end is not None and status.window_regime is not None:
+                    live[status.t_end] = status.window_regime
         except (ValueError, KeyError, TypeError, AttributeError, ArithmeticError) as exc:
             report.problem(f'{path}: {msg.topic} at log time {msg.log_time_ns} ns left out: '
                            f'{exc}', kind=f'{msg.topic} messages left out')
     for (topic, type_name), n in wrong_type.items():
         report.problem(f'{path}: {n} {topic} message(s) recorded as {type_name or "untyped"}, '
                        f'not {streams.TOPIC_TYPES[topics[topic]]}: skipped')
-    if rows_bad:
-        report.problem(f'{path}: {rows_bad} of {rows_total} {state_topic} rows (in '
-                       f'{bad_messages} message(s)) hold NaN or inf: left out of the analysis')
-    if not rows_used:                       # rows before the first params: as the monitor
+    if counts.non_finite_rows:
+        report.problem(f'{path}: {counts.non_finite_rows} of {counts.rows} {state_topic} rows '
+                       f'(in {counts.non_finite_batches} message(s)) hold NaN or inf: left out '
+                       'of the analysis')
+    if counts.repeated_batches:
+        report.problem(f'{path}: {counts.repeated_batches} of {counts.batches} {state_topic} '
+                       'messages repeat an earlier one: left out of the analysis')
+    if counts.rejected_batches:
+        report.problem(f'{path}: {counts.rejected_batches} {state_topic} message(s) rejected '
+                       'by the model (the window reset at each)')
+    if not counts.analysed_rows:            # rows before the first params: as the monitor
         report.problem(f'{path}: no {state_topic} rows to analyse' + (
-            f' ({rows_early} rows, but no valid {params_topic} before them)' if rows_early
-            else ''))
+            f' ({counts.early_rows} rows, but no valid {params_topic} before them)'
+            if counts.early_rows else ''))
     scale = 1.0 / omega_n if omega_n else 1.0
     timeline = []
     for e in events:
@@ -194,7 +187,8 @@ def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=
         sim_seconds=float((t_last - t_first) * scale) if t_first is not None else 0.0,
         log_seconds=(last_log - first_log) * 1e-9 if first_log is not None else 0.0,
         wall_seconds=time.perf_counter() - t0, live_windows=live,
-        offline_windows={e.t_end: e.result.regime for e in events}, state_rows=rows_used)
+        offline_windows={e.t_end: e.result.regime for e in events},
+        state_rows=counts.analysed_rows)
 
 
 def format_table(result):

@@ -1,0 +1,145 @@
+"""
+The one way received sample batches reach a ``window.WindowTracker``, live and offline.
+
+The live monitor and the offline re-analysis both feed their trackers through ``StreamIngest``.
+Every batch, already in the tracker's row layout (``streams.STATE`` or ``streams.SERIES``), is
+checked before the tracker sees it; the policy:
+
+- a batch received before the first parameter announcement is not analysed (counted);
+- rows before ``from_cycle`` (where an analysis chooses to start) are skipped;
+- a batch equal to one of the last ``RECENT_BATCHES`` accepted (a repeated delivery) is
+  dropped and counted, so a repeat does not break the stream;
+- rows holding NaN or inf are dropped and counted: the rows before the first of them are
+  analysed, the window resets there (the reason names the non-finite samples), the finite rows
+  after it go on (a gap among them resets the window as any gap does);
+- rows the model rejects (ValueError, ArithmeticError from the tracker) reset the window.
+
+``add`` returns what happened (``Ingested``): the WindowEvents that became due and, for the
+caller's log, one line on what was dropped. The counters (``IngestCounts``) add up over the
+stream, for a report.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from .window import CYCLE_TOL, WindowEvent, WindowTracker
+
+RECENT_BATCHES = 16
+"""Accepted batches remembered to recognise a repeated one."""
+
+
+@dataclass
+class IngestCounts:
+    """Counters over a stream: batches and rows received, analysed and dropped (and why)."""
+
+    batches: int = 0
+    rows: int = 0
+    analysed_rows: int = 0
+    early_rows: int = 0            # before the first parameters
+    non_finite_rows: int = 0
+    non_finite_batches: int = 0
+    repeated_batches: int = 0
+    rejected_batches: int = 0      # rejected by the model
+
+
+@dataclass
+class Ingested:
+    """What one batch gave: due windows, and a line on what was dropped (None if nothing)."""
+
+    events: list = field(default_factory=list)
+    problem: Optional[str] = None
+    kind: Optional[str] = None     # 'non-finite', 'repeated' or 'model' with ``problem``
+    t_first: Optional[float] = None   # nondimensional time of the first row analysed
+    t_last: Optional[float] = None    # ... and of the last
+
+
+class StreamIngest:
+    """
+    Validate received batches and feed them to ``tracker`` (module docstring: the policy).
+
+    ``source``: the received topic, named in the reset reasons and problem lines.
+    """
+
+    def __init__(self, tracker: WindowTracker, source: str) -> None:
+        self.tracker = tracker
+        self.source = source
+        self.layout = tracker.layout
+        self.counts = IngestCounts()
+        self._recent = deque(maxlen=RECENT_BATCHES)
+
+    def _repeated(self, rows: np.ndarray) -> bool:
+        """Return whether ``rows`` equal a recently accepted batch; remember them if not."""
+        key = (rows.shape, hash(rows.tobytes()))
+        if key in self._recent:
+            return True
+        self._recent.append(key)
+        return False
+
+    def add(self, rows: np.ndarray, from_cycle: Optional[float] = None) -> Ingested:
+        """
+        Ingest one batch ``rows`` (n, len(layout)) in the tracker's layout; return Ingested.
+
+        ``from_cycle``: rows at earlier forcing cycles are skipped (not counted as dropped).
+        """
+        rows = np.asarray(rows, dtype=float).reshape(-1, len(self.layout))
+        counts, tracker = self.counts, self.tracker
+        counts.batches += 1
+        counts.rows += rows.shape[0]
+        out = Ingested()
+        if not rows.shape[0]:
+            return out
+        if self._repeated(rows):
+            counts.repeated_batches += 1
+            out.problem, out.kind = (f'a repeated {self.source} batch ({rows.shape[0]} rows) '
+                                     'dropped'), 'repeated'
+            return out
+        cycle = self.layout['cycle']
+        finite = np.isfinite(rows).all(axis=1)
+        bad = np.flatnonzero(~finite)
+        if bad.size:
+            counts.non_finite_rows += int(bad.size)
+            counts.non_finite_batches += 1
+        if tracker.params is None:
+            counts.early_rows += int(finite.sum())
+            return out
+        if from_cycle is not None:
+            keep = rows[:, cycle] >= from_cycle - CYCLE_TOL
+            rows, finite = rows[keep], finite[keep]
+            bad = np.flatnonzero(~finite)
+        if not bad.size:
+            out.events = self._feed(rows, out)
+            return out
+        first = rows[bad[0]]
+        why = (f'{bad.size} non-finite sample(s) on {self.source} (first at cycle '
+               f'{float(first[cycle]):g}, t {float(first[self.layout["t"]]):g}): dropped')
+        out.events = self._feed(rows[:bad[0]], out)
+        tracker.reset(why)
+        rest = rows[bad[0]:]
+        out.events += self._feed(rest[finite[bad[0]:]], out)
+        if out.problem is None:
+            out.problem, out.kind = f'window reset: {why}', 'non-finite'
+        return out
+
+    def _feed(self, rows: np.ndarray, out: Ingested) -> list[WindowEvent]:
+        """Give finite ``rows`` to the tracker; a model rejection resets it (said in ``out``)."""
+        if not rows.shape[0]:
+            return []
+        try:
+            events = self.tracker.add(rows)
+        except (ValueError, ArithmeticError) as exc:
+            why = (f'{self.source} batch rejected by the model ({type(exc).__name__}: '
+                   f'{exc})')
+            self.tracker.reset(why)
+            self.counts.rejected_batches += 1
+            out.problem, out.kind = f'window reset: {why}', 'model'
+            return []
+        self.counts.analysed_rows += rows.shape[0]
+        t = self.layout['t']
+        out.t_first = float(rows[0, t]) if out.t_first is None else out.t_first
+        out.t_last = float(rows[-1, t])
+        return events

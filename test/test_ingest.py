@@ -1,0 +1,149 @@
+"""
+One ingest for the live monitor and the offline re-analysis (``core.ingest``).
+
+The same batches, with NaN rows and repeated batches among them, go to an in-process
+gear_monitor (its subscription callbacks called directly: no discovery, no timing) and, written
+to a recording, to ``offline.reanalyse.replay``: both must find the same windows.
+"""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from gear_twin.core import streams
+from gear_twin.core.ingest import StreamIngest
+from gear_twin.core.presets import preset
+from gear_twin.core.stepper import GearStepper
+from gear_twin.core.window import WindowTracker
+
+SPP, STEPS = 8, 256
+WINDOW, HOP = 30, 10
+
+
+def stream_rows(p, periods, transient=300):
+    """Return the rows (n, len(STATE)) the sim would publish after ``transient`` periods."""
+    s = GearStepper(p, STEPS)
+    s.advance_periods(transient)
+    start = s.state
+    res = s.advance_periods(periods, record_every=STEPS // SPP)
+    cycles = np.concatenate([[transient], res.record_steps / STEPS])
+    z = np.concatenate([start[None], res.records[:, :, 0]])
+    rows = np.empty((cycles.size, len(streams.STATE)))
+    rows[:, streams.STATE['t']] = cycles * 2 * np.pi / p.omega
+    rows[:, streams.STATE['z1']:streams.STATE['z6'] + 1] = z
+    rows[:, streams.STATE['cycle']] = cycles
+    rows[:, streams.STATE['omega']] = p.omega
+    rows[:, streams.STATE['backlash']] = p.backlash
+    return rows
+
+
+def params_text(p, epoch=0, since_cycle=0.0):
+    return json.dumps({'params': p.as_dict(), 'steps_per_period': STEPS,
+                       'samples_per_period': SPP, 'epoch': epoch, 'since_cycle': since_cycle,
+                       'omega_n_rad_s': 1.0})
+
+
+def faulty_batches(rows, size=20, nan_every=23, repeat_every=10):
+    """Split ``rows`` into batches: NaN in every ``nan_every``-th, ``repeat_every``-th twice."""
+    out = []
+    for k, batch in enumerate(np.array_split(rows, max(1, rows.shape[0] // size))):
+        batch = batch.copy()
+        if nan_every and k % nan_every == nan_every - 1:
+            batch[batch.shape[0] // 2, streams.STATE['z5']] = np.nan
+        out.append(batch)
+        if repeat_every and k % repeat_every == repeat_every - 1:
+            out.append(batch.copy())
+    return out
+
+
+def ingest_windows(p, batches):
+    tracker = WindowTracker(WINDOW, HOP, 2)
+    tracker.set_params(p, STEPS, SPP, epoch=0)
+    ingest = StreamIngest(tracker, '/gear/state')
+    events = [e for b in batches for e in ingest.add(b).events]
+    return events, ingest.counts
+
+
+def test_repeated_batches_change_nothing_and_non_finite_rows_are_dropped_and_counted():
+    p = preset().with_changes(omega=2.21)
+    rows = stream_rows(p, 120)
+    clean, _ = ingest_windows(p, faulty_batches(rows, nan_every=0, repeat_every=0))
+    repeated, counts = ingest_windows(p, faulty_batches(rows, nan_every=0))
+    assert counts.repeated_batches == len(faulty_batches(rows, nan_every=0)) \
+        - len(faulty_batches(rows, nan_every=0, repeat_every=0)) > 0
+    assert [(e.t_end, e.result.lle) for e in repeated] == [(e.t_end, e.result.lle) for e in clean]
+    with_nan, counts = ingest_windows(p, faulty_batches(rows, nan_every=19, repeat_every=0))
+    assert counts.non_finite_rows == counts.non_finite_batches > 0
+    assert counts.analysed_rows == rows.shape[0] - counts.non_finite_rows
+    # the windows restart after a NaN row: none spans one, fewer than in the clean stream
+    assert 0 < len(with_nan) < len(clean)
+    assert all(np.isfinite(e.rows).all() for e in with_nan)
+
+
+@pytest.fixture
+def monitor():
+    """Return a factory of in-process GearMonitors (parameter overrides as keywords)."""
+    rclpy = pytest.importorskip('rclpy')
+    from rclpy.parameter import Parameter
+
+    from gear_twin.nodes.monitor import GearMonitor
+    rclpy.init(domain_id=150 + os.getpid() % 80)
+    nodes = []
+
+    def make(**overrides):
+        node = GearMonitor([Parameter(k, value=v) for k, v in overrides.items()])
+        node.published = []
+        node._publish_windows = node.published.extend
+        nodes.append(node)
+        return node
+    try:
+        yield make
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown()
+
+
+def deliver_state(node, rows):
+    """Hand one /gear/state batch to the monitor as its subscription would."""
+    from gear_twin.nodes import common
+    node._on_state(common.batch_message(streams.STATE, rows))
+
+
+def deliver_params(node, text):
+    from std_msgs.msg import String
+    node._on_params(String(data=text))
+
+
+def test_the_monitor_and_the_replay_find_the_same_windows(monitor, tmp_path):
+    pytest.importorskip('rclpy')
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    from gear_twin.io.bag import McapLogWriter
+    from gear_twin.nodes import common
+    from gear_twin.offline.reanalyse import replay
+    p = preset().with_changes(omega=2.21)
+    batches = faulty_batches(stream_rows(p, 240))
+    node = monitor(window_periods=WINDOW, hop_periods=HOP, hysteresis_windows=2)
+    deliver_params(node, params_text(p))
+    for batch in batches:
+        deliver_state(node, batch)
+    live = {e.t_end: e.result.regime for e in node.published}
+    path = tmp_path / 'faulty.mcap'
+    with McapLogWriter(path) as writer:
+        writer.add_topic('/gear/params', 'std_msgs/msg/String')
+        writer.add_topic('/gear/state', streams.BATCH_TYPE)
+        t = 1_700_000_000 * 10 ** 9
+        writer.write('/gear/params', serialize_message(String(data=params_text(p))), t)
+        for k, batch in enumerate(batches):
+            writer.write('/gear/state', serialize_message(common.batch_message(streams.STATE,
+                                                                               batch)),
+                         t + (k + 1) * 10 ** 6)
+    offline = replay(path, WINDOW, HOP, 2)
+    assert len(live) == len(node.published) == offline.windows > 0
+    assert live == offline.offline_windows
+    assert [e.result.lle for e in node.published] == \
+        [e.result.lle for e in ingest_windows(p, batches)[0]]

@@ -130,3 +130,14 @@ def test_counts_are_read_from_a_bare_file_and_from_a_file_cut_short(tmp_path):
         w.add_topic('/gear/state', streams.BATCH_TYPE)
     assert recorder_counts(plain) is None
     assert describe_counts(None) == 'recorder counts: none stored'
+
+
+def test_reindex_keeps_the_recorder_counts(tmp_path):
+    from gear_twin.io.bag.reindex import reindex
+    bag = tmp_path / 'bag'
+    with McapLogWriter(bag) as w:
+        w.add_topic('/gear/state', streams.BATCH_TYPE)
+        w.write('/gear/state', state_batch(0))
+        w.custom_data[COUNTS_KEY] = counts_text({'/gear/state': TopicCounts(3, 1, 2, 1)})
+    reindex(bag)
+    assert recorder_counts(bag)['topics']['/gear/state']['lost'] == 2

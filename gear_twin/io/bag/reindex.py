@@ -5,11 +5,13 @@ A file cut by kill -9 (or truncated, or with a damaged chunk) is readable by ``L
 recovery scan only; other readers (rosbags, for one) need the summary, the chunk index and
 metadata.yaml. ``reindex`` reads every readable message and writes it again with
 ``McapLogWriter``: same topics, recorded definitions, QoS, type hashes, log and publish times and
-sequence numbers; a rosbag2 directory keeps one file per input file, under the writer's names.
+sequence numbers, and the recorder's counts (``losses.recorder_counts``); a rosbag2 directory
+keeps one file per input file, under the writer's names.
 Own code: rosbag2_py (behind ``ros2 bag reindex``) is not on PyPI, and no maintained Python
 library rewrites an unfinished MCAP (mcapfixindex has a single 0.1.0 release).
 """
 
+import json
 import os
 from pathlib import Path
 import shutil
@@ -17,6 +19,7 @@ from typing import Optional, Union
 
 import yaml
 
+from .losses import COUNTS_KEY, recorder_counts
 from .reader import LogReader, LogReadError, ReadReport
 from .writer import McapLogWriter
 
@@ -47,8 +50,11 @@ def reindex(path: Union[str, os.PathLike],
         if target.exists() and not (target.is_dir() and bag_dir and not any(target.iterdir())):
             raise ValueError(f'{target}: exists (give a new path, or an empty directory for a '
                              f'rosbag2 directory)')
+    counts = recorder_counts(path)
     writer = McapLogWriter(target, rosbag2=bag_dir,
                            name=path.name if bag_dir else None, **_WRITE_OPTIONS)
+    if counts is not None:                    # the recorder's account stays with the data
+        writer.custom_data[COUNTS_KEY] = json.dumps(counts, sort_keys=True)
     try:
         try:
             metadata, schemas = reader.channel_metadata(), reader.schemas()

@@ -5,10 +5,14 @@ Inputs are nondimensional samples; frequencies are returned as multiples of the 
 omega (0.5 and 0.25 mark period doubling). None of this knows about the gear model.
 """
 
+from __future__ import annotations
+
 import math
+from typing import Optional
 
 import numba as nb
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
 DEFAULT_PERIOD_RTOL = 1e-3
@@ -16,20 +20,35 @@ DEFAULT_PERIOD_RTOL = 1e-3
 MAX_PERIOD = 32
 
 
-def detect_period(section, scale, rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PERIOD):
+def detect_period(section: ArrayLike, scale: float, rtol: float = DEFAULT_PERIOD_RTOL,
+                  max_period: int = MAX_PERIOD) -> Optional[int]:
     """
     Return the Poincare period: the smallest n <= max_period with x_{j+n} = x_j to tolerance.
 
-    Parameters: ``section`` (n_samples, d) Poincare samples (one per forcing period);
-    ``scale`` the attractor's size (e.g. the z5 peak-to-peak range); ``rtol`` the tolerance as
-    a fraction of it; ``max_period`` the longest period tested.
+    Parameters
+    ----------
+    section : array_like, shape (n_samples, d) or (n_samples,)
+        Poincare samples, one per forcing period, oldest first (a 1-D section is one
+        coordinate).
+    scale : float
+        The attractor's size in the samples' unit (e.g. the z5 peak-to-peak range, in b_c).
+    rtol : float, optional
+        The tolerance as a fraction of ``scale``.
+    max_period : int, optional
+        The longest period tested, in forcing periods.
 
-    Returns n with |x_{j+n} - x_j| <= rtol * scale for every sample (inf-norm), or None (also for
-    non-finite samples). Period n needs at least 2 n samples.
+    Returns
+    -------
+    int or None
+        n with |x_{j+n} - x_j| <= rtol * scale for every sample (inf-norm), or None (also for
+        non-finite samples). Period n needs at least 2 n samples.
 
-    Reference: the stroboscopic (Poincare) map of a periodically forced system, e.g.
-    T. S. Parker, L. O. Chua, Practical Numerical Algorithms for Chaotic Systems (1989), ch. 3;
+    References
+    ----------
+    The stroboscopic (Poincare) map of a periodically forced system, e.g. T. S. Parker,
+    L. O. Chua, Practical Numerical Algorithms for Chaotic Systems (1989), ch. 3;
     ChaosTools.jl ``orbitdiagram``.
+
     """
     x = _as_2d(section)
     if not np.all(np.isfinite(x)) or not np.isfinite(scale):
@@ -60,8 +79,8 @@ def _first_period(x, tol, max_period):
     Return the smallest n <= max_period with |x_{j+n} - x_j| <= tol for all j (0: none).
 
     Compiled because the monitor runs it hundreds of times per second and sweeps once per lane
-    and settle check (numpy's per-call overhead dominated there); max and abs are exact, so the
-    result is the one of the array expression it replaces.
+    and settle check (numpy's per-call overhead would dominate there); max and abs are exact, so
+    the result is that of the array expression ``abs(x[n:] - x[:-n]).max() <= tol``.
     """
     for n in range(1, max_period + 1):
         if x.shape[0] < 2 * n:
@@ -79,16 +98,29 @@ def _first_period(x, tol, max_period):
     return 0
 
 
-def detect_periods(sections, scales, rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PERIOD):
+def detect_periods(sections: ArrayLike, scales: ArrayLike, rtol: float = DEFAULT_PERIOD_RTOL,
+                   max_period: int = MAX_PERIOD) -> NDArray[np.int64]:
     """
     Return ``detect_period`` of many sections at once.
 
-    Parameters: ``sections`` (L, n, d) Poincare samples of L trajectories, ``scales`` (L,) their
-    extents; ``rtol``, ``max_period`` as in ``detect_period``.
+    Parameters
+    ----------
+    sections : array_like, shape (L, n, d)
+        Poincare samples of L trajectories, one per forcing period.
+    scales : array_like, shape (L,)
+        Their extents, in the samples' unit.
+    rtol, max_period
+        As in ``detect_period``.
 
-    Returns (L,) int periods, 0 where ``detect_period`` gives None.
+    Returns
+    -------
+    ndarray of int64, shape (L,)
+        The periods in forcing periods, 0 where ``detect_period`` gives None.
 
-    Reference: as ``detect_period`` (Parker & Chua 1989, ch. 3: period of the stroboscopic map).
+    References
+    ----------
+    As ``detect_period`` (Parker & Chua 1989, ch. 3: period of the stroboscopic map).
+
     """
     x = np.ascontiguousarray(sections, dtype=float)
     scales = np.asarray(scales, dtype=float)
@@ -105,19 +137,34 @@ LAMINAR_MAX_PERIOD = 8
 """``laminar_mask``'s defaults: the loose tolerance (fraction of the scale) and longest period."""
 
 
-def laminar_mask(section, scale, rtol=LAMINAR_RTOL, max_period=LAMINAR_MAX_PERIOD):
+def laminar_mask(section: ArrayLike, scale: float, rtol: float = LAMINAR_RTOL,
+                 max_period: int = LAMINAR_MAX_PERIOD) -> NDArray[np.bool_]:
     """
     Return per sample whether the orbit nearly repeats itself with some period <= max_period.
 
-    Parameters: ``section`` (n, d) Poincare samples; ``scale`` the attractor's size; ``rtol``
-    the (loose) tolerance as a fraction of it; ``max_period`` the longest period tried.
+    Parameters
+    ----------
+    section : array_like, shape (n, d) or (n,)
+        Poincare samples, one per forcing period, oldest first.
+    scale : float
+        The attractor's size, in the samples' unit.
+    rtol : float, optional
+        The (loose) tolerance as a fraction of ``scale``.
+    max_period : int, optional
+        The longest period tried, in forcing periods.
 
-    Returns a boolean (n,) mask: True where |x_j - x_{j-n}| <= rtol * scale for some n (the first
-    ``max_period`` samples are compared with the periods their history allows). Used to find
-    the near-periodic (laminar) stretches of intermittent chaos.
+    Returns
+    -------
+    ndarray of bool, shape (n,)
+        True where |x_j - x_{j-n}| <= rtol * scale for some n (the first ``max_period``
+        samples are compared with the periods their history allows). Used to find the
+        near-periodic (laminar) stretches of intermittent chaos.
 
-    Reference: Y. Pomeau, P. Manneville, Commun. Math. Phys. 74 (1980) 189 (laminar phases of
+    References
+    ----------
+    Y. Pomeau, P. Manneville, Commun. Math. Phys. 74 (1980) 189 (laminar phases of
     intermittency).
+
     """
     return _laminar(_as_2d(section), rtol * max(scale, 1e-12), int(max_period))
 
@@ -135,13 +182,37 @@ def _laminar(x, tol, max_period):
 
 
 @nb.njit(cache=True)
-def section_summary(x, period_tol, max_period, laminar_tol, laminar_max_period):
+def section_summary(x: NDArray[np.float64], period_tol: float, max_period: int,
+                    laminar_tol: float, laminar_max_period: int) -> tuple[int, float, float]:
     """
-    Return (period or 0, laminar fraction, mean laminar run) of a section (n, d), compiled.
+    Return (period or 0, laminar fraction, mean laminar run) of a section, compiled.
 
     ``detect_period`` (0 for none; also for non-finite samples), then the fraction of
     ``laminar_mask`` and the mean of its ``run_lengths`` (0 without runs), in one call: the
     monitor classifies hundreds of windows per second. Same tests, same numbers.
+
+    Parameters
+    ----------
+    x : ndarray of float64, shape (n, d), C-contiguous
+        Poincare samples, one per forcing period, oldest first.
+    period_tol : float
+        The period test's absolute tolerance (``rtol * scale`` of ``detect_period``).
+    max_period : int
+        The longest period tested, in forcing periods.
+    laminar_tol : float
+        The laminar test's absolute tolerance (``rtol * scale`` of ``laminar_mask``).
+    laminar_max_period : int
+        The laminar test's longest period, in forcing periods.
+
+    Returns
+    -------
+    period : int
+        The Poincare period in forcing periods, 0 for none.
+    laminar_fraction : float
+        The fraction of samples in ``laminar_mask`` (0 for no samples).
+    mean_laminar_run : float
+        The mean laminar run, in forcing periods (0 without runs).
+
     """
     period = 0
     finite = True
@@ -168,36 +239,63 @@ def section_summary(x, period_tol, max_period, laminar_tol, laminar_max_period):
     return period, fraction, (total / runs if runs else 0.0)
 
 
-def run_lengths(mask):
+def run_lengths(mask: ArrayLike) -> NDArray[np.intp]:
     """
     Return the lengths of the runs of True in a boolean sequence (an int array).
 
-    Parameters: ``mask`` a boolean (n,) sequence, e.g. ``laminar_mask``'s (one entry per
-    forcing period).
+    Parameters
+    ----------
+    mask : array_like of bool, shape (n,)
+        E.g. ``laminar_mask``'s (one entry per forcing period).
 
-    Returns the (n_runs,) int lengths, in samples, of the maximal runs of True, in order.
+    Returns
+    -------
+    ndarray of int, shape (n_runs,)
+        The lengths, in samples, of the maximal runs of True, in order.
 
-    Reference: the laminar-phase length statistics of intermittency, Y. Pomeau, P. Manneville,
+    References
+    ----------
+    The laminar-phase length statistics of intermittency, Y. Pomeau, P. Manneville,
     Commun. Math. Phys. 74 (1980) 189.
+
+    Examples
+    --------
+    >>> run_lengths([True, True, False, True]).tolist()
+    [2, 1]
+
     """
     padded = np.concatenate([[False], np.asarray(mask, bool), [False]])
     edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
     return edges[1::2] - edges[::2]
 
 
-def spectrum(x, samples_per_period):
+def spectrum(x: ArrayLike,
+             samples_per_period: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """
     Return the one-sided amplitude spectrum of x (Hann window, mean removed).
 
-    Parameters: ``x`` the series (any unit; the amplitude has the same), covering whole forcing
-    periods sampled ``samples_per_period`` times each (the bins then fall on multiples of
-    omega / P, P the number of periods).
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+        The series (any unit; the amplitude has the same), covering whole forcing periods
+        sampled ``samples_per_period`` times each (the bins then fall on multiples of omega / P,
+        P the number of periods).
+    samples_per_period : float
+        Samples per forcing period.
 
-    Returns (frequency in multiples of omega, amplitude): a line cos(k omega t) of amplitude A
-    reads A at frequency k (0.5 and 0.25 mark period doubling).
+    Returns
+    -------
+    freq : ndarray, shape (n // 2 + 1,)
+        Frequency in multiples of the forcing frequency omega.
+    amp : ndarray, shape (n // 2 + 1,)
+        Amplitude, in the unit of ``x``: a line cos(k omega t) of amplitude A reads A at
+        frequency k (0.5 and 0.25 mark period doubling).
 
-    Reference: scipy.signal.windows.hann; F. J. Harris, Proc. IEEE 66 (1978) 51 (windows and
-    amplitude correction).
+    References
+    ----------
+    scipy.signal.windows.hann; F. J. Harris, Proc. IEEE 66 (1978) 51 (windows and amplitude
+    correction).
+
     """
     x = np.asarray(x, dtype=float)
     window = signal.windows.hann(x.size, sym=False)
@@ -206,21 +304,33 @@ def spectrum(x, samples_per_period):
     return freq, amp
 
 
-def zero_one_test(phi, n_c=100, seed=0):
+def zero_one_test(phi: ArrayLike, n_c: int = 100, seed: int = 0) -> float:
     """
     Return the 0-1 test for chaos K: about 0 for regular motion, about 1 for chaos.
 
-    Parameters: ``phi`` a scalar observable sampled once per forcing period (e.g. Poincare z5),
-    at least 20 finite samples; ``n_c`` random frequencies c in (pi/5, 4 pi/5), seeded by
-    ``seed``.
+    Parameters
+    ----------
+    phi : array_like, shape (N,)
+        A scalar observable sampled once per forcing period (e.g. Poincare z5, in b_c), at
+        least 20 finite samples.
+    n_c : int, optional
+        How many random frequencies c in (pi/5, 4 pi/5) are used.
+    seed : int, optional
+        Seed of the frequencies' generator (``numpy.random.default_rng``).
 
-    Returns K: the median over c of corr(n, D_c(n)), n up to N/10 (NaN for too few or non-finite
-    samples, 0 for a constant series). Reliable from a few hundred samples on
-    (``regime.ZERO_ONE_MIN_SAMPLES``).
+    Returns
+    -------
+    float
+        K: the median over c of corr(n, D_c(n)), n up to N/10 (NaN for too few or non-finite
+        samples, 0 for a constant series). Reliable from a few hundred samples on
+        (``regime.ZERO_ONE_MIN_SAMPLES``).
 
-    Reference: G. A. Gottwald, I. Melbourne, Proc. R. Soc. Lond. A 460 (2004) 603-611 (the
-    test); G. A. Gottwald, I. Melbourne, SIAM J. Appl. Dyn. Syst. 8 (2009) 129-145
-    (correlation method); ChaosTools.jl ``testchaos01``.
+    References
+    ----------
+    G. A. Gottwald, I. Melbourne, Proc. R. Soc. Lond. A 460 (2004) 603-611 (the test);
+    G. A. Gottwald, I. Melbourne, SIAM J. Appl. Dyn. Syst. 8 (2009) 129-145 (correlation
+    method); ChaosTools.jl ``testchaos01``.
+
     """
     phi = np.asarray(phi, dtype=float)
     N = phi.size
@@ -280,8 +390,8 @@ def _min_median_gap(x, m):
     for i in nb.prange(m):
         n = i + 1
         gaps = np.empty(length)
-        for j in range(length):                 # _shift_gap(x, n, j, 1), written out: the
-            gap = 0.0                           # call per sample cost 3x the whole test
+        for j in range(length):                 # _shift_gap(x, n, j, 1), written out: a
+            gap = 0.0                           # call per sample dominates the test
             for d in range(x.shape[1]):
                 v = abs(x[j + n, d] - x[j, d])
                 if not v <= gap:
@@ -325,17 +435,36 @@ def _halves_drift(x):
     return drift
 
 
-def settle_test(section, scale, chunk, stationary_span, rtol=DEFAULT_PERIOD_RTOL,
-                max_period=MAX_PERIOD):
+def settle_test(section: ArrayLike, scale: float, chunk: int, stationary_span: int,
+                rtol: float = DEFAULT_PERIOD_RTOL,
+                max_period: int = MAX_PERIOD) -> tuple[bool, str]:
     """
     Decide whether a trajectory has settled on its attractor from its recent Poincare section.
 
-    Parameters: ``section`` (n, d) the most recent Poincare samples (e.g. (z5, z6), one per
-    forcing period, oldest first); ``scale`` the z5 extent over the last ``chunk`` periods;
-    ``stationary_span`` how many periods a non-periodic section must have been watched;
-    ``rtol``, ``max_period`` those of ``detect_period``.
+    Parameters
+    ----------
+    section : array_like, shape (n, d) or (n,)
+        The most recent Poincare samples (e.g. (z5, z6) in b_c), one per forcing period,
+        oldest first.
+    scale : float
+        The z5 extent over the last ``chunk`` periods, in b_c.
+    chunk : int
+        How many of the last samples the period test reads, in forcing periods.
+    stationary_span : int
+        How many forcing periods a non-periodic section must have been watched.
+    rtol, max_period
+        Those of ``detect_period``.
 
-    Returns (settled, why). The test, in order:
+    Returns
+    -------
+    settled : bool
+        Whether the trajectory is taken to have settled.
+    why : str
+        One line saying which step of the test decided.
+
+    Notes
+    -----
+    The test, in order:
 
     1. the last ``chunk`` samples repeat with a period n <= max_period (``detect_period``):
        settled, periodic.
@@ -351,9 +480,12 @@ def settle_test(section, scale, chunk, stationary_span, rtol=DEFAULT_PERIOD_RTOL
     A chaotic transient longer than the span that resembles an attractor cannot be told from it:
     the test is a necessary condition, reported with the number of periods it took.
 
-    Reference: the project's own test (no standard one decides the end of a chaotic transient);
-    the recurrence measure is that of ``detect_period``, the stationarity check a two-sample
+    References
+    ----------
+    The project's own test (no standard one decides the end of a chaotic transient); the
+    recurrence measure is that of ``detect_period``, the stationarity check a two-sample
     comparison of the halves.
+
     """
     x = np.asarray(section, dtype=float)
     if x.ndim == 1:

@@ -25,15 +25,25 @@ averaged per nudge and the nudges summarised by mean, standard error and interqu
 into tiers.
 """
 
+from __future__ import annotations
+
 from dataclasses import asdict, dataclass
-from typing import Callable
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Optional, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .presets import calibrated, preset
 from .published import BACKLASH_STUDY, STUDIES, agreement, label
 from .stepper import static_equilibrium
 from .study import StudySettings, analyse_points, initial_conditions
+
+if TYPE_CHECKING:
+    from .params import GearParams
+    from .published import Study
+    from .study import PointResult
+
+    Record = dict[str, Any]     # a scored candidate, as written to a results file (JSON lines)
 
 SPACES = ('grid', 'sobol')
 SOBOL_POINTS = 128
@@ -96,7 +106,7 @@ class Hypothesis:
 
     name: str
     summary: str
-    lane: Callable
+    lane: Callable[[Study, GearParams], GearParams]
 
 
 HYPOTHESIS_INFO = {h.name: h for h in (
@@ -130,7 +140,7 @@ and both are published period-1."""
 COMPOSITES = ('fat-whole+shared-bc',)
 """Combinations searched as hypotheses of their own. 'fat-whole+shared-bc': at the printed
 forcing scale the backlash study shows chaos inside the published window only without the
-epsilon term (issue 11), and 'shared-bc' makes the frequency study's omega = 2.3 the same
+epsilon term, and 'shared-bc' makes the frequency study's omega = 2.3 the same
 point as the backlash study's b = 0.06; together both published lines are read in one
 consistent model."""
 HYPOTHESES = tuple(HYPOTHESIS_INFO) + COMPOSITES
@@ -144,7 +154,7 @@ def _compose(parts):
     return lane
 
 
-def hypothesis(name):
+def hypothesis(name: str) -> Hypothesis:
     """
     Return the named Hypothesis; ValueError for an unknown name.
 
@@ -161,11 +171,18 @@ def hypothesis(name):
                       _compose(parts))
 
 
-def label_runs(values, labels):
+def label_runs(values: Iterable[float],
+               labels: Iterable[str]) -> list[tuple[float, float, str]]:
     """
     Compress a label sequence into runs: [(first value, last value, label), ...].
 
     For the README's regime sequences: ``values`` the grid, ``labels`` the labels at them.
+
+    Examples
+    --------
+    >>> label_runs([2.2, 2.3, 2.4], ['period-1', 'period-1', 'chaos'])
+    [(2.2, 2.3, 'period-1'), (2.4, 2.4, 'chaos')]
+
     """
     runs = []
     for v, lab in zip(values, labels):
@@ -187,17 +204,24 @@ class Candidate:
     forcing_scale: float = 1.0
 
     @property
-    def key(self):
+    def key(self) -> str:
+        """Return the candidate's key in a results file (hypothesis and coordinates)."""
         return (f'{self.hypothesis}:k33={self.k33:g}:r={self.bearing_ratio:g}:'
                 f'kappa={self.kappa:g}:s={self.forcing_scale:g}')
 
-    def params(self, base):
+    def params(self, base: GearParams) -> GearParams:
         """Return ``base`` with this candidate's constants (``presets.calibrated``)."""
         return calibrated(base, self.k33, self.bearing_ratio, self.kappa, self.forcing_scale)
 
 
-def implausibility(params):
-    """Return why ``params`` is physically implausible, or None (in-contact stability)."""
+def implausibility(params: GearParams) -> Optional[str]:
+    """
+    Return why ``params`` is physically implausible, or None (in-contact stability).
+
+    Implausible: an eigenvalue of the in-contact linearisation (6 x 6, from
+    ``GearParams.linear_stiffness_matrix``) with a real part >= 0, per unit of nondimensional
+    time.
+    """
     K, C = params.linear_stiffness_matrix()
     A = np.block([[np.zeros((3, 3)), np.eye(3)], [-K, -C]])
     growth = float(np.max(np.linalg.eigvals(A).real))
@@ -206,18 +230,19 @@ def implausibility(params):
     return None
 
 
-def grid(study):
-    """Return the evaluation grid of a published study."""
+def grid(study: Study) -> NDArray[np.float64]:
+    """Return the evaluation grid of a published study: GRID_POINTS values over its range."""
     return np.linspace(study.start, study.stop, GRID_POINTS[study.name])
 
 
-def study_point(params, study, value, hypothesis_name='as-printed'):
+def study_point(params: GearParams, study: Study, value: float,
+                hypothesis_name: str = 'as-printed') -> GearParams:
     """Return the GearParams integrated at ``value`` of ``study`` under a hypothesis."""
     printed = params.with_changes(**study.fixed, **{study.parameter: float(value)})
     return hypothesis(hypothesis_name).lane(study, printed)
 
 
-def lanes(params, hypothesis_name='as-printed'):
+def lanes(params: GearParams, hypothesis_name: str = 'as-printed') -> list[GearParams]:
     """Return the parameter sets of one candidate's run: both grids, then the sample points."""
     out = []
     for study in STUDIES:
@@ -227,13 +252,28 @@ def lanes(params, hypothesis_name='as-printed'):
     return out
 
 
-def predicted_boundaries(study, values, labels):
+def predicted_boundaries(study: Study, values: Sequence[float], labels: Sequence[str]
+                         ) -> list[tuple[float, str, str, Optional[float]]]:
     """
     Locate each published boundary in a predicted label sequence over ``values``.
 
-    Returns (published value, label below, label above, predicted value or None): the predicted
-    value is the grid transition between the same two labels (chaos and intermittent chaos count
-    as alike) nearest the published one, at the midpoint of the two grid points.
+    Parameters
+    ----------
+    study : published.Study
+        The published sweep (its ``boundaries``).
+    values : sequence of float, shape (n,)
+        The grid of the swept parameter (nondimensional), increasing.
+    labels : sequence of str, shape (n,)
+        The predicted published-style labels at them (``published.label``).
+
+    Returns
+    -------
+    list of (float, str, str, float or None)
+        Per published boundary: (published value, label below, label above, predicted value or
+        None). The predicted value is the grid transition between the same two labels (chaos
+        and intermittent chaos count as alike) nearest the published one, at the midpoint of
+        the two grid points.
+
     """
     out = []
     for value, below, above in study.boundaries:
@@ -251,8 +291,19 @@ def _boundary_distance(study, values, labels):
             for v, _, _, p in predicted_boundaries(study, values, labels)]
 
 
-def score(results):
-    """Score one candidate from the PointResults of ``lanes`` (order preserved)."""
+def score(results: Sequence[PointResult]) -> Record:
+    """
+    Score one candidate from the PointResults of ``lanes`` (order preserved).
+
+    Returns
+    -------
+    dict
+        'score' (0 worst .. 1 best, module docstring), its parts 's_samples', 's_grid',
+        'boundary_distance' (fraction of the study range), 'samples' (one dict per sample
+        point: study, value, published, predicted, lle) and 'sweeps' (the grid labels per
+        study).
+
+    """
     i = 0
     grid_agree, distances, sweeps = [], [], {}
     for study in STUDIES:
@@ -276,11 +327,26 @@ def score(results):
             'samples': samples, 'sweeps': sweeps}
 
 
-def evaluate(candidates, settings=SEARCH_SETTINGS, base=None):
+def evaluate(candidates: Iterable[Candidate], settings: StudySettings = SEARCH_SETTINGS,
+             base: Optional[GearParams] = None) -> list[Record]:
     """
     Evaluate candidates as one batch of lanes; return one record (dict) per candidate.
 
-    ``base``: the GearParams the candidates' constants are applied to (default: the seed preset).
+    Parameters
+    ----------
+    candidates : iterable of Candidate
+        The candidates, each run on ``lanes`` (the "fresh" branch).
+    settings : StudySettings, optional
+        Run lengths, in forcing periods.
+    base : GearParams, optional
+        The parameters the candidates' constants are applied to (default: the seed preset).
+
+    Returns
+    -------
+    list of dict
+        'key', 'candidate', 'rejected' (``implausibility``'s reason or None), and for a
+        candidate not rejected the fields of ``score``.
+
     """
     base = preset('seed') if base is None else base
     records, batch, owners = [], [], []
@@ -341,19 +407,19 @@ class Robustness:
             raise ValueError(f'z must be > 0, got {self.z!r}')
 
     @property
-    def branches(self):
+    def branches(self) -> tuple[str, ...]:
         """Return the branch names scored per nudge."""
         return (('fresh',) + tuple(f'ic{k}' for k in range(1, self.initial_conditions + 1))
                 + (CONTINUATION if self.continuation else ()))
 
     @property
-    def tag(self):
+    def tag(self) -> str:
         """Return a short text naming these settings (part of a robust record's key)."""
         return (f'n{self.nudges}:d{self.nudge_size:g}:ic{self.initial_conditions}:'
                 f'c{int(self.continuation)}:seed{self.seed}')
 
 
-def nudged(candidate, j, robustness):
+def nudged(candidate: Candidate, j: int, robustness: Robustness) -> Candidate:
     """Return nudge ``j`` of ``candidate`` (``Robustness``)."""
     u = np.random.default_rng([robustness.seed, j]).uniform(-1.0, 1.0, 4)
     f = 1.0 + robustness.nudge_size * u
@@ -362,9 +428,9 @@ def nudged(candidate, j, robustness):
                      c.forcing_scale * f[3])
 
 
-def seeded_starts(params, robustness):
+def seeded_starts(params: GearParams, robustness: Robustness) -> NDArray[np.float64]:
     """
-    Return the states (6, initial_conditions) of the 'ic1' .. 'icK' branches for ``params``.
+    Return the states, shape (6, initial_conditions), of the 'ic1' .. 'icK' branches.
 
     ``study.initial_conditions`` (the core's attractor-search box: z5 within 2 b of the static
     equilibrium, z6 within +-1, the bearings near theirs) with ``robustness.seed``, less its
@@ -386,16 +452,30 @@ def _line_order(study):
     return sorted(pts, key=lambda p: p[0])
 
 
-def continuation(lines, settings, direction='up'):
+def continuation(lines: Sequence[Sequence[GearParams]], settings: StudySettings,
+                 direction: str = 'up') -> list[list[PointResult]]:
     """
     Run continuation sweeps of many lines in lockstep; return their results per line.
 
-    ``lines``: lists of GearParams, each in increasing order of the swept parameter. 'up' walks
-    each line upwards, 'down' downwards; each point starts from the final state of the point
-    before it on its line (the static equilibrium for the first one, or after a non-finite
-    state), exactly as ``study.sweep`` modes 'up' / 'down'. All lines' k-th points run as one
-    batch of ``analyse_points`` (lanes are independent: the same result as one sweep per line).
-    Results are returned in each line's given (increasing) order.
+    Each point starts from the final state of the point before it on its line (the static
+    equilibrium for the first one, or after a non-finite state), exactly as ``study.sweep``
+    modes 'up' / 'down'. All lines' k-th points run as one batch of ``analyse_points`` (lanes
+    are independent: the same result as one sweep per line).
+
+    Parameters
+    ----------
+    lines : sequence of sequences of GearParams
+        Each line in increasing order of the swept parameter.
+    settings : StudySettings
+        Run lengths, in forcing periods.
+    direction : {'up', 'down'}, optional
+        'up' walks each line upwards, 'down' downwards.
+
+    Returns
+    -------
+    list of list of PointResult
+        Per line, in its given (increasing) order.
+
     """
     if direction not in CONTINUATION:
         raise ValueError(f'unknown direction {direction!r} (known: {", ".join(CONTINUATION)})')
@@ -426,8 +506,12 @@ def _lanes_from_lines(line_results):
     return grids + samples
 
 
-def summarise(values):
-    """Return mean, standard error (NaN for one value), quartiles, min and max of ``values``."""
+def summarise(values: ArrayLike) -> dict[str, float]:
+    """
+    Return mean, standard error (NaN for one value), quartiles, min and max of ``values``.
+
+    The keys: 'score', 'score_stderr', 'score_q25', 'score_q75', 'score_min', 'score_max'.
+    """
     v = np.asarray(values, dtype=float)
     se = float(v.std(ddof=1) / np.sqrt(v.size)) if v.size > 1 else float('nan')
     q25, q75 = np.percentile(v, [25, 75])
@@ -435,20 +519,37 @@ def summarise(values):
             'score_q75': float(q75), 'score_min': float(v.min()), 'score_max': float(v.max())}
 
 
-def robust_key(candidate, robustness):
+def robust_key(candidate: Candidate, robustness: Robustness) -> str:
     """Return the key of a candidate's robust record (candidate key plus settings tag)."""
     return f'{candidate.key}|{robustness.tag}'
 
 
-def evaluate_robust(candidates, settings=SEARCH_SETTINGS, robustness=Robustness(), base=None):
+def evaluate_robust(candidates: Iterable[Candidate], settings: StudySettings = SEARCH_SETTINGS,
+                    robustness: Robustness = Robustness(),
+                    base: Optional[GearParams] = None) -> list[Record]:
     """
     Robust score of each candidate (``Robustness``); return one record (dict) per candidate.
 
-    Record: 'key' (``robust_key``), 'candidate', 'rejected' (the reason if any nudge is
-    implausible), 'robustness' (the settings), the ``summarise`` fields over the per-nudge
-    scores ('score' is their mean), 'nudge_scores' (per nudge, mean over branches),
-    'branch_scores' (per branch, mean over nudges), and the label sequences and samples of
-    nudge 0 per branch ('sweeps', 'samples').
+    Parameters
+    ----------
+    candidates : iterable of Candidate
+        The candidates.
+    settings : StudySettings, optional
+        Run lengths, in forcing periods.
+    robustness : Robustness, optional
+        Nudges and branches.
+    base : GearParams, optional
+        The parameters the candidates' constants are applied to (default: the seed preset).
+
+    Returns
+    -------
+    list of dict
+        'key' (``robust_key``), 'candidate', 'rejected' (the reason if any nudge is
+        implausible), 'robustness' (the settings), the ``summarise`` fields over the per-nudge
+        scores ('score' is their mean), 'nudge_scores' (per nudge, mean over branches),
+        'branch_scores' (per branch, mean over nudges), and the label sequences and samples of
+        nudge 0 per branch ('sweeps', 'samples').
+
     """
     base = preset('seed') if base is None else base
     rb = robustness
@@ -506,9 +607,9 @@ def evaluate_robust(candidates, settings=SEARCH_SETTINGS, robustness=Robustness(
     return records
 
 
-def distinguishable(a, b, z=2.0):
+def distinguishable(a: Record, b: Record, z: float = 2.0) -> bool:
     """
-    Whether two scored records differ by more than their spread allows.
+    Return whether two scored records differ by more than their spread allows.
 
     |mean_a - mean_b| > z sqrt(se_a^2 + se_b^2); a record without a finite standard error
     (one run, or a plain ``evaluate`` record) is indistinguishable from any other unless both
@@ -521,13 +622,13 @@ def distinguishable(a, b, z=2.0):
     return diff > z * np.hypot(se_a, se_b)
 
 
-def lower_bound(record, z=2.0):
+def lower_bound(record: Record, z: float = 2.0) -> float:
     """Return mean - z * standard error of a scored record (-inf without a finite error)."""
     se = record.get('score_stderr', float('nan'))
     return record['score'] - z * se if np.isfinite(se) else -np.inf
 
 
-def rank(records, z=2.0):
+def rank(records: Iterable[Record], z: float = 2.0) -> list[Record]:
     """
     Rank scored records: best first by ``lower_bound``, grouped into tiers of ties.
 
@@ -555,12 +656,12 @@ def rank(records, z=2.0):
     return scored
 
 
-def robust_winner(ranked):
+def robust_winner(ranked: Sequence[Record]) -> Optional[Record]:
     """Return the record that wins robustly (alone in tier 1 of ``rank``), or None."""
     return ranked[0] if ranked and ranked[0]['tier_size'] == 1 else None
 
 
-def search_space(hypothesis_name, space='grid'):
+def search_space(hypothesis_name: str, space: str = 'grid') -> list[Candidate]:
     """
     Return the candidates of one hypothesis (README: 'Reproduction').
 

@@ -36,34 +36,42 @@ class GearPairDesign:
 
     @property
     def pitch_radius_1_m(self) -> float:
+        """Pitch radius of gear 1, m."""
         return 0.5 * self.module_m * self.teeth_1
 
     @property
     def pitch_radius_2_m(self) -> float:
+        """Pitch radius of gear 2, m."""
         return 0.5 * self.module_m * self.teeth_2
 
     @property
     def base_radius_1_m(self) -> float:
+        """Base-circle radius of gear 1, m."""
         return self.pitch_radius_1_m * math.cos(math.radians(self.pressure_angle_deg))
 
     @property
     def base_radius_2_m(self) -> float:
+        """Base-circle radius of gear 2, m."""
         return self.pitch_radius_2_m * math.cos(math.radians(self.pressure_angle_deg))
 
     @property
     def mass_1_kg(self) -> float:
+        """Mass of gear 1 (solid disc), kg."""
         return self.density_kg_m3 * math.pi * self.pitch_radius_1_m ** 2 * self.face_width_m
 
     @property
     def mass_2_kg(self) -> float:
+        """Mass of gear 2 (solid disc), kg."""
         return self.density_kg_m3 * math.pi * self.pitch_radius_2_m ** 2 * self.face_width_m
 
     @property
     def inertia_1_kg_m2(self) -> float:
+        """Polar moment of inertia of gear 1 (solid disc), kg m^2."""
         return 0.5 * self.mass_1_kg * self.pitch_radius_1_m ** 2
 
     @property
     def inertia_2_kg_m2(self) -> float:
+        """Polar moment of inertia of gear 2 (solid disc), kg m^2."""
         return 0.5 * self.mass_2_kg * self.pitch_radius_2_m ** 2
 
     @property
@@ -120,27 +128,35 @@ class Scales:
     m_c_kg: float
 
     def time_s(self, t: Value) -> Value:
+        """Return physical time tau = t / omega_n (s) of nondimensional time t."""
         return t / self.omega_n_rad_s
 
     def displacement_m(self, z: Value) -> Value:
+        """Return the displacement z b_c (m) of a nondimensional one."""
         return z * self.b_c_m
 
     def velocity_m_s(self, dz: Value) -> Value:
+        """Return the velocity dz b_c omega_n (m/s) of a nondimensional dz/dt."""
         return dz * self.b_c_m * self.omega_n_rad_s
 
     def force_n(self, f: Value) -> Value:
+        """Return the force f m_c b_c omega_n^2 (N) of a nondimensional one."""
         return f * self.m_c_kg * self.b_c_m * self.omega_n_rad_s ** 2
 
     def mesh_frequency_hz(self, omega: Value) -> Value:
+        """Return the mesh frequency omega omega_n / (2 pi) (Hz) of nondimensional omega."""
         return omega * self.omega_n_rad_s / (2.0 * math.pi)
 
     def omega_from_mesh_frequency_hz(self, f_hz: Value) -> Value:
+        """Return nondimensional omega of a mesh frequency ``f_hz`` (Hz)."""
         return 2.0 * math.pi * f_hz / self.omega_n_rad_s
 
     def stiffness_n_m(self, k: Value, mass_kg: float) -> Value:
+        """Return the stiffness k m omega_n^2 (N/m) of k relative to the mass ``mass_kg``."""
         return k * mass_kg * self.omega_n_rad_s ** 2
 
     def damping_n_s_m(self, zeta: Value, mass_kg: float) -> Value:
+        """Return the damping 2 zeta m omega_n (N s/m) of the ratio zeta of ``mass_kg``."""
         return 2.0 * zeta * mass_kg * self.omega_n_rad_s
 
 

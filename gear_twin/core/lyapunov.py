@@ -8,19 +8,22 @@ largest exponent from a scalar series (the monitor's data mode), as ChaosTools'
 ``lyapunov_from_data`` does beside its flow exponents.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import math
 
 import numba as nb
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 
 @dataclass(frozen=True)
 class BlockEstimate:
     """Exponents from log growths with their block-statistics standard errors (per unit time)."""
 
-    exponents: np.ndarray     # (m,) total growth / total time
-    stderr: np.ndarray        # (m,) NaN with fewer than MIN_BLOCKS blocks
+    exponents: NDArray[np.float64]     # (m,) total growth / total time
+    stderr: NDArray[np.float64]        # (m,) NaN with fewer than MIN_BLOCKS blocks
     n_blocks: int
 
 
@@ -28,23 +31,34 @@ MIN_BLOCKS = 4
 """Fewest blocks for a standard error (three degrees of freedom)."""
 
 
-def block_exponents(log_growth, interval, block_len):
+def block_exponents(log_growth: ArrayLike, interval: float, block_len: int) -> BlockEstimate:
     """
     Return exponents of per-interval log growths with a standard error from block statistics.
 
-    Parameters: ``log_growth`` (n, m): the log norm growth of m tangent vectors over each of n
-    consecutive renormalisation intervals (after the tangent transient), e.g. Benettin's QR
-    renormalisations; ``interval`` the interval's duration (in the system's time unit: the
-    exponents are per that unit); ``block_len`` intervals per block (longer than the growths'
-    correlation time: successive blocks are then nearly independent).
+    Parameters
+    ----------
+    log_growth : array_like, shape (n, m) or (n,)
+        The log norm growth of m tangent vectors over each of n consecutive renormalisation
+        intervals (after the tangent transient), e.g. Benettin's QR renormalisations.
+    interval : float
+        The interval's duration, in the system's time unit (the exponents are per that unit).
+    block_len : int
+        Intervals per block (longer than the growths' correlation time: successive blocks are
+        then nearly independent).
 
-    Returns a BlockEstimate: the exponents sum(growth) / (n interval), and the standard error
-    std(block exponents) / sqrt(n_blocks) over the complete blocks (a trailing partial block
-    counts in the exponent only; NaN with fewer than MIN_BLOCKS blocks).
+    Returns
+    -------
+    BlockEstimate
+        The exponents sum(growth) / (n interval), shape (m,), and the standard error
+        std(block exponents) / sqrt(n_blocks) over the complete blocks (a trailing partial
+        block counts in the exponent only; NaN with fewer than MIN_BLOCKS blocks).
 
-    Reference: H. Flyvbjerg, H. G. Petersen, J. Chem. Phys. 91 (1989) 461 (blocking);
-    the finite-time exponent variance of chaotic flows decays as 1/T, so the error shrinks as
-    1/sqrt(n) there and faster on periodic orbits.
+    References
+    ----------
+    H. Flyvbjerg, H. G. Petersen, J. Chem. Phys. 91 (1989) 461 (blocking); the finite-time
+    exponent variance of chaotic flows decays as 1/T, so the error shrinks as 1/sqrt(n) there
+    and faster on periodic orbits.
+
     """
     g = np.ascontiguousarray(log_growth, dtype=float)
     if g.ndim == 1:
@@ -54,13 +68,30 @@ def block_exponents(log_growth, interval, block_len):
 
 
 @nb.njit(cache=True)
-def block_statistics(g, interval, block_len, min_blocks):
+def block_statistics(g: NDArray[np.float64], interval: float, block_len: int,
+                     min_blocks: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """
-    Return (exponents, standard errors) of ``block_exponents`` from (n, m) growths, compiled.
+    Return (exponents, standard errors) of ``block_exponents`` from the growths, compiled.
 
-    ``interval``, ``block_len`` as there, ``min_blocks`` the fewest blocks for an error (else
-    NaN). The monitor calls it for every window (hundreds per second per twin); every sum runs
-    in sample order, so a window's numbers do not depend on what else is computed with it.
+    The monitor calls it for every window (hundreds per second per twin); every sum runs in
+    sample order, so a window's numbers do not depend on what else is computed with it.
+
+    Parameters
+    ----------
+    g : ndarray of float64, shape (n, m), C-contiguous
+        Log growths, as ``block_exponents``' ``log_growth``.
+    interval : float
+        The interval's duration, in the system's time unit.
+    block_len : int
+        Intervals per block.
+    min_blocks : int
+        The fewest blocks for a standard error (else NaN).
+
+    Returns
+    -------
+    exponents, stderr : ndarray, shape (m,)
+        Per unit of the time ``interval`` is in; NaN exponents for n = 0.
+
     """
     n, m = g.shape
     exps = np.full(m, np.nan)
@@ -93,21 +124,44 @@ def block_statistics(g, interval, block_len, min_blocks):
     return exps, stderr
 
 
-def rosenstein_lle(x, dt, emb_dim=6, lag=1, min_tsep=1, fit_len=16):
+def rosenstein_lle(x: ArrayLike, dt: float, emb_dim: int = 6, lag: int = 1, min_tsep: int = 1,
+                   fit_len: int = 16) -> float:
     """
     Return the largest Lyapunov exponent of a scalar series (Rosenstein's method).
 
-    Parameters: ``x`` the series, ``dt`` the time between samples; delay embedding of ``emb_dim``
-    coordinates ``lag`` samples apart; each point's nearest neighbour at least ``min_tsep``
-    samples away in time; the mean log divergence of the pairs followed over ``fit_len`` steps.
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+        The series (any unit).
+    dt : float
+        The time between samples (e.g. nondimensional time t = omega_n tau).
+    emb_dim : int, optional
+        Coordinates of the delay embedding.
+    lag : int, optional
+        Samples between the embedding's coordinates.
+    min_tsep : int, optional
+        Each point's nearest neighbour lies at least this many samples away in time.
+    fit_len : int, optional
+        Steps over which the mean log divergence of the pairs is followed.
 
-    Returns lambda_1 per unit of the time ``dt`` is in: the least-squares slope of the mean log
-    divergence (NaN when fewer than two steps have pairs). A time-series estimate: on periodic
-    orbits it reads small positive values, so its sign must be decided by other evidence (the
-    period test). scipy computes the distances. Raises ValueError for a series too short.
+    Returns
+    -------
+    float
+        lambda_1 per unit of the time ``dt`` is in: the least-squares slope of the mean log
+        divergence (NaN when fewer than two steps have pairs). A time-series estimate: on
+        periodic orbits it reads small positive values, so its sign must be decided by other
+        evidence (the period test). scipy computes the distances.
 
-    Reference: M. T. Rosenstein, J. J. Collins, C. J. De Luca, Physica D 65 (1993) 117-134;
+    Raises
+    ------
+    ValueError
+        For a series too short for the embedding and the fit.
+
+    References
+    ----------
+    M. T. Rosenstein, J. J. Collins, C. J. De Luca, Physica D 65 (1993) 117-134;
     ChaosTools.jl ``lyapunov_from_data``.
+
     """
     from scipy.spatial.distance import cdist
     x = np.asarray(x, dtype=float)

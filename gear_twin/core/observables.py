@@ -4,13 +4,26 @@ Observables of a batch of states: dynamic mesh force, bearing forces and the loa
 Nondimensional unless a name carries a unit (``forces_n`` returns newtons).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Union
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from .geometry import GearPairDesign, Scales
+    from .params import GearParams
 
 
-def dead_zone(x, b):
-    """f(x) = x - b for x > b, 0 for |x| <= b, x + b for x < -b (numpy version of the kernel's)."""
+def dead_zone(x: ArrayLike, b: float) -> Union[float, NDArray[np.float64]]:
+    """
+    Return f(x) = x - b for x > b, 0 for |x| <= b, x + b for x < -b, elementwise.
+
+    The numpy version of the kernel's dead zone; ``x`` and the half gap ``b`` in the same unit
+    (b_c in the model), the result in that unit and of ``x``'s shape.
+    """
     return x - np.clip(x, -b, b)
 
 
@@ -18,20 +31,34 @@ def dead_zone(x, b):
 class Forces:
     """Forces of a batch in the model's units (see ``forces``); arrays of shape (n,)."""
 
-    mesh: np.ndarray          # k33 g(t) f_h(z5) + 2 zeta33 z6, in units of m_c b_c omega_n^2
-    bearing_1: np.ndarray     # k11 f_b1(z1) + 2 zeta11 z2, in units of m_1 b_c omega_n^2
-    bearing_2: np.ndarray     # k22 f_b2(z3) + 2 zeta22 z4, in units of m_2 b_c omega_n^2
-    load_factor: np.ndarray   # mesh / f_m (dynamic load factor; NaN when f_m = 0)
+    mesh: NDArray[np.float64]          # k33 g(t) f_h(z5) + 2 zeta33 z6, in m_c b_c omega_n^2
+    bearing_1: NDArray[np.float64]     # k11 f_b1(z1) + 2 zeta11 z2, in m_1 b_c omega_n^2
+    bearing_2: NDArray[np.float64]     # k22 f_b2(z3) + 2 zeta22 z4, in m_2 b_c omega_n^2
+    load_factor: NDArray[np.float64]   # mesh / f_m (dynamic load factor; NaN when f_m = 0)
 
 
-def forces(params, states, cycles):
+def forces(params: GearParams, states: ArrayLike, cycles: ArrayLike) -> Forces:
     """
-    Dynamic mesh force, bearing forces and the dynamic load factor of states (n, 6).
+    Return the dynamic mesh force, bearing forces and the dynamic load factor of states.
 
-    ``cycles`` (n,) gives the forcing phase 2 pi cycle of each sample (for g(t)). Conventions:
-    the mesh force is the elastic plus the mesh-damping force along the line of action, the
-    bearing forces are the restoring plus damping forces of each gear's bearing, as they appear in
-    the equations of motion (``params`` module docstring).
+    Conventions: the mesh force is the elastic plus the mesh-damping force along the line of
+    action, the bearing forces are the restoring plus damping forces of each gear's bearing, as
+    they appear in the equations of motion (``params`` module docstring).
+
+    Parameters
+    ----------
+    params : GearParams
+        The model's nondimensional parameters.
+    states : array_like, shape (n, 6)
+        States z1..z6 (displacements in b_c, velocities per unit of nondimensional time).
+    cycles : array_like, shape (n,)
+        The forcing phase of each sample in forcing periods (phase 2 pi cycle, for g(t)).
+
+    Returns
+    -------
+    Forces
+        Arrays of shape (n,), nondimensional (see ``Forces``).
+
     """
     z = np.asarray(states, dtype=float)
     g = params.stiffness_variation(2.0 * np.pi * np.asarray(cycles, dtype=float))
@@ -46,12 +73,25 @@ def forces(params, states, cycles):
     return Forces(mesh, b1, b2, load)
 
 
-def forces_n(params, states, cycles, scales, design):
+def forces_n(params: GearParams, states: ArrayLike, cycles: ArrayLike, scales: Scales,
+             design: GearPairDesign) -> NDArray[np.float64]:
     """
-    Return ``forces`` in SI units as (n, 4).
+    Return ``forces`` in SI units.
 
-    Columns: mesh force, bearing force 1, bearing force 2 (N), dynamic load factor (-).
-    ``scales``: geometry.Scales; ``design``: geometry.GearPairDesign.
+    Parameters
+    ----------
+    params, states, cycles
+        As in ``forces``: states shape (n, 6), cycles shape (n,).
+    scales : geometry.Scales
+        omega_n, b_c and m_c of the nondimensionalisation.
+    design : geometry.GearPairDesign
+        The pair (the gears' masses).
+
+    Returns
+    -------
+    ndarray, shape (n, 4)
+        Columns: mesh force, bearing force 1, bearing force 2 (N), dynamic load factor (-).
+
     """
     f = forces(params, states, cycles)
     per_mc = scales.force_n(1.0)

@@ -162,21 +162,27 @@ class GearParams:
         """
         Rebuild GearParams from its ``as_dict`` form (as carried in /gear/params).
 
-        Unknown or missing names and invalid values raise ValueError naming the field.
+        Unknown or missing names and invalid values raise ValueError naming the field(s): an
+        announcement must hold every field, the defaults here are no plant's values.
         """
         if not isinstance(d, dict):
             raise ValueError(f'parameters must be a mapping, got {type(d).__name__}')
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
+        names = [f.name for f in fields(cls)]
+        unknown = set(d) - set(names)
         if unknown:
             raise ValueError(f'unknown parameter(s): {", ".join(sorted(map(str, unknown)))}')
         d = dict(d)
-        try:
-            d['stiffness_harmonics'] = tuple(tuple(p) for p in d.get('stiffness_harmonics', ()))
-        except TypeError:
-            raise ValueError('stiffness_harmonics must be a list of (amplitude, phase) '
-                             'pairs') from None
-        return cls(**d)
+        if 'stiffness_harmonics' in d:
+            try:
+                d['stiffness_harmonics'] = tuple(tuple(p) for p in d['stiffness_harmonics'])
+            except TypeError:
+                raise ValueError('stiffness_harmonics must be a list of (amplitude, phase) '
+                                 'pairs') from None
+        params = cls(**d)                   # the values given, checked first
+        missing = [name for name in names if name not in d]
+        if missing:
+            raise ValueError(f'missing parameter(s): {", ".join(missing)}')
+        return params
 
     def packed(self) -> NDArray[np.float64]:
         """Return the parameter vector (length N_PARAMS) read by the compiled kernels."""
@@ -195,7 +201,7 @@ class GearParams:
         return p
 
     def stiffness_variation(self, phase: ArrayLike) -> NDArray[np.float64]:
-        """g(phase) = 1 + sum_r a_r cos(r phase + phi_r); phase = omega t in radians."""
+        """Return g = 1 + sum_r a_r cos(r phase + phi_r), phase = omega t (rad), same shape."""
         phase = np.asarray(phase, dtype=float)
         g = np.ones_like(phase)
         for r, (a, phi) in enumerate(self.stiffness_harmonics, start=1):
@@ -203,7 +209,7 @@ class GearParams:
         return g
 
     def linear_stiffness_matrix(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """In-contact linearisation: z'' = -C z' - K z (+ forcing), for q = (z1, z3, z5)."""
+        """Return (K, C), each (3, 3): the in-contact z'' = -C z' - K z (+ forcing), z1, z3, z5."""
         K = np.array([[self.k11, 0.0, self.k13],
                       [0.0, self.k22, -self.k23],
                       [0.0, 0.0, self.k33]])

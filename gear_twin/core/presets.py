@@ -18,10 +18,25 @@ def calibrated(base: GearParams, k33: float, bearing_ratio: float, kappa: float,
     """
     Return ``base`` with the calibration's coordinates applied.
 
-    k13 = k33 m_c / m_1 and k23 = k33 m_c / m_2 from the seed geometry (the mesh force over each
-    gear's mass); k11 = k22 = ``bearing_ratio`` k33; one stiffness harmonic of relative
-    amplitude ``kappa`` at phase 0 (none for kappa = 0); f_at and epsilon scaled by
-    ``forcing_scale``.
+    Parameters
+    ----------
+    base : GearParams
+        The other parameters (f_at and epsilon are scaled from its values).
+    k33 : float
+        The nondimensional mesh stiffness; k13 = k33 m_c / m_1 and k23 = k33 m_c / m_2 follow
+        from the seed geometry (the mesh force over each gear's mass).
+    bearing_ratio : float
+        k11 = k22 = ``bearing_ratio`` k33.
+    kappa : float
+        Relative amplitude of one stiffness harmonic at phase 0 (none for kappa = 0).
+    forcing_scale : float, optional
+        Factor on f_at and epsilon.
+
+    Returns
+    -------
+    GearParams
+        ``base`` with k33, k13, k23, k11, k22, the stiffness harmonics, f_at and epsilon set.
+
     """
     design = seed_design()
     k11 = bearing_ratio * k33

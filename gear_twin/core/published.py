@@ -5,7 +5,10 @@ Labels: 'period-n', 'chaos', 'intermittent' (published); the project's (regime, 
 the same labels through ``label``. Intervals are [start, end) in the swept parameter.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from typing import Optional
 
 
 @dataclass(frozen=True)
@@ -14,21 +17,21 @@ class Study:
 
     name: str
     parameter: str                 # 'omega' or 'backlash'
-    fixed: dict                    # the other parameter's value
+    fixed: dict[str, float]        # the other parameter's value
     start: float
     stop: float
-    intervals: tuple               # ((start, end, label), ...)
-    samples: tuple                 # ((value, label), ...)
+    intervals: tuple[tuple[float, float, str], ...]     # ((start, end, label), ...)
+    samples: tuple[tuple[float, str], ...]              # ((value, label), ...)
 
-    def label_at(self, value):
-        """Return the published label at ``value`` (None outside the study's range)."""
+    def label_at(self, value: float) -> Optional[str]:
+        """Return the published label at ``value`` of the swept parameter (None outside)."""
         for lo, hi, lab in self.intervals:
             if lo <= value < hi or (hi == self.stop and value == hi):
                 return lab
         return None
 
     @property
-    def boundaries(self):
+    def boundaries(self) -> tuple[tuple[float, str, str], ...]:
         """Return the internal boundaries as (value, label below, label above)."""
         return tuple((a[1], a[2], b[2]) for a, b in zip(self.intervals, self.intervals[1:]))
 
@@ -49,15 +52,35 @@ BACKLASH_STUDY = Study(
 STUDIES = (FREQUENCY_STUDY, BACKLASH_STUDY)
 
 
-def label(regime, period):
-    """Map the project's (regime, period) to a published label."""
+def label(regime: str, period: Optional[int]) -> str:
+    """
+    Map the project's (regime, period) to a published label.
+
+    Parameters
+    ----------
+    regime : str
+        One of ``regime.REGIMES``.
+    period : int or None
+        The period n of a period-n orbit, in forcing periods.
+
+    Returns
+    -------
+    str
+        'period-n', 'periodic (long)' without a period, 'chaos', or the regime's own name.
+
+    Examples
+    --------
+    >>> label('periodic', 4), label('chaotic', None)
+    ('period-4', 'chaos')
+
+    """
     if regime == 'periodic':
         return f'period-{period}' if period else 'periodic (long)'
     return {'chaotic': 'chaos'}.get(regime, regime)
 
 
-def agreement(predicted, published):
-    """1 for the same label, 0.5 for chaos vs intermittent chaos, else 0."""
+def agreement(predicted: str, published: str) -> float:
+    """Return 1 for the same label, 0.5 for chaos vs intermittent chaos, else 0."""
     if predicted == published:
         return 1.0
     if {predicted, published} == {'chaos', 'intermittent'}:

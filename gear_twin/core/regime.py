@@ -34,10 +34,17 @@ else unknown) and the margins of lambda_1 from the band set the confidence; wher
 the exponent, confidence drops.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import math
+from typing import TYPE_CHECKING, Optional
 
 import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from .params import GearParams
 
 from .analysis import (LAMINAR_MAX_PERIOD, LAMINAR_RTOL, section_summary,
                        zero_one_test)
@@ -62,7 +69,7 @@ MIN_LAMINAR_RUN = 4.0
 class Indicators:
     """What the classifier reads: see ``classify``."""
 
-    period: object          # int or None
+    period: Optional[int]   # in forcing periods
     lle: float              # lambda_1 of the full 6-D tangent system
     lle2: float             # lambda_2
     zero_one: float         # 0-1 test K on Poincare z5 (NaN when too few samples)
@@ -72,15 +79,19 @@ class Indicators:
     lle2_stderr: float = float('nan')
     zero_floor: float = ZERO_FLOOR_FRACTION * 0.01
 
-    def zero_bands(self):
+    def zero_bands(self) -> tuple[float, float]:
         """Return (band_1, band_2): the zero bands of lambda_1 and lambda_2 (module docstring)."""
         cap = self.zero_floor / ZERO_FLOOR_FRACTION
         return tuple(min(max(ZERO_SIGMAS * e, self.zero_floor), cap) if math.isfinite(e)
                      else LLE_ZERO_BAND for e in (self.lle_stderr, self.lle2_stderr))
 
 
-def zero_floor(params):
-    """Return the zero band's floor for a GearParams: ZERO_FLOOR_FRACTION min(zeta11, zeta22)."""
+def zero_floor(params: GearParams) -> float:
+    """
+    Return the zero band's floor for a GearParams: ZERO_FLOOR_FRACTION min(zeta11, zeta22).
+
+    Per unit of nondimensional time; ZERO_FLOOR_FRACTION 0.01 when neither bearing is damped.
+    """
     rate = min(params.zeta11, params.zeta22)
     return ZERO_FLOOR_FRACTION * rate if rate > 0 else ZERO_FLOOR_FRACTION * 0.01
 
@@ -90,7 +101,7 @@ class Regime:
     """A classification: one of REGIMES, the period n or None, a confidence in [0, 1], why."""
 
     regime: str
-    period: object
+    period: Optional[int]
     confidence: float
     reason: str
 
@@ -103,29 +114,39 @@ def _agreement(k, chaotic):
     return k if chaotic else 1.0 - k
 
 
-def classify(ind, zero_band=None):
+def classify(ind: Indicators, zero_band: Optional[float] = None) -> Regime:
     """
     Classify one set of indicators (rule in the module docstring).
 
     Computes the regime from the Poincare period, the signs of lambda_1 and lambda_2 against
     their zero bands, the laminar statistics and the 0-1 test K.
 
-    Parameters: ``ind`` the Indicators (exponents per unit of nondimensional time t = omega_n
-    tau, periods in forcing periods); ``zero_band``: None for the zero rule from the exponents'
-    standard errors (``Indicators.zero_bands``), or a fixed band for both exponents, per unit
-    time (a time-series estimate without an uncertainty passes a wider one). A NaN lambda_2
-    (not measured) does not rule out quasi-periodicity.
+    Parameters
+    ----------
+    ind : Indicators
+        Exponents per unit of nondimensional time t = omega_n tau, periods in forcing periods.
+        A NaN lambda_2 (not measured) does not rule out quasi-periodicity.
+    zero_band : float, optional
+        None for the zero rule from the exponents' standard errors
+        (``Indicators.zero_bands``), or a fixed band for both exponents, per unit time (a
+        time-series estimate without an uncertainty passes a wider one).
 
-    Returns a Regime: ``regime`` one of REGIMES, ``period`` the integer n of a period-n orbit
-    (else None), ``confidence`` in [0, 1] (the margin of lambda_1 from its band and the 0-1
-    test's agreement), ``reason`` one line with the numbers it rests on. A non-finite lambda_1
-    (diverged) reads chaotic with confidence 0.
+    Returns
+    -------
+    Regime
+        ``regime`` one of REGIMES, ``period`` the integer n of a period-n orbit (else None),
+        ``confidence`` in [0, 1] (the margin of lambda_1 from its band and the 0-1 test's
+        agreement), ``reason`` one line with the numbers it rests on. A non-finite lambda_1
+        (diverged) reads chaotic with confidence 0.
 
-    Reference: the sign pattern of the Lyapunov spectrum ((-, ...) periodic, (0, -, ...) torus,
-    (+, ...) chaotic): A. Wolf et al., Physica D 16 (1985) 285-317; T. S. Parker, L. O. Chua,
-    Practical Numerical Algorithms for Chaotic Systems (1989), ch. 3; the 0-1 test:
-    G. A. Gottwald, I. Melbourne, SIAM J. Appl. Dyn. Syst. 8 (2009) 129-145; intermittency:
-    Y. Pomeau, P. Manneville, Commun. Math. Phys. 74 (1980) 189.
+    References
+    ----------
+    The sign pattern of the Lyapunov spectrum ((-, ...) periodic, (0, -, ...) torus, (+, ...)
+    chaotic): A. Wolf et al., Physica D 16 (1985) 285-317; T. S. Parker, L. O. Chua, Practical
+    Numerical Algorithms for Chaotic Systems (1989), ch. 3; the 0-1 test: G. A. Gottwald,
+    I. Melbourne, SIAM J. Appl. Dyn. Syst. 8 (2009) 129-145; intermittency: Y. Pomeau,
+    P. Manneville, Commun. Math. Phys. 74 (1980) 189.
+
     """
     band, band2 = ind.zero_bands() if zero_band is None else (zero_band, zero_band)
     pm = f' +- {ind.lle_stderr:.2g}' if math.isfinite(ind.lle_stderr) else ''
@@ -158,23 +179,41 @@ def classify(ind, zero_band=None):
                   '(long transient or period > 32)')
 
 
-def indicators_from_section(section_z5z6, scale, lle, lle2, period_rtol, max_period,
-                            lle_stderr=float('nan'), lle2_stderr=float('nan'),
-                            floor=ZERO_FLOOR_FRACTION * 0.01):
+def indicators_from_section(section_z5z6: NDArray[np.float64], scale: float, lle: float,
+                            lle2: float, period_rtol: float, max_period: int,
+                            lle_stderr: float = float('nan'), lle2_stderr: float = float('nan'),
+                            floor: float = ZERO_FLOOR_FRACTION * 0.01) -> Indicators:
     """
-    Compute the indicators from a Poincare section (n, 2) of (z5, z6) and the exponents.
+    Compute the indicators from a Poincare section of (z5, z6) and the exponents.
 
-    Parameters: ``section_z5z6`` (n, 2) section samples, one per forcing period (in b_c);
-    ``scale`` the z5 extent; ``lle``, ``lle2`` lambda_1, lambda_2 per unit time;
-    ``period_rtol``, ``max_period`` those of ``analysis.detect_period``; ``lle_stderr``,
-    ``lle2_stderr``: the exponents' standard errors; ``floor``: the zero band's floor
-    (``zero_floor(params)``).
+    Parameters
+    ----------
+    section_z5z6 : ndarray, shape (n, 2)
+        Section samples (z5, z6), one per forcing period, in b_c.
+    scale : float
+        The z5 extent, in b_c.
+    lle, lle2 : float
+        lambda_1, lambda_2 per unit of nondimensional time.
+    period_rtol : float
+        ``rtol`` of ``analysis.detect_period``.
+    max_period : int
+        ``max_period`` of ``analysis.detect_period``, in forcing periods.
+    lle_stderr, lle2_stderr : float, optional
+        The exponents' standard errors (NaN: unknown).
+    floor : float, optional
+        The zero band's floor (``zero_floor(params)``).
 
-    Returns the Indicators for ``classify``: the period (or None), K of the 0-1 test on z5 (0
-    on a periodic section, NaN below ZERO_ONE_MIN_SAMPLES samples), the laminar fraction and
-    mean laminar run (``analysis.laminar_mask``).
+    Returns
+    -------
+    Indicators
+        For ``classify``: the period (or None), K of the 0-1 test on z5 (0 on a periodic
+        section, NaN below ZERO_ONE_MIN_SAMPLES samples), the laminar fraction and mean laminar
+        run (``analysis.laminar_mask``).
 
-    Reference: as ``classify`` and the ``analysis`` functions it calls.
+    References
+    ----------
+    As ``classify`` and the ``analysis`` functions it calls.
+
     """
     x = np.ascontiguousarray(section_z5z6, dtype=float)
     unit = max(scale, 1e-12)                # as detect_period and laminar_mask read it

@@ -7,15 +7,22 @@ block), the Poincare section at phase 0, the local maxima of z5 and its range, t
 classifier. Exponents are per unit of nondimensional time t = omega_n tau.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Optional, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD, detect_periods, settle_test
 from .lyapunov import MIN_BLOCKS
 from .params import FIELD_INFO, STUDY_PARAMETERS
 from .regime import ZERO_SIGMAS, classify, indicators_from_section, zero_floor
 from .stepper import DEFAULT_STEPS_PER_PERIOD, GearStepper, static_equilibrium
+
+if TYPE_CHECKING:
+    from .params import GearParams
 
 SWEEP_MODES = ('fresh', 'up', 'down')
 
@@ -57,7 +64,7 @@ class StudySettings:
     min_transient_periods: int = 200
     stationary_periods: int = 1000
     tangent_transient_periods: int = 100
-    max_record_periods: object = None
+    max_record_periods: Optional[int] = None
     lle_rel_stderr: float = 0.01
     block_periods: int = 20
 
@@ -98,26 +105,26 @@ class PointResult:
     omega: float
     backlash: float
     regime: str
-    period: object
+    period: Optional[int]
     lle: float
     lle2: float
     lle_mesh: float
     zero_one: float
     confidence: float
     reason: str
-    section: np.ndarray = field(repr=False)      # (record_periods, 6) Poincare samples
-    peaks: np.ndarray = field(repr=False)        # local maxima of z5
-    history: np.ndarray = field(repr=False)      # (record_periods * samples_per_period, 6)
-    final_state: np.ndarray = field(repr=False)
-    local_lle: np.ndarray = field(repr=False)    # per-period finite-time lambda_1 (record)
+    section: NDArray[np.float64] = field(repr=False)    # (record_periods, 6) Poincare samples
+    peaks: NDArray[np.float64] = field(repr=False)      # local maxima of z5
+    history: NDArray[np.float64] = field(repr=False)    # (record_periods * spp, 6)
+    final_state: NDArray[np.float64] = field(repr=False)    # (6,)
+    local_lle: NDArray[np.float64] = field(repr=False)  # per-period lambda_1 (record)
     lle_stderr: float = float('nan')             # block-statistics standard errors
     lle2_stderr: float = float('nan')
-    settled: object = None                       # True / False; None: no settling asked for
+    settled: Optional[bool] = None               # True / False; None: no settling asked for
     settle_periods: int = 0                      # periods to settle (or the maximum)
     exponent_periods: int = 0                    # periods the exponents average over
     z5_range: float = float('nan')               # z5 extent over the record
 
-    def summary(self):
+    def summary(self) -> dict[str, Any]:
         """Return the point in the project's JSON vocabulary."""
         return {'omega': self.omega, 'backlash': self.backlash, 'regime': self.regime,
                 'period': self.period, 'lle': self.lle, 'lle_stderr': self.lle_stderr,
@@ -175,7 +182,9 @@ def _add_growth(lane, g, block_periods):
         lane.pending, lane.pending_n = rest.sum(axis=0), rest.shape[0]
 
 
-def analyse_points(params_list, settings=StudySettings(), state=None, progress=None):
+def analyse_points(params_list: Iterable[GearParams], settings: StudySettings = StudySettings(),
+                   state: Optional[ArrayLike] = None,
+                   progress: Optional[Callable[[int], object]] = None) -> list[PointResult]:
     """
     Analyse every parameter set of ``params_list`` as one batch (lanes run in parallel).
 
@@ -184,9 +193,24 @@ def analyse_points(params_list, settings=StudySettings(), state=None, progress=N
     whatever the other lanes of the batch (the kernel is deterministic per lane, a lane's
     tangent vectors restart from the same vectors when its tangent transient begins, and its
     decisions read its own data only).
-    ``state``: initial state (6,) or (6, L); default the static equilibrium of each lane.
-    ``progress``: optional callable(n_periods) called after each chunk of the batch.
-    Returns a list of PointResult in the order of ``params_list``.
+
+    Parameters
+    ----------
+    params_list : iterable of GearParams
+        One lane per parameter set (L lanes).
+    settings : StudySettings, optional
+        Run lengths (in forcing periods) and resolution.
+    state : array_like, shape (6,) or (6, L), optional
+        Initial state (z1..z6 in b_c, velocities per unit of nondimensional time); default the
+        static equilibrium of each lane.
+    progress : callable, optional
+        Called with the number of forcing periods advanced after each chunk of the batch.
+
+    Returns
+    -------
+    list of PointResult
+        In the order of ``params_list``.
+
     """
     s = settings
     stepper = GearStepper(list(params_list), s.steps_per_period, state)
@@ -467,29 +491,44 @@ class Attractor:
 
     basin_fraction: float          # fraction of the starts that landed here
     regime: str
-    period: object
+    period: Optional[int]
     lle: float
     lle_stderr: float
-    settled: object
-    starts: list = field(repr=False)               # indices of the starts that landed here
+    settled: Optional[bool]
+    starts: list[int] = field(repr=False)          # indices of the starts that landed here
     example: PointResult = field(repr=False)       # the first of them
 
-    def summary(self):
+    def summary(self) -> dict[str, Any]:
         """Return the attractor in the project's JSON vocabulary."""
         return {'basin_fraction': self.basin_fraction, 'regime': self.regime,
                 'period': self.period, 'lle': self.lle, 'lle_stderr': self.lle_stderr,
                 'settled': self.settled}
 
 
-def initial_conditions(params, n, seed=0):
+def initial_conditions(params: GearParams, n: int, seed: int = 0) -> NDArray[np.float64]:
     """
-    Return n initial states (6, n) for attractor search: the equilibrium, then random draws.
+    Return n initial states for attractor search: the equilibrium, then random draws.
 
     Start 0 is the static equilibrium (the default start), then n - 1 seeded uniform draws
     around it. The box (the project's choice; the source gives no initial conditions): z5
     within 2 b of the equilibrium (both flanks of the backlash), z6 within +-1 (beyond the
     seed's attractors' velocities), the bearings z1, z3 within +-0.05 of theirs, z2, z4 within
     +-0.05.
+
+    Parameters
+    ----------
+    params : GearParams
+        The point (its equilibrium and backlash b set the box).
+    n : int
+        How many starts.
+    seed : int, optional
+        Seed of ``numpy.random.default_rng``.
+
+    Returns
+    -------
+    ndarray, shape (6, n)
+        States z1..z6 in b_c (velocities per unit of nondimensional time), one per column.
+
     """
     eq = static_equilibrium(params)
     half = np.array([0.05, 0.05, 0.05, 0.05, 2.0 * max(params.backlash, 0.05), 1.0])
@@ -503,7 +542,7 @@ def _cycle(result):
     return result.section[-result.period:, 4:6]
 
 
-def same_attractor(a, b):
+def same_attractor(a: PointResult, b: PointResult) -> bool:
     """
     Return whether two PointResults of one point (different starts) landed on one attractor.
 
@@ -530,7 +569,7 @@ def same_attractor(a, b):
     return bool(np.all(drift <= 0.2))
 
 
-def group_attractors(results):
+def group_attractors(results: Sequence[PointResult]) -> list[Attractor]:
     """Group the PointResults of one point's starts into Attractors, largest basin first."""
     groups = []
     for i, r in enumerate(results):
@@ -548,12 +587,33 @@ def group_attractors(results):
     return out
 
 
-def analyse_attractors(params_list, n_ics, settings=StudySettings(), seed=0, progress=None):
+def analyse_attractors(params_list: Iterable[GearParams], n_ics: int,
+                       settings: StudySettings = StudySettings(), seed: int = 0,
+                       progress: Optional[Callable[[int], object]] = None
+                       ) -> list[list[Attractor]]:
     """
     Find the attractors of each point from ``n_ics`` initial conditions (``initial_conditions``).
 
     All points x starts run as one batch (``analyse_points``; each start settles on its own).
-    Returns, per point, a list of Attractors with their basin fractions, largest first.
+
+    Parameters
+    ----------
+    params_list : iterable of GearParams
+        The points.
+    n_ics : int
+        Starts per point (>= 1; ValueError otherwise).
+    settings : StudySettings, optional
+        As in ``analyse_points``.
+    seed : int, optional
+        Seed of ``initial_conditions``.
+    progress : callable, optional
+        As in ``analyse_points``.
+
+    Returns
+    -------
+    list of list of Attractor
+        Per point, its Attractors with their basin fractions, largest first.
+
     """
     params_list = list(params_list)
     if int(n_ics) != n_ics or n_ics < 1:
@@ -566,8 +626,30 @@ def analyse_attractors(params_list, n_ics, settings=StudySettings(), seed=0, pro
             for j in range(len(params_list))]
 
 
-def sweep_values(name, start, stop, points):
-    """Return validated, evenly spaced values of a sweepable parameter."""
+def sweep_values(name: str, start: float, stop: float, points: int) -> NDArray[np.float64]:
+    """
+    Return validated, evenly spaced values of a sweepable parameter.
+
+    Parameters
+    ----------
+    name : str
+        One of ``params.STUDY_PARAMETERS`` ('omega', 'backlash', ...; nondimensional).
+    start, stop : float
+        The inclusive range, within the parameter's bounds (``params.FIELD_INFO``).
+    points : int
+        How many values (>= 2).
+
+    Returns
+    -------
+    ndarray, shape (points,)
+        ``numpy.linspace(start, stop, points)``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown parameter, a non-finite, empty or out-of-bounds range, or too few points.
+
+    """
     if name not in STUDY_PARAMETERS:
         raise ValueError(f'cannot sweep {name!r} (sweepable: {", ".join(STUDY_PARAMETERS)})')
     if not (np.isfinite(start) and np.isfinite(stop)):
@@ -582,13 +664,34 @@ def sweep_values(name, start, stop, points):
     return np.linspace(start, stop, int(points))
 
 
-def sweep(base, name, values, settings=StudySettings(), mode='fresh', progress=None):
+def sweep(base: GearParams, name: str, values: ArrayLike,
+          settings: StudySettings = StudySettings(), mode: str = 'fresh',
+          progress: Optional[Callable[[int], object]] = None) -> list[PointResult]:
     """
     Sweep parameter ``name`` of ``base`` over ``values``.
 
-    mode 'fresh': every point from the static equilibrium, all points as one parallel batch.
-    mode 'up' / 'down': continuation, each point starts from the previous point's final state,
-    in increasing / decreasing order (results are returned in the order of ``values``).
+    Parameters
+    ----------
+    base : GearParams
+        The other parameters.
+    name : str
+        The swept parameter (a GearParams field, nondimensional).
+    values : array_like, shape (n,)
+        Its values.
+    settings : StudySettings, optional
+        As in ``analyse_points``.
+    mode : {'fresh', 'up', 'down'}, optional
+        'fresh': every point from the static equilibrium, all points as one parallel batch.
+        'up' / 'down': continuation, each point starts from the previous point's final state
+        (the equilibrium again after a non-finite one), in increasing / decreasing order.
+    progress : callable, optional
+        As in ``analyse_points``.
+
+    Returns
+    -------
+    list of PointResult
+        In the order of ``values``.
+
     """
     if mode not in SWEEP_MODES:
         raise ValueError(f'unknown sweep mode {mode!r} (known: {", ".join(SWEEP_MODES)})')

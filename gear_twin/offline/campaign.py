@@ -8,6 +8,8 @@ resumes where it stopped: candidates whose key is already in the file are skippe
 record's key carries its ``Robustness`` tag, so other robust settings are evaluated anew).
 """
 
+from __future__ import annotations
+
 from functools import partial
 import gzip
 from itertools import zip_longest
@@ -15,6 +17,7 @@ import hashlib
 import json
 import os
 import subprocess
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Optional, Sequence
 import zlib
 
 from ..core.calibration import (SEARCH_SETTINGS, Candidate, evaluate, evaluate_robust, grid,
@@ -23,13 +26,20 @@ from ..core.calibration import (SEARCH_SETTINGS, Candidate, evaluate, evaluate_r
 from ..core.published import STUDIES
 from .distributed import chunked, run_chunks
 
+if TYPE_CHECKING:
+    from ..core.calibration import Robustness
+    from ..core.published import Study
+    from ..core.study import StudySettings
+
+    Record = dict[str, Any]     # one candidate's record in a results file
+
 
 def _open(path, mode):
     """Open a results file as text: gzip-compressed when its name ends in ``.gz``."""
     return gzip.open(path, mode + 't') if path.endswith('.gz') else open(path, mode)
 
 
-def sibling(path, suffix):
+def sibling(path: str, suffix: str) -> str:
     """Return the results file beside ``path`` with ``suffix`` before ``.jsonl`` (``.gz`` kept)."""
     gz = path.endswith('.gz')
     stem = path[:-3] if gz else path
@@ -37,7 +47,7 @@ def sibling(path, suffix):
     return stem + suffix + '.jsonl' + ('.gz' if gz else '')
 
 
-def load(path):
+def load(path: str) -> list[Record]:
     """Return the records saved so far (an unreadable tail, from a kill, is dropped)."""
     records = []
     if os.path.exists(path):
@@ -50,7 +60,7 @@ def load(path):
     return records
 
 
-def core_version():
+def core_version() -> dict[str, Optional[str]]:
     """
     Return the core the records come from: {'commit', 'core_diff_sha1'}.
 
@@ -71,7 +81,7 @@ def core_version():
     return {'commit': commit, 'core_diff_sha1': hashlib.sha1(diff).hexdigest() if diff else None}
 
 
-def interleaved(hypotheses, spaces):
+def interleaved(hypotheses: Iterable[str], spaces: Sequence[str]) -> list[Candidate]:
     """
     Return the candidates of the ``spaces`` of the ``hypotheses``, taken in turn.
 
@@ -82,15 +92,47 @@ def interleaved(hypotheses, spaces):
     return [c for turn in zip_longest(*per_hypothesis) for c in turn if c is not None]
 
 
-def run(hypotheses, path, scheduler=None, workers=None, chunk=2, settings=SEARCH_SETTINGS,
-        progress=None, limit=None, candidates=None, spaces=('grid',), robustness=None):
+def run(hypotheses: Iterable[str], path: str, scheduler: Optional[str] = None,
+        workers: Optional[int] = None, chunk: int = 2,
+        settings: StudySettings = SEARCH_SETTINGS,
+        progress: Optional[Callable[[int], object]] = None, limit: Optional[int] = None,
+        candidates: Optional[Sequence[Candidate]] = None, spaces: Sequence[str] = ('grid',),
+        robustness: Optional[Robustness] = None) -> list[Record]:
     """
     Evaluate the candidates not yet in ``path``; return all records.
 
-    The candidates are ``interleaved(hypotheses, spaces)``, or ``candidates`` when given, in
-    their order.
-    ``robustness``: a ``calibration.Robustness`` for the robust score (``evaluate_robust``),
-    None for the single fresh-branch score (``evaluate``).
+    Parameters
+    ----------
+    hypotheses : iterable of str
+        Hypothesis names (``calibration.HYPOTHESES``).
+    path : str
+        The JSON-lines results file, appended to (gzip when it ends in ``.gz``).
+    scheduler : str, optional
+        A dask scheduler address; None for a local cluster (``distributed.run_chunks``).
+    workers : int, optional
+        Workers of the local cluster.
+    chunk : int, optional
+        Candidates per task.
+    settings : StudySettings, optional
+        Run lengths, in forcing periods.
+    progress : callable, optional
+        Called with the number of records of each finished task.
+    limit : int, optional
+        Evaluate at most this many candidates.
+    candidates : sequence of Candidate, optional
+        The candidates, in their order; default ``interleaved(hypotheses, spaces)``.
+    spaces : sequence of str, optional
+        Search spaces (``calibration.SPACES``).
+    robustness : calibration.Robustness, optional
+        For the robust score (``evaluate_robust``); None for the single fresh-branch score
+        (``evaluate``).
+
+    Returns
+    -------
+    list of dict
+        The records of ``path`` (loaded and new), each new one with 'core'
+        (``core_version``).
+
     """
     records = load(path)
     done = {r['key'] for r in records}
@@ -115,7 +157,8 @@ def run(hypotheses, path, scheduler=None, workers=None, chunk=2, settings=SEARCH
     return records
 
 
-def ranking(records, hypothesis=None, z=2.0):
+def ranking(records: Iterable[Record], hypothesis: Optional[str] = None,
+            z: float = 2.0) -> list[Record]:
     """
     Return the scored records, best first (optionally of one hypothesis): ``calibration.rank``.
 
@@ -134,7 +177,8 @@ def ranking(records, hypothesis=None, z=2.0):
     return rank(chosen, z)
 
 
-def screen_agreement(screen, robust, hypotheses, z=2.0):
+def screen_agreement(screen: Sequence[Record], robust: Sequence[Record],
+                     hypotheses: Iterable[str], z: float = 2.0) -> dict[str, dict[str, Any]]:
     """
     Compare a single-branch screen with robust scores of the same candidates, per hypothesis.
 
@@ -172,13 +216,15 @@ def screen_agreement(screen, robust, hypotheses, z=2.0):
     return rows
 
 
-def candidate_of(record):
+def candidate_of(record: Record) -> Candidate:
     """Rebuild the Candidate of a record."""
     return Candidate(**record['candidate'])
 
 
-def rescore(records, hypotheses, best, path, scheduler=None, workers=None, robustness=None,
-            settings=None, suffix='.rescored'):
+def rescore(records: Sequence[Record], hypotheses: Iterable[str], best: int, path: str,
+            scheduler: Optional[str] = None, workers: Optional[int] = None,
+            robustness: Optional[Robustness] = None, settings: Optional[StudySettings] = None,
+            suffix: str = '.rescored') -> tuple[list[Record], str]:
     """
     Re-run the ``best`` candidates of each hypothesis with other settings or robustly.
 
@@ -194,7 +240,9 @@ def rescore(records, hypotheses, best, path, scheduler=None, workers=None, robus
                candidates=candidates, robustness=robustness), out
 
 
-def refine_tier1(records, path, nudges, scheduler=None, workers=None, z=2.0):
+def refine_tier1(records: Sequence[Record], path: str, nudges: int,
+                 scheduler: Optional[str] = None, workers: Optional[int] = None,
+                 z: float = 2.0) -> tuple[list[Record], str]:
     """
     Score tier 1 of robust ``records`` again with ``nudges`` new nudged copies each.
 
@@ -222,18 +270,19 @@ def _short(lab):
     return {'periodic (long)': 'P?', 'quasi-periodic': 'QP', 'intermittent': 'int'}.get(lab, lab)
 
 
-def sequence(values, labels):
+def sequence(values: Iterable[float], labels: Iterable[str]) -> str:
     """Return a label sequence as text runs, e.g. 'P1 2.2-2.34 | chaos 2.36-2.52'."""
     return ' | '.join(f'{_short(lab)} {a:g}' + (f'-{b:g}' if b != a else '')
                       for a, b, lab in label_runs(values, labels))
 
 
-def published_sequence(study):
+def published_sequence(study: Study) -> str:
     """Return a published study's intervals in the form of ``sequence``."""
     return ' | '.join(f'{_short(lab)} {lo:g}-{hi:g}' for lo, hi, lab in study.intervals)
 
 
-def published_boundaries(records, tolerance=0.05, z=2.0):
+def published_boundaries(records: Sequence[Record], tolerance: float = 0.05,
+                         z: float = 2.0) -> list[dict[str, Any]]:
     """
     Return where the published boundaries appear in the records' regime sequences.
 
@@ -283,7 +332,7 @@ def published_boundaries(records, tolerance=0.05, z=2.0):
     return out
 
 
-def boundaries_markdown(rows, tolerance=0.05):
+def boundaries_markdown(rows: Iterable[dict[str, Any]], tolerance: float = 0.05) -> str:
     """Return ``published_boundaries``' rows as a markdown table (README: 'Reproduction')."""
     lines = [f'Published boundaries in the regime sequences (within {tolerance:g} x the '
              "study's range; every branch of nudge 0):", '',
@@ -302,7 +351,8 @@ def boundaries_markdown(rows, tolerance=0.05):
     return '\n'.join(lines)
 
 
-def verdict_markdown(records, hypotheses, branch='fresh', z=2.0):
+def verdict_markdown(records: Sequence[Record], hypotheses: Iterable[str], branch: str = 'fresh',
+                     z: float = 2.0) -> str:
     """
     Return README-ready markdown: per hypothesis its best robust record and regime sequences.
 

@@ -10,10 +10,23 @@ Task timings (``RunTiming``): each task measures its own wall time on its worker
 a run can be projected onto a cluster of W workers (``projected_seconds``).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
 from functools import partial
 import os
 import time
+from typing import (TYPE_CHECKING, Any, Callable, Iterable, Iterator, Optional, Sequence,
+                    TypeVar)
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from ..core.params import GearParams
+    from ..core.study import PointResult, StudySettings
+
+    T = TypeVar('T')
+    R = TypeVar('R')
 
 
 def _single_threaded(fn, chunk):
@@ -35,15 +48,23 @@ def _timed(fn, chunk):
     return result, seconds, worker
 
 
-def chunked(items, size):
-    """Split a list into consecutive chunks of at most ``size`` items."""
+def chunked(items: Sequence[T], size: int) -> list[Sequence[T]]:
+    """
+    Split a list into consecutive chunks of at most ``size`` items (at least 1).
+
+    Examples
+    --------
+    >>> chunked([1, 2, 3, 4, 5], 2)
+    [[1, 2], [3, 4], [5]]
+
+    """
     size = max(int(size), 1)
     return [items[i:i + size] for i in range(0, len(items), size)]
 
 
-def projected_seconds(task_seconds, workers):
+def projected_seconds(task_seconds: Iterable[float], workers: int) -> float:
     """
-    Return the projected wall time of tasks of the given durations on ``workers`` workers.
+    Return the projected wall time (s) of tasks of the given durations (s) on ``workers`` workers.
 
     Model: ``sum(task_seconds) / W + max(task_seconds)``, Graham's bound for any greedy list
     schedule (a free worker takes the next task): the makespan is at most
@@ -68,14 +89,14 @@ class RunTiming:
     wall_s: float = float('nan')          # from the call to the last result, start-up included
     startup_s: float = float('nan')       # until the client was connected
     workers: int = 0                      # workers of the cluster when the tasks were submitted
-    task_s: list = field(default_factory=list)         # per task (in chunk order), on its worker
-    task_workers: list = field(default_factory=list)   # the worker that ran each task
+    task_s: list[float] = field(default_factory=list)  # per task (chunk order), on its worker
+    task_workers: list[str] = field(default_factory=list)  # the worker that ran each task
 
-    def projected_seconds(self, workers):
-        """Return the projected wall time of these tasks on ``workers`` workers."""
+    def projected_seconds(self, workers: int) -> float:
+        """Return the projected wall time (s) of these tasks on ``workers`` workers."""
         return projected_seconds(self.task_s, workers)
 
-    def summary(self, project=(2, 8, 32, 128)):
+    def summary(self, project: Iterable[int] = (2, 8, 32, 128)) -> dict[str, Any]:
         """Return the timing as a JSON-ready dict, with projections for each W in ``project``."""
         busy = {}
         for w, s in zip(self.task_workers, self.task_s):
@@ -90,14 +111,33 @@ class RunTiming:
                 'projected_s': {str(int(w)): self.projected_seconds(w) for w in project}}
 
 
-def run_chunks(fn, chunks, scheduler=None, workers=None, timing=None):
+def run_chunks(fn: Callable[[T], R], chunks: Sequence[T], scheduler: Optional[str] = None,
+               workers: Optional[int] = None,
+               timing: Optional[RunTiming] = None) -> Iterator[tuple[int, R]]:
     """
     Run ``fn(chunk)`` for every chunk; yield ``(index, result)`` as tasks complete.
 
-    ``scheduler``: address of a running dask scheduler; else a LocalCluster with ``workers``
-    single-threaded worker processes (default: the number of CPUs). ``timing``: a RunTiming to
-    fill with the wall time of the run (set when the last result has been yielded), the start-up
-    time and every task's own wall time and worker.
+    Parameters
+    ----------
+    fn : callable
+        Run on a worker, single-threaded, once per chunk.
+    chunks : sequence
+        The chunks (e.g. from ``chunked``).
+    scheduler : str, optional
+        Address of a running dask scheduler; else a LocalCluster.
+    workers : int, optional
+        The LocalCluster's single-threaded worker processes (default: the number of CPUs).
+    timing : RunTiming, optional
+        Filled with the wall time of the run (s; set when the last result has been yielded),
+        the start-up time and every task's own wall time and worker.
+
+    Yields
+    ------
+    index : int
+        The chunk's index in ``chunks``.
+    result
+        ``fn(chunk)``.
+
     """
     from dask.distributed import Client, LocalCluster, as_completed
     start = time.perf_counter()
@@ -130,13 +170,35 @@ def run_chunks(fn, chunks, scheduler=None, workers=None, timing=None):
             cluster.close()
 
 
-def distributed_sweep(base, name, values, settings, scheduler=None, workers=None,
-                      progress=None):
+def distributed_sweep(base: GearParams, name: str, values: ArrayLike, settings: StudySettings,
+                      scheduler: Optional[str] = None, workers: Optional[int] = None,
+                      progress: Optional[Callable[[float], object]] = None
+                      ) -> list[PointResult]:
     """
     Analyse a fresh-start sweep of ``name`` over ``values`` in chunks on a dask cluster.
 
-    Returns the results in the order of ``values``; ``progress(fraction)`` after each chunk.
     Continuation sweeps are sequential and stay in ``core.study.sweep``.
+
+    Parameters
+    ----------
+    base : GearParams
+        The other parameters.
+    name : str
+        The swept parameter (nondimensional).
+    values : array_like, shape (n,)
+        Its values.
+    settings : StudySettings
+        Run lengths, in forcing periods.
+    scheduler, workers
+        As in ``run_chunks``.
+    progress : callable, optional
+        Called with the fraction of the points done after each chunk.
+
+    Returns
+    -------
+    list of PointResult
+        In the order of ``values``.
+
     """
     from ..core.study import analyse_points
     params = [base.with_changes(**{name: float(v)}) for v in values]

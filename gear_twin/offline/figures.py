@@ -4,6 +4,10 @@ Figures of the source's study (matplotlib, headless): sample-point panels and sw
 Axes are nondimensional (z5 = p / b_c, t = omega_n tau, frequency in multiples of omega).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Optional, Sequence
+
 import matplotlib
 
 matplotlib.use('Agg')
@@ -14,17 +18,37 @@ from ..core.analysis import spectrum  # noqa: E402
 from ..core.published import label  # noqa: E402
 from ..core.regime import REGIME_COLORS, REGIMES  # noqa: E402
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from ..core.study import PointResult
+
 SHADE_ALPHA = 0.25
 """Regime shading behind curves: the common palette (``regime.REGIME_COLORS``), lightened."""
 
 
-def regime_color(regime, alpha=1.0):
+def regime_color(regime: str, alpha: float = 1.0) -> tuple[float, float, float, float]:
     """Return the matplotlib RGBA of ``regime`` in the common palette."""
     return tuple(c / 255.0 for c in REGIME_COLORS[regime]) + (alpha,)
 
 
-def point_figure(result, samples_per_period, path, show_periods=30):
-    """Time history, phase portrait (z5, z6), Poincare map and spectrum of one point, as PNG."""
+def point_figure(result: PointResult, samples_per_period: int, path: str,
+                 show_periods: int = 30) -> None:
+    """
+    Write the time history, phase portrait (z5, z6), Poincare map and spectrum of one point.
+
+    Parameters
+    ----------
+    result : PointResult
+        The analysed point (its ``history``, ``section`` and exponents).
+    samples_per_period : int
+        Samples per forcing period of ``result.history``.
+    path : str
+        The PNG file written.
+    show_periods : int, optional
+        Forcing periods of the time history drawn (the last ones).
+
+    """
     hist = result.history
     spp = samples_per_period
     n_show = min(hist.shape[0], show_periods * spp)
@@ -53,12 +77,25 @@ def _shade_regimes(ax, values, results):
         ax.axvspan(edges[i], edges[i + 1], color=regime_color(r.regime, SHADE_ALPHA), lw=0)
 
 
-def sweep_figure(name, values, results, path, branches=None):
+def sweep_figure(name: str, values: ArrayLike, results: Sequence[PointResult], path: str,
+                 branches: Optional[Sequence[Sequence[PointResult]]] = None) -> None:
     """
-    Bifurcation diagram (z5 maxima) above the LLE spectrum, regimes shaded, as PNG.
+    Write the bifurcation diagram (z5 maxima) above the LLE spectrum, regimes shaded, as PNG.
 
-    ``branches``: optional, per value, the PointResults of the other attractors found there
-    (``study.analyse_attractors``): their maxima in red, their lambda_1 as red dots.
+    Parameters
+    ----------
+    name : str
+        The swept parameter (axis label).
+    values : array_like, shape (n,)
+        Its values (nondimensional), increasing.
+    results : sequence of PointResult, length n
+        The point at each value.
+    path : str
+        The PNG file written.
+    branches : sequence of sequences of PointResult, optional
+        Per value, the PointResults of the other attractors found there
+        (``study.analyse_attractors``): their maxima in red, their lambda_1 as red dots.
+
     """
     values = np.asarray(values, dtype=float)
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(11, 8), sharex=True)

@@ -5,16 +5,28 @@ Every file names its columns; units are those of ``core.study`` (nondimensional:
 exponents per unit of t = omega_n tau).
 """
 
+from __future__ import annotations
+
 import csv
 import os
+from typing import TYPE_CHECKING, Optional, Sequence
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from ..core.study import PointResult
 
 from .figures import point_figure, sweep_figure
 
 
-def point_files(out, result, samples_per_period):
-    """Write ``point_omega<w>_b<b>.png`` and ``.npz`` of one analysed point into ``out``."""
+def point_files(out: str, result: PointResult, samples_per_period: int) -> str:
+    """
+    Write ``point_omega<w>_b<b>.png`` and ``.npz`` of one analysed point into ``out``.
+
+    Returns the files' name without extension. ``samples_per_period``: of ``result.history``.
+    """
     name = f'point_omega{result.omega:g}_b{result.backlash:g}'
     point_figure(result, samples_per_period, os.path.join(out, name + '.png'))
     np.savez_compressed(os.path.join(out, name + '.npz'), history=result.history,
@@ -23,13 +35,26 @@ def point_files(out, result, samples_per_period):
     return name
 
 
-def sweep_files(out, name, values, results, branches=None):
+def sweep_files(out: str, name: str, values: ArrayLike, results: Sequence[PointResult],
+                branches: Optional[Sequence[Sequence[PointResult]]] = None) -> None:
     """
     Write ``sweep_<name>.npz``, ``.csv`` and ``.png`` of a sweep over ``name`` into ``out``.
 
-    ``branches``: optional, per value, the other attractors' PointResults (``--ics``); the
-    NPZ then holds them as ``branch_*`` arrays (one row per other attractor), the CSV counts
-    them, the figure draws them.
+    Parameters
+    ----------
+    out : str
+        The folder.
+    name : str
+        The swept parameter.
+    values : array_like, shape (n,)
+        Its values (nondimensional).
+    results : sequence of PointResult, length n
+        The point at each value.
+    branches : sequence of sequences of PointResult, optional
+        Per value, the other attractors' PointResults (``--ics``); the NPZ then holds them as
+        ``branch_*`` arrays (one row per other attractor), the CSV counts them, the figure
+        draws them.
+
     """
     period = np.array([r.period or 0 for r in results])
     extra = {}

@@ -12,7 +12,7 @@ number of distinct attractors marks coexistence.
 
 Contact regime (z5 = p / b_c, the relative displacement along the line of action, and the half
 backlash b in units of b_c; the mesh force acts on z5 > b, the front flank under the mean load,
-and z5 < -b, the back flank; ``core.kernels.dead_zone``): the fractions of the recorded samples
+and z5 < -b, the back flank; ``core.observables.dead_zone``): the fractions of the recorded samples
 (``samples_per_period`` per forcing period, over the ``record_periods`` of the record) with
 z5 > b (front flank in contact), |z5| <= b (free swing, teeth separated) and z5 < -b (back
 flank). A cell is 'no-impact' when no sample leaves the front flank, 'two-flank' when the back
@@ -20,18 +20,27 @@ fraction exceeds ``CONTACT_MIN_FRACTION`` and 'one-flank' otherwise (loses conta
 reaches the back flank). Contacts or separations shorter than a sample interval can be missed.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
 from functools import partial
 import csv
 import json
 import os
 import time
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Optional, Sequence, Union
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..core.regime import REGIMES
 from ..core.study import analyse_attractors
 from .distributed import RunTiming, chunked, run_chunks
+
+if TYPE_CHECKING:
+    from ..core.params import GearParams
+    from ..core.published import Study
+    from ..core.study import StudySettings
 
 CONTACT_REGIMES = ('no-impact', 'one-flank', 'two-flank')
 """Contact regime codes 0, 1, 2 (-1: unknown, e.g. a diverged start)."""
@@ -47,12 +56,27 @@ PROJECT_WORKERS = (2, 8, 32, 128)
 """Cluster sizes W for which ``gear-twin map`` prints the projected runtime by default."""
 
 
-def contact_fractions(z5, backlash):
+def contact_fractions(z5: ArrayLike, backlash: float) -> tuple[float, float, float]:
     """
     Return the fractions (front, free, back) of samples with z5 > b, |z5| <= b and z5 < -b.
 
-    ``z5``: samples of z5 = p / b_c (any shape; non-finite samples are left out); ``backlash``:
-    the half backlash b in units of b_c. All NaN when no finite sample is left.
+    Parameters
+    ----------
+    z5 : array_like, any shape
+        Samples of z5 = p / b_c (non-finite samples are left out).
+    backlash : float
+        The half backlash b in units of b_c.
+
+    Returns
+    -------
+    front, free, back : float
+        Fractions of the finite samples, adding up to 1; all NaN when no finite sample is left.
+
+    Examples
+    --------
+    >>> [float(f) for f in contact_fractions([2.0, 0.5, -2.0, 3.0], 1.0)]
+    [0.5, 0.25, 0.25]
+
     """
     z5 = np.asarray(z5, float).ravel()
     z5 = z5[np.isfinite(z5)]
@@ -63,13 +87,26 @@ def contact_fractions(z5, backlash):
     return front / z5.size, (z5.size - front - back) / z5.size, back / z5.size
 
 
-def contact_regime(front, free, back, min_fraction=CONTACT_MIN_FRACTION):
+def contact_regime(front: ArrayLike, free: ArrayLike, back: ArrayLike,
+                   min_fraction: float = CONTACT_MIN_FRACTION) -> Union[int, NDArray[np.int_]]:
     """
     Return the contact regime code (index in CONTACT_REGIMES, -1 unknown) of contact fractions.
 
-    Arrays broadcast; 2 ('two-flank') where ``back > min_fraction``, else 1 ('one-flank') where
-    ``free + back > min_fraction`` (the front flank is lost), else 0 ('no-impact'); -1 where a
-    fraction is NaN. ``front`` is only checked for NaN (the three add up to 1).
+    Parameters
+    ----------
+    front, free, back : array_like
+        Fractions of ``contact_fractions`` (arrays broadcast). ``front`` is only checked for
+        NaN (the three add up to 1).
+    min_fraction : float, optional
+        The fraction a flank's time must exceed to count.
+
+    Returns
+    -------
+    int or ndarray of int
+        2 ('two-flank') where ``back > min_fraction``, else 1 ('one-flank') where
+        ``free + back > min_fraction`` (the front flank is lost), else 0 ('no-impact'); -1
+        where a fraction is NaN. An int for scalar inputs, else of the broadcast shape.
+
     """
     front, free, back = (np.asarray(x, float) for x in (front, free, back))
     code = np.where(back > min_fraction, 2, np.where(free + back > min_fraction, 1, 0))
@@ -99,66 +136,93 @@ class RegimeMap:
     has a further axis (front, free, back). ``timing``: the dask run (``RunTiming``).
     """
 
-    omegas: np.ndarray
-    backlashes: np.ndarray
+    omegas: NDArray[np.float64]                 # (n_omega,) nondimensional
+    backlashes: NDArray[np.float64]             # (n_b,) half backlash in b_c
     ics: int
     seed: int
-    n_attractors: np.ndarray        # (n_b, n_omega) distinct attractors found
-    attractor_regime: np.ndarray    # (n_b, n_omega, ics) code in REGIMES, -1 = none
-    attractor_period: np.ndarray    # period, 0 = none
-    attractor_basin: np.ndarray     # fraction of the starts
-    attractor_lle: np.ndarray
-    attractor_lle_stderr: np.ndarray
-    attractor_settled: np.ndarray   # bool
-    attractor_contact: np.ndarray   # (n_b, n_omega, ics, 3) front, free, back fractions
+    n_attractors: NDArray[np.int_]              # (n_b, n_omega) distinct attractors found
+    attractor_regime: NDArray[np.int_]          # (n_b, n_omega, ics) code in REGIMES, -1 none
+    attractor_period: NDArray[np.int_]          # period in forcing periods, 0 = none
+    attractor_basin: NDArray[np.float64]        # fraction of the starts
+    attractor_lle: NDArray[np.float64]          # per unit of nondimensional time
+    attractor_lle_stderr: NDArray[np.float64]
+    attractor_settled: NDArray[np.bool_]
+    attractor_contact: NDArray[np.float64]      # (n_b, n_omega, ics, 3) front, free, back
     timing: RunTiming = field(default_factory=RunTiming)
 
     @property
-    def codes(self):
-        """Regime code of each cell's dominant attractor."""
+    def codes(self) -> NDArray[np.int_]:
+        """Regime code of each cell's dominant attractor, shape (n_b, n_omega)."""
         return self.attractor_regime[..., 0]
 
     @property
-    def periods(self):
-        """Period of each cell's dominant attractor (0 = none)."""
+    def periods(self) -> NDArray[np.int_]:
+        """Period of each cell's dominant attractor (0 = none), shape (n_b, n_omega)."""
         return self.attractor_period[..., 0]
 
     @property
-    def lle(self):
-        """lambda_1 of each cell's dominant attractor."""
+    def lle(self) -> NDArray[np.float64]:
+        """lambda_1 of each cell's dominant attractor, shape (n_b, n_omega)."""
         return self.attractor_lle[..., 0]
 
     @property
-    def lle_stderr(self):
-        """Return the standard error of the dominant attractor's lambda_1."""
+    def lle_stderr(self) -> NDArray[np.float64]:
+        """Return the standard error of the dominant attractor's lambda_1, (n_b, n_omega)."""
         return self.attractor_lle_stderr[..., 0]
 
     @property
-    def contact(self):
+    def contact(self) -> NDArray[np.float64]:
         """(n_b, n_omega, 3) front, free, back fractions of the dominant attractor."""
         return self.attractor_contact[..., 0, :]
 
     @property
-    def contact_class(self):
+    def contact_class(self) -> NDArray[np.int_]:
         """Contact regime code (CONTACT_REGIMES, -1 unknown) of the dominant attractor."""
         c = self.contact
         return contact_regime(c[..., 0], c[..., 1], c[..., 2])
 
     @property
-    def attractor_contact_class(self):
+    def attractor_contact_class(self) -> NDArray[np.int_]:
         """Contact regime code of every attractor slot (-1 for padding)."""
         c = self.attractor_contact
         return contact_regime(c[..., 0], c[..., 1], c[..., 2])
 
 
-def compute_map(base, omegas, backlashes, settings, scheduler=None, workers=None, chunk=64,
-                progress=None, ics=1, seed=0):
+def compute_map(base: GearParams, omegas: ArrayLike, backlashes: ArrayLike,
+                settings: StudySettings, scheduler: Optional[str] = None,
+                workers: Optional[int] = None, chunk: int = 64,
+                progress: Optional[Callable[[int], object]] = None, ics: int = 1,
+                seed: int = 0) -> RegimeMap:
     """
     Return the RegimeMap of ``base`` over the grid, from ``ics`` seeded starts per cell.
 
-    Cells go to the cluster in chunks of ``chunk`` (each task: ``chunk`` x ``ics`` lanes);
-    ``settings.samples_per_period`` sets the contact fractions' sampling (1: the section only,
-    one phase per period). ``progress(n_cells)`` after each chunk.
+    Parameters
+    ----------
+    base : GearParams
+        The other parameters.
+    omegas : array_like, shape (n_omega,)
+        Forcing frequencies (nondimensional).
+    backlashes : array_like, shape (n_b,)
+        Half backlashes, in b_c.
+    settings : StudySettings
+        Run lengths; ``settings.samples_per_period`` sets the contact fractions' sampling (1:
+        the section only, one phase per period).
+    scheduler, workers
+        The dask cluster (``distributed.run_chunks``).
+    chunk : int, optional
+        Cells per task (each task: ``chunk`` x ``ics`` lanes).
+    progress : callable, optional
+        Called with the number of cells of each finished chunk.
+    ics : int, optional
+        Starts per cell (``study.initial_conditions``).
+    seed : int, optional
+        Seed of the starts.
+
+    Returns
+    -------
+    RegimeMap
+        Arrays over (n_b, n_omega) cells.
+
     """
     if int(ics) != ics or ics < 1:
         raise ValueError(f'--ics must be an integer >= 1, got {ics!r}')
@@ -198,7 +262,7 @@ def compute_map(base, omegas, backlashes, settings, scheduler=None, workers=None
         timing=timing)
 
 
-def categories(codes, periods):
+def categories(codes: ArrayLike, periods: ArrayLike) -> NDArray[np.int_]:
     """Return the figure category of each cell: index in CATEGORY_NAMES (-1: no regime)."""
     codes, periods = np.asarray(codes), np.asarray(periods)
     cat = np.where(codes == 0, np.select([periods == 1, periods == 2, periods == 4], [0, 1, 2],
@@ -206,7 +270,7 @@ def categories(codes, periods):
     return np.where(codes < 0, -1, cat)
 
 
-def category_colors():
+def category_colors() -> list[Union[str, tuple[float, float, float, float]]]:
     """Return the matplotlib colours of CATEGORY_NAMES."""
     from .figures import regime_color
     return list(CATEGORY_COLORS) + [regime_color(r) for r in REGIMES[1:]]
@@ -239,15 +303,33 @@ def _blocks(omegas, backlashes, values):
     return ends(np.asarray(omegas, float), False), ends(np.asarray(backlashes, float), True), v
 
 
-def figure(omegas, backlashes, codes, periods, path, studies=(), contact_class=None,
-           n_attractors=None, back_fraction=None):
+def figure(omegas: ArrayLike, backlashes: ArrayLike, codes: ArrayLike, periods: ArrayLike,
+           path: str, studies: Iterable[Study] = (), contact_class: Optional[ArrayLike] = None,
+           n_attractors: Optional[ArrayLike] = None,
+           back_fraction: Optional[ArrayLike] = None) -> None:
     """
-    Draw the map (regimes coloured, period-n in shades) with the published sweep lines.
+    Draw the map (regimes coloured, period-n in shades) with the published sweep lines, as PNG.
 
-    With ``contact_class`` (codes of CONTACT_REGIMES): the contact regions hatched (one-flank
-    '..', two-flank '//') and bounded by white lines; ``n_attractors``: cells with more than one
-    attractor marked with a black dot; ``back_fraction``: a second panel with the fraction of
-    time on the back flank.
+    Parameters
+    ----------
+    omegas : array_like, shape (n_omega,)
+        The grid's forcing frequencies (nondimensional).
+    backlashes : array_like, shape (n_b,)
+        The grid's half backlashes, in b_c (drawn log-scaled).
+    codes, periods : array_like, shape (n_b, n_omega)
+        Regime codes (REGIMES, -1 none) and periods (0 none) of the cells.
+    path : str
+        The PNG file written.
+    studies : iterable of published.Study, optional
+        Their sweep lines drawn in black.
+    contact_class : array_like, shape (n_b, n_omega), optional
+        Codes of CONTACT_REGIMES: the contact regions hatched (one-flank '..', two-flank '//')
+        and bounded by white lines.
+    n_attractors : array_like, shape (n_b, n_omega), optional
+        Cells with more than one attractor marked with a black dot.
+    back_fraction : array_like, shape (n_b, n_omega), optional
+        A second panel with the fraction of time on the back flank.
+
     """
     import matplotlib
     matplotlib.use('Agg')
@@ -308,7 +390,7 @@ def _label(code, period):
     return REGIMES[code] + (f' P{period}' if period else '') if code >= 0 else ''
 
 
-def timing_summary(rmap, project=PROJECT_WORKERS):
+def timing_summary(rmap: RegimeMap, project: Iterable[int] = PROJECT_WORKERS) -> dict[str, Any]:
     """Return the map's JSON sidecar: grid, starts per cell and the run's timing."""
     cells = rmap.codes.size
     t = rmap.timing.summary(project)
@@ -323,7 +405,8 @@ def timing_summary(rmap, project=PROJECT_WORKERS):
             'contact_min_fraction': CONTACT_MIN_FRACTION, 'timing': t}
 
 
-def write_map(out, rmap, studies=(), project=PROJECT_WORKERS):
+def write_map(out: str, rmap: RegimeMap, studies: Sequence[Study] = (),
+              project: Iterable[int] = PROJECT_WORKERS) -> dict[str, Any]:
     """
     Write a RegimeMap to ``out``: ``regime_map.{npz,csv,png,rrd,json}``; return the JSON dict.
 
@@ -388,7 +471,7 @@ def _rgb(colour):
     return to_rgb(colour)
 
 
-def format_timing(summary):
+def format_timing(summary: dict[str, Any]) -> str:
     """Return the lines ``gear-twin map`` prints about the run's wall time and projections."""
     t = summary['timing']
     proj = ', '.join(f'W={w}: {s:.1f} s' for w, s in t['projected_s'].items())

@@ -10,8 +10,11 @@ equilibrium, as the calibration); the continuation branches are listed beside it
 model has coexisting attractors.
 """
 
+from __future__ import annotations
+
 import os
 import time
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -29,13 +32,36 @@ def _fmt(value):
     return '-' if value is None else f'{value:.5g}'
 
 
-def run(out, preset_name='seed', settings=StudySettings(), map_points=(46, 41), map_ics=1,
-        scheduler=None, workers=None, log=print):
+def run(out: str, preset_name: str = 'seed', settings: StudySettings = StudySettings(),
+        map_points: tuple[int, int] = (46, 41), map_ics: int = 1,
+        scheduler: Optional[str] = None, workers: Optional[int] = None,
+        log: Callable[[str], object] = print) -> str:
     """
     Run the study into folder ``out``; return the text of reproduction.md.
 
-    ``map_points`` (omega, backlash) and ``map_ics`` starts per cell: the regime map's grid
-    (``regime_map.compute_map``, with every attractor found and the contact regimes).
+    Parameters
+    ----------
+    out : str
+        The folder (created if missing).
+    preset_name : str, optional
+        The parameter preset (``presets.PRESET_NAMES``).
+    settings : StudySettings, optional
+        Run lengths, in forcing periods, and RK4 steps per period.
+    map_points : (int, int), optional
+        The regime map's grid: points in omega and in backlash.
+    map_ics : int, optional
+        Starts per map cell (``regime_map.compute_map``, with every attractor found and the
+        contact regimes).
+    scheduler, workers
+        The dask cluster of the map (``distributed.run_chunks``).
+    log : callable, optional
+        Called with one line per stage.
+
+    Returns
+    -------
+    str
+        The markdown of reproduction.md, also written into ``out``.
+
     """
     os.makedirs(out, exist_ok=True)
     t0 = time.perf_counter()

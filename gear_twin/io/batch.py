@@ -21,7 +21,27 @@ if TYPE_CHECKING:
 
 
 def batch_message(channels: Sequence[str], rows: ArrayLike) -> Float64MultiArray:
-    """Build the Float64MultiArray of ``rows`` (n, c) with the 2-D layout of ``channels``."""
+    """
+    Build the Float64MultiArray of ``rows`` with the 2-D layout of ``channels``.
+
+    Parameters
+    ----------
+    channels : sequence of str, length c
+        The channel names (the first the simulation time); none may contain ','.
+    rows : array_like, shape (n, c)
+        The samples, in the channels' units (``core.streams`` layouts).
+
+    Returns
+    -------
+    std_msgs.msg.Float64MultiArray
+        ``dim[0]`` = ('sample', n, n * c), ``dim[1]`` = (names joined by ',', c, c).
+
+    Raises
+    ------
+    ValueError
+        When the number of columns is not that of the names.
+
+    """
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # ROS only when building
     rows = np.ascontiguousarray(rows, dtype=np.float64)
     n, c = rows.shape
@@ -36,7 +56,27 @@ def batch_message(channels: Sequence[str], rows: ArrayLike) -> Float64MultiArray
 
 
 def read_batch(msg: Any) -> tuple[list[str], NDArray[np.float64]]:
-    """Return (channel names, rows (n, c)) of a batch; ValueError if the layout is not ours."""
+    """
+    Return the channel names and rows of a batch.
+
+    Parameters
+    ----------
+    msg : std_msgs.msg.Float64MultiArray or alike
+        A batch, or any object with its ``layout`` and ``data`` (e.g. a decoded bag message).
+
+    Returns
+    -------
+    channels : list of str, length c
+        The channel names.
+    rows : ndarray of float64, shape (n, c)
+        The samples (a view of the message's data where it has a buffer).
+
+    Raises
+    ------
+    ValueError
+        When the layout is not the 2-D sample x channel layout or does not fit the data.
+
+    """
     dims = msg.layout.dim
     if len(dims) != 2 or dims[0].label != 'sample':
         raise ValueError('expected a 2-D (sample x channel) layout')

@@ -8,13 +8,15 @@ order. A parent killed outright (SIGKILL, the OOM killer) cannot stop them; with
 gear_twin node handles like a Ctrl-C (the recorder closes its file).
 """
 
+from __future__ import annotations
+
 import ctypes
 import signal
 
 PR_SET_PDEATHSIG = 1
 
 
-def die_with_parent(sig=signal.SIGTERM):
+def die_with_parent(sig: int = signal.SIGTERM) -> None:
     """In a child between fork and exec: receive ``sig`` when the parent dies (no-op off Linux)."""
     try:
         ctypes.CDLL('libc.so.6', use_errno=True).prctl(PR_SET_PDEATHSIG, int(sig))

@@ -7,12 +7,15 @@ message of one twin's batch topics, gear/params, gear/regime (in ``namespace``) 
 parameters the way ``ros2 param dump`` does.
 """
 
+from __future__ import annotations
+
 import contextlib
 import json
 import signal
 import subprocess
 import threading
 import time
+from typing import TYPE_CHECKING, Any, Callable, Iterator, Mapping, Optional, TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -29,8 +32,11 @@ from ..nodes.sim import NODE_NAME as SIM_NODE
 
 BATCH_TOPICS = ('state', 'displacement', 'force', 'poincare')
 
+if TYPE_CHECKING:
+    T = TypeVar('T')
 
-def stop(proc, timeout=60):
+
+def stop(proc: subprocess.Popen, timeout: float = 60) -> None:
     """
     Stop a child process as a terminal's Ctrl-C would: SIGINT, then SIGKILL after ``timeout`` s.
 
@@ -47,7 +53,7 @@ def stop(proc, timeout=60):
 
 
 @contextlib.contextmanager
-def killed_on_exit(proc):
+def killed_on_exit(proc: subprocess.Popen) -> Iterator[subprocess.Popen]:
     """Yield ``proc``; kill it at the end if the ``with`` body did not stop it (a failed test)."""
     try:
         yield proc
@@ -59,12 +65,12 @@ def killed_on_exit(proc):
 
 TIMEOUT_SLACK = 3.0
 """Factor on the tests' wait ceilings (``wait_for``). A wait ends as soon as its condition holds,
-so a generous ceiling costs nothing when things work; the suite once ran at half speed on this
-2-core VM (12.5 against 5.7 min) and 5 ROS tests then failed on 10-120 s ceilings."""
+so a generous ceiling costs nothing when things work, and a loaded machine that runs the suite
+at half speed does not fail the ROS tests on their ceilings."""
 
 
-def wait_for(predicate, timeout, what):
-    """``wait_until`` with TIMEOUT_SLACK x ``timeout``; a timeout fails the pytest test."""
+def wait_for(predicate: Callable[[], T], timeout: float, what: str) -> T:
+    """``wait_until`` with TIMEOUT_SLACK x ``timeout`` (s); a timeout fails the pytest test."""
     import pytest
     try:
         return wait_until(predicate, TIMEOUT_SLACK * timeout, what)
@@ -72,8 +78,12 @@ def wait_for(predicate, timeout, what):
         pytest.fail(str(exc))
 
 
-def wait_until(predicate, timeout, what):
-    """Poll ``predicate`` until it returns something true; TimeoutError after ``timeout`` s."""
+def wait_until(predicate: Callable[[], T], timeout: float, what: str) -> T:
+    """
+    Poll ``predicate`` until it returns something true, and return that.
+
+    Polls every 10 ms; TimeoutError after ``timeout`` s, its message naming ``what``.
+    """
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         value = predicate()
@@ -83,7 +93,7 @@ def wait_until(predicate, timeout, what):
     raise TimeoutError(f'timed out after {timeout} s waiting for {what}')
 
 
-def parameter_value(value):
+def parameter_value(value: Any) -> ParameterValue:
     """Return the rcl_interfaces ParameterValue of a Python value."""
     if isinstance(value, bool):
         return ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
@@ -106,7 +116,7 @@ class TwinProbe:
     resolve as the twin's nodes resolve them.
     """
 
-    def __init__(self, domain_id, name='gear_twin_probe', namespace='/'):
+    def __init__(self, domain_id: int, name: str = 'gear_twin_probe', namespace: str = '/'):
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.namespace = '/' + namespace.strip('/')
@@ -149,38 +159,38 @@ class TwinProbe:
                 store.append((time.monotonic(), msg))
         return record
 
-    def since(self, store, t0):
+    def since(self, store: list[tuple[float, Any]], t0: float) -> list[Any]:
         """Return the messages of ``store`` that arrived at or after monotonic time ``t0``."""
         with self.lock:
             return [m for t, m in store if t >= t0]
 
-    def statuses(self, name, t0=0.0):
+    def statuses(self, name: str, t0: float = 0.0) -> list[tuple[float, DiagnosticStatus]]:
         """Return (arrival time, DiagnosticStatus) of every /diagnostics status ``name``."""
         with self.lock:
             return [(t, s) for t, arr in self.diagnostics if t >= t0
                     for s in arr.status if s.name == name]
 
-    def latest_params(self):
+    def latest_params(self) -> Optional[dict[str, Any]]:
         """Return the last /gear/params JSON, parsed (None before the first)."""
         with self.lock:
             return json.loads(self.params[-1][1].data) if self.params else None
 
-    def call(self, client, request, timeout=10.0):
-        """Call a service and wait for its reply."""
+    def call(self, client: Any, request: Any, timeout: float = 10.0) -> Any:
+        """Call a service and wait for its reply (TimeoutError after ``timeout`` s)."""
         if not client.wait_for_service(timeout_sec=timeout):
             raise TimeoutError(f'{client.srv_name} not available')
         future = client.call_async(request)
         wait_until(future.done, timeout, f'a reply from {client.srv_name}')
         return future.result()
 
-    def set_parameter(self, name, value):
+    def set_parameter(self, name: str, value: Any) -> Any:
         """Set one /gear_sim parameter through its set_parameters service; return the result."""
         request = SetParameters.Request(parameters=[ParameterMsg(name=name,
                                                                  value=parameter_value(value))])
         (result,) = self.call(self.set_client, request).results
         return result
 
-    def set_parameters(self, node, parameters):
+    def set_parameters(self, node: str, parameters: Mapping[str, Any]) -> list[Any]:
         """Set parameters (name -> value) of any node in one request; return the results."""
         client = self.node.create_client(SetParameters, node + '/set_parameters')
         try:
@@ -191,7 +201,7 @@ class TwinProbe:
         finally:
             self.node.destroy_client(client)
 
-    def dump_parameters(self, node):
+    def dump_parameters(self, node: str) -> dict[str, ParameterValue]:
         """
         Return {name: ParameterValue} of every parameter of ``node`` (a fully qualified name).
 
@@ -211,7 +221,7 @@ class TwinProbe:
             f'{node}: GetParameters answered {len(values)} values for {len(names)} names'
         return dict(zip(names, values))
 
-    def close(self):
+    def close(self) -> None:
         """Stop spinning and shut the probe's context down."""
         self.running = False
         self.thread.join(5.0)

@@ -122,7 +122,7 @@ def _calibrate_parser(sub):
     cal.add_argument('--hypothesis', nargs='+', default=list(HYPOTHESES), choices=HYPOTHESES)
     cal.add_argument('--space', nargs='+', default=['grid', 'sobol'], choices=SPACES,
                      help='candidate sets: a coarse grid and/or a wider Sobol sample')
-    cal.add_argument('--results', default='calibration/results.jsonl',
+    cal.add_argument('--results', default='out/calibration/results.jsonl',
                      help='JSON-lines results file (resumed if it exists)')
     cal.add_argument('--chunk', type=int, default=2, help='candidates per task')
     cal.add_argument('--limit', type=int, default=None, help='evaluate at most N new candidates')
@@ -162,7 +162,7 @@ def _calibrate_parser(sub):
 def _reproduce_parser(sub):
     rep = sub.add_parser('reproduce', help="the source's whole study, published vs gear_twin, "
                                            'into one folder')
-    rep.add_argument('--out', default='docs/reproduction', help='output folder')
+    rep.add_argument('--out', default='out/reproduction', help='output folder')
     rep.add_argument('--preset', default='seed',
                      help=f'parameter preset ({", ".join(PRESET_NAMES)})')
     rep.add_argument('--map-points', type=int, nargs=2, default=(46, 41),

@@ -22,16 +22,20 @@ of the stream is integrated once, when the sample ending it arrives (one compile
 received batch, ``GearStepper.shadow``), its log growth and prediction kept; a window's exponent
 is the mean growth over its periods, an unbiased finite-time estimate with a block-statistics
 standard error. Restarting the vectors from the same seed at every window (as a standalone
-``window_exponents`` must) biased every window's lambda_1 up by the vectors' alignment
+``window_exponents`` must) biases every window's lambda_1 up by the vectors' alignment
 transient (+0.0039 on a stable period-1 orbit near the period-doubling point); the stream's
 vectors go through STREAM_TANGENT_TRANSIENT periods once, after each restart of the stream.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
 import math
+from typing import TYPE_CHECKING, Any, Optional, Sequence, Union
 
 import numba as nb
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD
 from .lyapunov import MIN_BLOCKS, block_statistics, rosenstein_lle
@@ -39,6 +43,9 @@ from .params import Z5, Z6
 from . import streams
 from .regime import classify, indicators_from_section, zero_floor
 from .stepper import GearStepper
+
+if TYPE_CHECKING:
+    from .params import GearParams
 
 MIN_WINDOW_PERIODS = 20
 """Fewest section samples a window may hold: the 0-1 test and period tests need 20."""
@@ -48,8 +55,19 @@ STREAM_TANGENT_TRANSIENT = 16
 """Periods of a stream's growth not counted after its tangent vectors (re)start."""
 
 
-def section_indices(cycles, tol=1e-9):
-    """Return the indices of the samples on the Poincare section (integer forcing cycle)."""
+def section_indices(cycles: ArrayLike, tol: float = 1e-9) -> NDArray[np.intp]:
+    """
+    Return the indices of the samples on the Poincare section (integer forcing cycle).
+
+    ``cycles`` (n,) the samples' forcing cycles (in forcing periods), ``tol`` the distance to
+    an integer that still counts as on the section.
+
+    Examples
+    --------
+    >>> section_indices([0.0, 0.5, 1.0, 1.5, 2.0]).tolist()
+    [0, 2, 4]
+
+    """
     cycles = np.asarray(cycles, dtype=float)
     return np.flatnonzero(np.abs(cycles - np.round(cycles)) <= tol)
 
@@ -61,19 +79,32 @@ class WindowExponents:
     lle: float
     lle2: float
     lle_mesh: float
-    log_growth: np.ndarray = field(repr=False)   # (n_periods, 3) per-period log growths
-    predicted: np.ndarray = field(repr=False)    # (n_periods, 6) predicted z_{k+1}
-    residual: np.ndarray = field(repr=False)     # (n_periods,) |predicted - received| (inf-norm)
+    log_growth: NDArray[np.float64] = field(repr=False)  # (n_periods, 3) per-period growths
+    predicted: NDArray[np.float64] = field(repr=False)   # (n_periods, 6) predicted z_{k+1}
+    residual: NDArray[np.float64] = field(repr=False)    # (n_periods,) inf-norm of the gap
     lle_stderr: float = float('nan')             # block-statistics standard errors
     lle2_stderr: float = float('nan')
 
 
-def exponents_from_growth(growth, durations, predicted, received):
+def exponents_from_growth(growth: ArrayLike, durations: ArrayLike, predicted: ArrayLike,
+                          received: ArrayLike) -> WindowExponents:
     """
     Return WindowExponents from per-period log growths (NaN rows: not counted).
 
-    ``growth`` (n, 3), ``durations`` (n,) each period's length, ``predicted`` and ``received``
-    (n, 6) the one-period predictions and the samples they predict.
+    Parameters
+    ----------
+    growth : array_like, shape (n, 3)
+        Per-period log growths of the two full tangent vectors and the mesh block's.
+    durations : array_like, shape (n,)
+        Each period's length, in nondimensional time (2 pi / omega).
+    predicted, received : array_like, shape (n, 6)
+        The one-period predictions and the samples they predict (z1..z6).
+
+    Returns
+    -------
+    WindowExponents
+        Exponents per unit of nondimensional time, with block-statistics standard errors.
+
     """
     growth = np.ascontiguousarray(growth, dtype=float)
     lle, lle2, lle_mesh, err1, err2 = _growth_exponents(
@@ -110,14 +141,31 @@ def _growth_exponents(growth, durations, block_len, min_blocks):
     return sums[0] / total, sums[1] / total, sums[2] / total, err[0], err[1]
 
 
-def window_exponents(params, steps_per_period, section, first_cycle, stepper=None):
+def window_exponents(params: Union[GearParams, Sequence[GearParams]], steps_per_period: int,
+                     section: ArrayLike, first_cycle: int,
+                     stepper: Optional[GearStepper] = None) -> WindowExponents:
     """
     Return the exponents of the trajectory through the received section samples (module doc).
 
-    ``section`` (n, 6): consecutive Poincare samples, the first at forcing cycle ``first_cycle``
-    (an integer). ``params``: one GearParams, or a sequence of n - 1 (one per period, e.g. the
-    plant's parameters during a live ramp). Exponents are per unit of nondimensional time.
-    ``stepper``: an optional single-lane GearStepper to reuse.
+    Parameters
+    ----------
+    params : GearParams or sequence of GearParams
+        One parameter set, or n - 1 (one per period, e.g. the plant's parameters during a live
+        ramp).
+    steps_per_period : int
+        RK4 steps per forcing period of the shadow model.
+    section : array_like, shape (n, 6)
+        Consecutive Poincare samples (z1..z6), n >= 2.
+    first_cycle : int
+        The forcing cycle of the first sample.
+    stepper : GearStepper, optional
+        A single-lane stepper to reuse.
+
+    Returns
+    -------
+    WindowExponents
+        Exponents per unit of nondimensional time; n - 1 periods.
+
     """
     section = np.asarray(section, dtype=float)
     n = section.shape[0] - 1
@@ -155,7 +203,7 @@ class WindowResult:
     """The regime of one window and what it was decided from."""
 
     regime: str
-    period: object
+    period: Optional[int]
     confidence: float
     reason: str
     lle: float
@@ -164,11 +212,12 @@ class WindowResult:
     zero_one: float
     n_periods: int
     scale: float
-    residual: np.ndarray = field(repr=False)     # (n_periods,) one-period prediction gaps
+    residual: NDArray[np.float64] = field(repr=False)  # (n_periods,) one-period prediction gaps
     lle_stderr: float = float('nan')
     lle2_stderr: float = float('nan')
 
-    def summary(self):
+    def summary(self) -> dict[str, Any]:
+        """Return the window in the project's JSON vocabulary."""
         return {'regime': self.regime, 'period': self.period, 'lle': self.lle,
                 'lle_stderr': self.lle_stderr, 'lle2': self.lle2,
                 'lle2_stderr': self.lle2_stderr, 'lle_mesh': self.lle_mesh,
@@ -176,17 +225,40 @@ class WindowResult:
                 'window_periods': self.n_periods}
 
 
-def analyse_window(params, steps_per_period, states, cycles, period_rtol=DEFAULT_PERIOD_RTOL,
-                   max_period=MAX_PERIOD, stepper=None, exponents=None):
+def analyse_window(params: Union[GearParams, Sequence[GearParams]], steps_per_period: int,
+                   states: ArrayLike, cycles: ArrayLike, period_rtol: float = DEFAULT_PERIOD_RTOL,
+                   max_period: int = MAX_PERIOD, stepper: Optional[GearStepper] = None,
+                   exponents: Optional[WindowExponents] = None) -> WindowResult:
     """
     Classify a window of received samples: exponents along it, Poincare period, 0-1 test.
 
-    ``states`` (n, 6) and ``cycles`` (n,): consecutive samples (any number per period, integer
-    cycles on the section); ``params`` as in ``window_exponents``. The attractor scale for the
-    period test is the window's z5 range. ``exponents``: the window's WindowExponents when the
-    caller has them (a stream's carried tangent vectors, ``WindowTracker``); else they are
-    computed by ``window_exponents`` with vectors started afresh.
-    Raises ValueError when the window holds fewer than MIN_WINDOW_PERIODS + 1 section samples.
+    The attractor scale for the period test is the window's z5 range.
+
+    Parameters
+    ----------
+    params, steps_per_period, stepper
+        As in ``window_exponents``.
+    states : array_like, shape (n, 6)
+        Consecutive samples z1..z6 (any number per period).
+    cycles : array_like, shape (n,)
+        Their forcing cycles (integer cycles on the section).
+    period_rtol, max_period
+        Those of ``analysis.detect_period``.
+    exponents : WindowExponents, optional
+        The window's exponents when the caller has them (a stream's carried tangent vectors,
+        ``WindowTracker``); else they are computed by ``window_exponents`` with vectors
+        started afresh.
+
+    Returns
+    -------
+    WindowResult
+        Exponents per unit of nondimensional time, periods in forcing periods.
+
+    Raises
+    ------
+    ValueError
+        When the window holds fewer than MIN_WINDOW_PERIODS + 1 section samples.
+
     """
     states = np.asarray(states, dtype=float)
     idx = section_indices(cycles)
@@ -217,8 +289,9 @@ the seed's period-1 orbits (64-period windows, 32 samples per period) and 0.12-0
 ones (the tangent lambda_1 there: 0.12-0.13)."""
 
 
-def analyse_series(z5, cycles, samples_per_period, omega, period_rtol=DEFAULT_PERIOD_RTOL,
-                   max_period=MAX_PERIOD):
+def analyse_series(z5: ArrayLike, cycles: ArrayLike, samples_per_period: int, omega: float,
+                   period_rtol: float = DEFAULT_PERIOD_RTOL,
+                   max_period: int = MAX_PERIOD) -> WindowResult:
     """
     Classify a window from z5 alone (data mode: what a displacement sensor gives).
 
@@ -227,6 +300,31 @@ def analyse_series(z5, cycles, samples_per_period, omega, period_rtol=DEFAULT_PE
     neighbours at least a period apart, fit over half a period) and the classifier with
     DATA_LLE_ZERO_BAND. A time-series exponent reads positive on periodic orbits too, so the
     period test decides first; lambda_2 and the residual are not available (NaN, empty).
+
+    Parameters
+    ----------
+    z5 : array_like, shape (n,)
+        Consecutive samples of z5 = p / b_c.
+    cycles : array_like, shape (n,)
+        Their forcing cycles (integer cycles on the section).
+    samples_per_period : int
+        Samples per forcing period, divisible by 4.
+    omega : float
+        The forcing frequency (nondimensional): the sample step is 2 pi / (omega spp).
+    period_rtol, max_period
+        Those of ``analysis.detect_period``.
+
+    Returns
+    -------
+    WindowResult
+        lambda_1 per unit of nondimensional time, periods in forcing periods.
+
+    Raises
+    ------
+    ValueError
+        For fewer than MIN_WINDOW_PERIODS + 1 section samples a quarter period into the
+        window, or ``samples_per_period`` not divisible by 4.
+
     """
     z5 = np.asarray(z5, dtype=float)
     if samples_per_period % 4:
@@ -263,18 +361,18 @@ class WindowEvent:
     """One analysed window: its result, its rows (n, len(layout)), the alert after hysteresis."""
 
     result: WindowResult
-    rows: np.ndarray = field(repr=False)
-    section: np.ndarray = field(repr=False)   # indices of the section samples within rows
-    alert: object                             # regime name after hysteresis, None undecided
+    rows: NDArray[np.float64] = field(repr=False)
+    section: NDArray[np.intp] = field(repr=False)   # indices of the section samples in rows
+    alert: Optional[str]                    # regime name after hysteresis, None undecided
     alert_changed: bool
 
     @property
-    def t_start(self):
+    def t_start(self) -> float:
         """Return the nondimensional time of the window's first row."""
         return float(self.rows[0, TIME_COLUMN])
 
     @property
-    def t_end(self):
+    def t_end(self) -> float:
         """Return the nondimensional time of the window's last row."""
         return float(self.rows[-1, TIME_COLUMN])
 
@@ -295,8 +393,9 @@ class WindowTracker:
     along the stream across windows (module docstring); they restart with the window.
     """
 
-    def __init__(self, window_periods=64, hop_periods=16, hysteresis_windows=2,
-                 period_rtol=DEFAULT_PERIOD_RTOL, max_period=MAX_PERIOD, mode='twin'):
+    def __init__(self, window_periods: int = 64, hop_periods: int = 16,
+                 hysteresis_windows: int = 2, period_rtol: float = DEFAULT_PERIOD_RTOL,
+                 max_period: int = MAX_PERIOD, mode: str = 'twin'):
         if mode not in MODES:
             raise ValueError(f'unknown mode {mode!r} (known: {", ".join(MODES)})')
         self.mode = mode
@@ -338,7 +437,7 @@ class WindowTracker:
         if self._shadow is not None:
             self._shadow.disable_tangent()
 
-    def reset(self, why, clear_alert=False):
+    def reset(self, why: str, clear_alert: bool = False) -> None:
         """Empty the window (and forget the alert with ``clear_alert``); record why."""
         self.resets.append(why)
         self.windows_since_reset = 0
@@ -348,9 +447,15 @@ class WindowTracker:
         if clear_alert:
             self.alert = None
 
-    def set_params(self, params, steps_per_period, samples_per_period, epoch=None,
-                   since_cycle=0.0):
-        """Announce the plant's parameters; a new ``epoch`` restarts the window."""
+    def set_params(self, params: GearParams, steps_per_period: int, samples_per_period: int,
+                   epoch: Optional[int] = None, since_cycle: float = 0.0) -> None:
+        """
+        Announce the plant's parameters; a new ``epoch`` restarts the window.
+
+        ``steps_per_period``: the plant's RK4 steps per forcing period, divisible by its
+        ``samples_per_period`` (ValueError otherwise); ``since_cycle``: the forcing cycle from
+        which rows belong to these parameters (earlier rows are dropped).
+        """
         if steps_per_period % samples_per_period:
             raise ValueError('samples_per_period must divide steps_per_period')
         new_epoch = self.params is None or epoch != self.epoch
@@ -365,7 +470,7 @@ class WindowTracker:
                        f'{params.backlash:g}) from cycle {since_cycle:g}')
 
     @property
-    def stream_start(self):
+    def stream_start(self) -> Optional[int]:
         """Return the section cycle where the tangent vectors last (re)started, None before."""
         return self._stream_start
 
@@ -388,7 +493,7 @@ class WindowTracker:
         return [(int(a), int(b), self._params_at(rows[a]))
                 for a, b in zip(bounds[:-1], bounds[1:])]
 
-    def add(self, rows):
+    def add(self, rows: ArrayLike) -> list[WindowEvent]:
         """Append rows (n, len(layout)) and return the WindowEvents now due (possibly none)."""
         rows = np.asarray(rows, dtype=float).reshape(-1, len(self.layout))
         if self.params is None:

@@ -8,17 +8,23 @@ from the end of the window that raised it to the next alert (or the end of the d
 simulated physical seconds (nondimensional t / omega_n, omega_n from ``/gear/params``).
 """
 
+from __future__ import annotations
+
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 import json
 import math
 import time
+from typing import TYPE_CHECKING, Any, Mapping, Optional
 
 
 from ..core import streams
 from ..core.ingest import StreamIngest
 from ..core.window import WindowTracker
 from ..io.bag import decode_batch, decode_message, LogReader
+
+if TYPE_CHECKING:
+    from ..io.bag import ReadReport
 
 
 @dataclass
@@ -34,31 +40,34 @@ class Segment:
     start: float
     end: float
     regime: str
-    period: object
+    period: Optional[int]
     lle: float
     windows: int
-    periods: dict = field(default_factory=dict, repr=False)   # period -> windows
+    periods: dict[Optional[int], int] = field(default_factory=dict, repr=False)  # -> windows
 
 
 @dataclass
 class ReplayResult:
-    timeline: list
+    """The re-analysis of one recording: its regime timeline and how it compares (module doc)."""
+
+    timeline: list[Segment]
     windows: int
-    resets: list
-    report: object            # io.bag.ReadReport
+    resets: list[str]
+    report: ReadReport        # what was read and left out
     sim_seconds: float        # simulated physical time covered by /gear/state
     log_seconds: float        # recorded wall-clock span
     wall_seconds: float       # time this analysis took
-    live_windows: dict        # window end t -> regime, from the recorded /gear/regime messages
-    offline_windows: dict     # window end t -> regime, from this analysis
+    live_windows: dict[float, str]      # window end t -> regime, recorded /gear/regime
+    offline_windows: dict[float, str]   # window end t -> regime, from this analysis
     state_rows: int = 0       # /gear/state rows analysed
 
-    def window_agreement(self):
+    def window_agreement(self) -> tuple[int, int]:
         """Return (windows found both live and offline, of which with the same regime)."""
         both = [t for t in self.offline_windows if t in self.live_windows]
         return len(both), sum(self.live_windows[t] == self.offline_windows[t] for t in both)
 
-    def timeline_json(self):
+    def timeline_json(self) -> list[dict[str, Any]]:
+        """Return the timeline as JSON-ready dicts: start, end (s), regime, period, lle."""
         return [{k: v for k, v in asdict(s).items() if k not in ('windows', 'periods')}
                 for s in self.timeline]
 
@@ -93,8 +102,9 @@ def _live_stream_starts(path, regime_topic, remap):
     return starts
 
 
-def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=None,
-           namespace='/'):
+def replay(path: str, window_periods: int = 64, hop_periods: int = 16,
+           hysteresis_windows: int = 2, remap: Optional[Mapping[str, str]] = None,
+           namespace: str = '/') -> ReplayResult:
     """
     Re-analyse the log at ``path`` (bare .mcap or rosbag2 directory); see the module doc.
 
@@ -102,6 +112,23 @@ def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=
     recorded with another type than ``streams.TOPIC_TYPES`` gives it, messages that do not
     decode, /gear/params announcements that do not validate, /gear/state rows holding NaN or inf,
     rows before the first parameters. ``ReplayResult.state_rows`` counts the rows analysed.
+
+    Parameters
+    ----------
+    path : str
+        The recording.
+    window_periods, hop_periods, hysteresis_windows : int, optional
+        The monitor's window settings, in forcing periods and windows (``WindowTracker``).
+    remap : mapping of str to str, optional
+        Recorded topic name -> the name it is read as.
+    namespace : str, optional
+        The twin's namespace: its topics are resolved in it.
+
+    Returns
+    -------
+    ReplayResult
+        Times in simulated physical seconds, exponents per unit of nondimensional time.
+
     """
     t0 = time.perf_counter()
     topics = {streams.resolve(name, namespace): name
@@ -191,7 +218,7 @@ def replay(path, window_periods=64, hop_periods=16, hysteresis_windows=2, remap=
         state_rows=counts.analysed_rows)
 
 
-def format_table(result):
+def format_table(result: ReplayResult) -> str:
     """Return the timeline as a fixed-width text table."""
     lines = [f'{"start (s)":>12} {"end (s)":>12}  {"regime":<15} {"period":>6} {"lle":>10}']
     for s in result.timeline:
@@ -200,8 +227,9 @@ def format_table(result):
     return '\n'.join(lines)
 
 
-def write_outputs(result, csv_path=None, json_path=None):
-    """Write the timeline as CSV and/or JSON."""
+def write_outputs(result: ReplayResult, csv_path: Optional[str] = None,
+                  json_path: Optional[str] = None) -> None:
+    """Write the timeline as CSV and/or JSON (``ReplayResult.timeline_json``'s fields)."""
     rows = result.timeline_json()
     if csv_path:
         import csv

@@ -6,15 +6,23 @@ The process side of an executable (signals, start-up errors, spinning) is ``runt
 Batch messages (encode / decode) live in ``gear_twin.io.batch``; re-exported here.
 """
 
+from __future__ import annotations
+
 import math
 import re
 import time
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Optional
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..io.batch import batch_message, read_batch  # noqa: F401 (the nodes' batch API)
+
+if TYPE_CHECKING:
+    from rclpy.impl.rcutils_logger import RcutilsLogger
+
+    from ..core.params import GearParams
 
 BATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
                        reliability=ReliabilityPolicy.RELIABLE,
@@ -40,7 +48,9 @@ LEVEL_NAMES = {DiagnosticStatus.OK: 'OK', DiagnosticStatus.WARN: 'WARN',
                DiagnosticStatus.ERROR: 'ERROR', DiagnosticStatus.STALE: 'STALE'}
 
 
-def descriptor(description, value_range=None, integer_range=None, read_only=False):
+def descriptor(description: str, value_range: Optional[tuple[float, float]] = None,
+               integer_range: Optional[tuple[int, int]] = None,
+               read_only: bool = False) -> ParameterDescriptor:
     """Build a ParameterDescriptor with an optional inclusive float or integer range."""
     d = ParameterDescriptor(description=description, read_only=read_only)
     if value_range is not None:
@@ -52,7 +62,7 @@ def descriptor(description, value_range=None, integer_range=None, read_only=Fals
     return d
 
 
-def ros_value(params, name):
+def ros_value(params: GearParams, name: str) -> Any:
     """Return a GearParams field as a ROS parameter value (harmonics flattened)."""
     value = getattr(params, name)
     if name == 'stiffness_harmonics':
@@ -62,7 +72,7 @@ def ros_value(params, name):
     return float(value)
 
 
-def model_value(name, value):
+def model_value(name: str, value: Any) -> Any:
     """Convert a ROS parameter value to a GearParams field value (ValueError: malformed)."""
     if name == 'stiffness_harmonics':
         flat = [float(x) for x in value]
@@ -73,7 +83,7 @@ def model_value(name, value):
     return value
 
 
-def key_values(values):
+def key_values(values: Mapping[Any, Any]) -> list[KeyValue]:
     """Convert a dict to KeyValues (floats with 6 significant digits, None as 'none')."""
     out = []
     for k, v in values.items():
@@ -95,17 +105,17 @@ class RateLimitedLog:
     any rate): every kind is reported, none floods the log.
     """
 
-    def __init__(self, logger, interval_s=5.0):
+    def __init__(self, logger: RcutilsLogger, interval_s: float = 5.0):
         self._logger, self._interval = logger, interval_s
         self._last = {}          # kind -> [monotonic time of the last line, suppressed count]
         self.counts = {}         # kind -> events seen
 
     @staticmethod
-    def kind_of(where, exc):
+    def kind_of(where: str, exc: BaseException) -> str:
         """Return a kind for ``exc`` at ``where``: its message with numbers and quotes masked."""
         return where + ':' + re.sub(r"[-+]?\d[\w.+-]*|'[^']*'|\"[^\"]*\"", '#', str(exc))[:60]
 
-    def __call__(self, kind, text, level='warning'):
+    def __call__(self, kind: str, text: str, level: str = 'warning') -> None:
         now = time.monotonic()
         self.counts[kind] = self.counts.get(kind, 0) + 1
         entry = self._last.get(kind)
@@ -125,12 +135,15 @@ class RateLimitedLog:
         self._last[kind] = [now, 0]
 
 
-def status(name, level, message, values, hardware_id='gear_twin'):
+def status(name: str, level: bytes, message: str, values: Mapping[Any, Any],
+           hardware_id: str = 'gear_twin') -> DiagnosticStatus:
+    """Build a DiagnosticStatus; ``values`` as ``key_values`` converts them."""
     return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
                             values=key_values(values))
 
 
-def validated(changes, validators):
+def validated(changes: Mapping[str, Any],
+              validators: Mapping[str, Callable[[Mapping[str, Any]], object]]) -> Optional[str]:
     """
     Check a parameter change set; return the reason it must be rejected, or None.
 

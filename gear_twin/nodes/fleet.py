@@ -9,6 +9,8 @@ launch and stops them all on SIGINT / SIGTERM (or when a sim exits, as the launc
 sims and monitors first, the recorder last, so that it records to the end and closes its file.
 """
 
+from __future__ import annotations
+
 import argparse
 from dataclasses import dataclass, field
 import math
@@ -17,6 +19,7 @@ import signal
 import subprocess
 import sys
 import time
+from typing import Any, Iterable, Mapping, Optional, Sequence
 
 from ..core.params import FIELD_INFO
 from ..io.children import die_with_parent
@@ -28,13 +31,13 @@ DEFAULT_OMEGA_RANGE = (2.3, 3.0)
 LAUNCH_SIGTERM_TIMEOUT_S = 60
 """The launch files' ``sigterm_timeout`` (launch's own setting; its default is 5 s): a node
 stops within 0.1 s of a SIGINT once it runs, but one still being built (about 30 s on a first
-start, while numba compiles and caches the kernels) stops only after that, and launch's 5 s to
-SIGTERM plus 10 s to SIGKILL killed it (found with the real jazzy launch)."""
+start, while numba compiles and caches the kernels) stops only after that, and launch's default
+5 s to SIGTERM plus 10 s to SIGKILL would kill it (as the real jazzy launch does)."""
 STOP_TIMEOUT_S = float(LAUNCH_SIGTERM_TIMEOUT_S)
 """How long ``gear-twin fleet`` waits for its nodes after the SIGINTs before it kills them: as
-long as launch, for the same reason. With 20 s, a Ctrl-C during a first start (4 nodes
-compiling at once on 2 cores, over 80 s) killed every sim and monitor, so their kernels were
-never cached and the next start compiled again."""
+long as launch, for the same reason. A Ctrl-C during a first start (4 nodes compiling at once
+on 2 cores take over 80 s) must not kill the sims and monitors before their kernels are cached,
+or the next start compiles again."""
 
 
 @dataclass(frozen=True)
@@ -44,18 +47,20 @@ class NodeSpec:
     executable: str          # setup.py console script / gear_twin.nodes module: sim, monitor ...
     name: str                # node name
     namespace: str           # absolute, '/' for the root
-    parameters: dict = field(default_factory=dict)
-    arguments: tuple = ()    # the executable's own options (before --ros-args)
+    parameters: dict[str, Any] = field(default_factory=dict)
+    arguments: tuple[str, ...] = ()    # the executable's own options (before --ros-args)
 
     @property
-    def module(self):
+    def module(self) -> str:
+        """Return the module the executable runs: ``gear_twin.nodes.<executable>``."""
         return f'gear_twin.nodes.{self.executable}'
 
     @property
-    def fully_qualified_name(self):
+    def fully_qualified_name(self) -> str:
+        """Return the node's name with its namespace, e.g. ``/gear_1/gear_sim``."""
         return self.namespace.rstrip('/') + '/' + self.name
 
-    def ros_args(self):
+    def ros_args(self) -> list[str]:
         """Return ``--ros-args`` with the namespace, node name and parameters of this node."""
         args = ['--ros-args', '-r', f'__node:={self.name}']
         if self.namespace != '/':
@@ -64,12 +69,12 @@ class NodeSpec:
             args += ['-p', f'{name}:={yaml_value(value)}']
         return args
 
-    def command(self, python=None):
+    def command(self, python: Optional[str] = None) -> list[str]:
         """Return the argv that runs this node (``python -m gear_twin.nodes.<x> ...``)."""
         return [python or sys.executable, '-m', self.module, *self.arguments, *self.ros_args()]
 
 
-def yaml_value(value):
+def yaml_value(value: Any) -> str:
     """
     Return ``value`` as a ``-p name:=value`` literal that rcl reads back with the same type.
 
@@ -87,12 +92,14 @@ def yaml_value(value):
     return str(value)
 
 
-def omegas_for(count, omegas=None, omega_range=None):
+def omegas_for(count: int, omegas: Optional[Sequence[float]] = None,
+               omega_range: Optional[tuple[float, float]] = None) -> list[float]:
     """
-    Return the ``count`` forcing frequencies of the fleet's twins.
+    Return the ``count`` forcing frequencies of the fleet's twins (nondimensional omega).
 
     ``omegas`` (one per twin, or one for all), else ``omega_range`` (low, high) spread evenly,
-    ends included (default ``DEFAULT_OMEGA_RANGE``).
+    ends included (default ``DEFAULT_OMEGA_RANGE``). ValueError for a count below 1, a wrong
+    number of omegas or one outside ``core.params.FIELD_INFO``'s range.
     """
     if count < 1:
         raise ValueError(f'count must be >= 1, got {count}')
@@ -133,7 +140,9 @@ def _double(name, value):
     return number
 
 
-def twin(namespace='/', sim_parameters=None, monitor_parameters=None, hardware_id=None):
+def twin(namespace: str = '/', sim_parameters: Optional[Mapping[str, Any]] = None,
+         monitor_parameters: Optional[Mapping[str, Any]] = None,
+         hardware_id: Optional[str] = None) -> list[NodeSpec]:
     """
     Return the two ``NodeSpec``s of one twin: ``gear_sim`` and ``gear_monitor``, in start order.
 
@@ -155,9 +164,12 @@ def twin(namespace='/', sim_parameters=None, monitor_parameters=None, hardware_i
     return [NodeSpec('sim', 'gear_sim', ns, sim), NodeSpec('monitor', 'gear_monitor', ns, monitor)]
 
 
-def compose(count, omegas=None, omega_range=None, sim_parameters=None,
-            monitor_parameters=None, record=True, record_arguments=(),
-            prefix=NAMESPACE_PREFIX):
+def compose(count: int, omegas: Optional[Sequence[float]] = None,
+            omega_range: Optional[tuple[float, float]] = None,
+            sim_parameters: Optional[Mapping[str, Any]] = None,
+            monitor_parameters: Optional[Mapping[str, Any]] = None, record: bool = True,
+            record_arguments: Iterable[str] = (),
+            prefix: str = NAMESPACE_PREFIX) -> list[NodeSpec]:
     """
     Return the fleet's ``NodeSpec``s, in start order.
 
@@ -185,7 +197,8 @@ def _child_signals():
     die_with_parent()
 
 
-def supervise(specs, python=None, stop_timeout_s=STOP_TIMEOUT_S):
+def supervise(specs: Iterable[NodeSpec], python: Optional[str] = None,
+              stop_timeout_s: float = STOP_TIMEOUT_S) -> int:
     """
     Start every spec as a process; stop them all on SIGINT / SIGTERM or when a sim exits.
 
@@ -251,7 +264,8 @@ def _stop(procs, timeout_s, repeat_s=1.0):
     return codes
 
 
-def parser(prog='gear-twin fleet'):
+def parser(prog: str = 'gear-twin fleet') -> argparse.ArgumentParser:
+    """Return the option parser of ``gear-twin fleet``."""
     p = argparse.ArgumentParser(prog=prog, description=__doc__.strip().splitlines()[0])
     p.add_argument('--count', type=int, default=2, help='number of twins (default 2)')
     p.add_argument('--omegas', type=float, nargs='+', default=None,
@@ -268,8 +282,12 @@ def parser(prog='gear-twin fleet'):
     return p
 
 
-def main(args=None):
-    """``gear-twin fleet``: ``args`` the full argv (program name first)."""
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """
+    Run ``gear-twin fleet``; return its exit status (2 for bad options).
+
+    ``args`` the full argv (program name first; default ``sys.argv``).
+    """
     argv = list(sys.argv if args is None else args)
     options = parser(os.path.basename(argv[0]) if argv else 'gear-twin fleet').parse_args(
         argv[1:])

@@ -5,8 +5,15 @@ launch and launch_ros come with a ROS 2 install (they are not on PyPI), so they 
 when the launch file calls ``node_actions``, not when this module is imported.
 """
 
+from __future__ import annotations
 
-def node_actions(specs, parameter_files=()):
+from typing import TYPE_CHECKING, Any, Iterable
+
+if TYPE_CHECKING:
+    from .fleet import NodeSpec
+
+
+def node_actions(specs: Iterable[NodeSpec], parameter_files: Iterable[str] = ()) -> list[Any]:
     """
     Return the launch actions that start ``specs`` (``fleet.NodeSpec``s), in their order.
 

@@ -11,10 +11,13 @@ topic names are kept: a recording of ``/left/gear/state`` is replayed on ``/left
 (``--remap FROM:=TO`` moves it).
 """
 
+from __future__ import annotations
+
 import argparse
 import os
 import sys
 import time
+from typing import Any, Iterable, Mapping, Optional, Sequence
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -40,8 +43,9 @@ def _qos(metadata):
 class GearPlayer(Node):
     """Publish every message of a log at its recorded pace; ``finished`` completes at the end."""
 
-    def __init__(self, path, rate=1.0, remap=None, wait_for_subscribers_s=WAIT_FOR_SUBSCRIBERS_S,
-                 overrides=()):
+    def __init__(self, path: str, rate: float = 1.0, remap: Optional[Mapping[str, str]] = None,
+                 wait_for_subscribers_s: float = WAIT_FOR_SUBSCRIBERS_S,
+                 overrides: Iterable[Any] = ()):
         if not rate > 0:
             raise ValueError(f'--rate must be > 0, got {rate}')
         super().__init__('gear_player', parameter_overrides=list(overrides))
@@ -61,7 +65,8 @@ class GearPlayer(Node):
         self._timer = self.create_timer(0.002, self._step)
 
     @property
-    def report(self):
+    def report(self) -> Any:
+        """Return the reader's ``ReadReport``: what was read, what was damaged."""
         return self._reader.report
 
     def _step(self):
@@ -89,7 +94,8 @@ class GearPlayer(Node):
             self._pubs[msg.topic].publish(msg.data)
             self._pending = None
 
-    def destroy_node(self):
+    def destroy_node(self) -> None:
+        """Print the read report when the whole log was played, then destroy the node."""
         if self.finished.done():
             print(self._reader.report, flush=True)
         super().destroy_node()
@@ -103,7 +109,7 @@ def _remap_rule(text):
     return src, dst
 
 
-def parser(prog='play'):
+def parser(prog: str = 'play') -> argparse.ArgumentParser:
     """Return the player's option parser: LOG, RATE and ``--remap``."""
     p = runtime.node_parser(prog, __doc__)
     p.add_argument('log', help='bare .mcap file or rosbag2 directory')
@@ -114,7 +120,7 @@ def parser(prog='play'):
     return p
 
 
-def main(args=None):
+def main(args: Optional[Sequence[str]] = None) -> int:
     """Run the player; ``args`` the full argv ``[prog, LOG, RATE, ...]`` (default sys.argv)."""
     argv = list(sys.argv if args is None else args)
     options = {}

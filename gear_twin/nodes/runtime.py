@@ -14,11 +14,17 @@ and rclpy (0.4-2 s, and about 30 s on a first start while numba compiles the ker
   process group, ``ros2 launch`` forwards a second SIGINT) are ignored.
 """
 
+from __future__ import annotations
+
 import argparse
 import importlib
 import os
 import signal
 import sys
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Optional, Sequence
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
 
 EXECUTABLES = {
     'sim': ('gear_twin.nodes.sim', 'run the simulation node (ros2 run gear_twin sim)'),
@@ -45,12 +51,12 @@ def _record_early(signum, frame):
         _EARLY.append(signum)
 
 
-def early_signal():
+def early_signal() -> Optional[int]:
     """Return the SIGINT / SIGTERM received while the executable imported, or None."""
     return _EARLY[0] if _EARLY else None
 
 
-def execute(name, args=None):
+def execute(name: str, args: Optional[Sequence[str]] = None) -> int:
     """
     Run executable ``name`` of ``EXECUTABLES``; return its exit status.
 
@@ -67,7 +73,7 @@ def execute(name, args=None):
     return node.main(args)
 
 
-def ignore_signals_for_good():
+def ignore_signals_for_good() -> None:
     """
     Ignore SIGINT and SIGTERM until the process exits.
 
@@ -135,24 +141,41 @@ ROS_ARGS_HELP = ('ROS arguments follow --ros-args: -p NAME:=VALUE sets a paramet
                  'node and its topics, -r __node:=NAME renames it.')
 
 
-def node_parser(prog, doc):
+def node_parser(prog: str, doc: Optional[str]) -> argparse.ArgumentParser:
     """Return the option parser of a node executable: ``--help`` and no options of its own."""
     lines = (doc or '').strip().splitlines()
     return _Parser(prog=prog, description=lines[0].replace('``', '').strip() if lines else None,
                    epilog=ROS_ARGS_HELP)
 
 
-def run(node_factory, args=None, parser=None, overrides=None):
+def run(node_factory: Callable[[list[Any]], Node], args: Optional[Sequence[str]] = None,
+        parser: Optional[argparse.ArgumentParser] = None,
+        overrides: Optional[Callable[[argparse.Namespace], Iterable[Any]]] = None) -> int:
     """
     Run a node executable: the ``main`` of every gear_twin node.
 
-    ``args``: the full argv (program name first; default ``sys.argv``). The arguments outside
-    ``--ros-args`` go to ``parser`` (default: ``node_parser``, i.e. ``--help`` only);
-    ``overrides(options)`` turns its result into parameter overrides that win over ``-p``.
-    The node is built with ``node_factory(overrides)`` and spun until SIGINT / SIGTERM or
-    until its ``finished`` future (if it has one) completes. Exit status: 0 on a signal at
-    any moment (repeated signals while shutting down included), no traceback; 2 with one line
-    on stderr for a bad start-up parameter or option; else the node's ``exit_code``.
+    The node is spun until SIGINT / SIGTERM or until its ``finished`` future (if it has one)
+    completes.
+
+    Parameters
+    ----------
+    node_factory : callable
+        Builds the node from the list of parameter overrides (``rclpy.parameter.Parameter``).
+    args : sequence of str, optional
+        The full argv (program name first; default ``sys.argv``).
+    parser : argparse.ArgumentParser, optional
+        Parses the arguments outside ``--ros-args`` (default: ``node_parser``, i.e.
+        ``--help`` only).
+    overrides : callable, optional
+        Turns the parsed options into parameter overrides that win over ``-p``.
+
+    Returns
+    -------
+    int
+        The exit status: 0 on a signal at any moment (repeated signals while shutting down
+        included), no traceback; 2 with one line on stderr for a bad start-up parameter or
+        option; else the node's ``exit_code``.
+
     """
     stop = _Stop()
     import numba

@@ -27,9 +27,12 @@ Before it publishes, the sim integrates ``warmup_periods`` forcing periods off t
 stream starts on the attractor rather than in the start-up transient.
 """
 
+from __future__ import annotations
+
 import json
 import math
 import time
+from typing import Any, Iterable, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
@@ -68,7 +71,7 @@ JOINT_NAMES = ('y_g1', 'y_g2', 'p')
 
 class GearSim(Node):
 
-    def __init__(self, overrides=()):
+    def __init__(self, overrides: Iterable[Any] = ()):
         super().__init__(NODE_NAME, parameter_overrides=list(overrides))
         self._status_name = streams.status_name(self.get_fully_qualified_name(),
                                                 streams.SIM_TASK)
@@ -473,8 +476,8 @@ class GearSim(Node):
         self._last_diag_wall, self._last_diag_cpu = now, cpu
 
 
-def main(args=None):
-    """Run gear_sim; ``args``: the full argv (default sys.argv)."""
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Run gear_sim; ``args``: the full argv (default sys.argv); return the exit status."""
     return runtime.run(GearSim, args)
 
 

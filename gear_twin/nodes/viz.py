@@ -11,6 +11,10 @@ The served viewer is the Rerun CLI's (``rerun_log.ServedViewer``), a child proce
 with the node: the SDK's own server has no bind address.
 """
 
+from __future__ import annotations
+
+from typing import Any, Iterable, Optional, Sequence
+
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, String
@@ -24,8 +28,9 @@ BATCH_TOPICS = (streams.STATE_TOPIC, streams.POINCARE_TOPIC, streams.FORCE_TOPIC
 
 
 class GearViz(Node):
+    """Log the twin's topics into a Rerun recording or a served viewer (module docstring)."""
 
-    def __init__(self, overrides=()):
+    def __init__(self, overrides: Iterable[Any] = ()):
         super().__init__('gear_viz', parameter_overrides=list(overrides))
         d = common.descriptor
         self.declare_parameter('rrd', '', d("save to this .rrd; '' = serve the web viewer",
@@ -68,15 +73,16 @@ class GearViz(Node):
                 self._reject(topic, f'{topic} message not logged: {exc}')
         return log
 
-    def destroy_node(self):
+    def destroy_node(self) -> None:
+        """Finish the recording (and stop a served viewer), then destroy the node."""
         rerun_log.finish(self._rec)
         if self._viewer is not None:
             self._viewer.close()
         super().destroy_node()
 
 
-def main(args=None):
-    """Run gear_viz; ``args``: the full argv (default sys.argv)."""
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Run gear_viz; ``args``: the full argv (default sys.argv); return the exit status."""
     return runtime.run(GearViz, args)
 
 

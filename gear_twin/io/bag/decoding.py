@@ -9,10 +9,9 @@ with mcap_ros2 (``DecoderFactory``) even when the package that defined the type 
 
 The batch type (``streams.BATCH_TYPE``, most of every recording) decodes with rosbags' CDR
 deserialiser instead when its recorded definition is the stock one field by field
-(``_batch_store``): mcap_ros2 reads a float64[] element by element, rosbags with one numpy call,
-4-5x faster on the 15 x 5 batches of bags/, where mcap_ros2's decoding was 38 % of a replay's
-time. The rows are the same numbers. Any other definition under the batch's name, and every
-other type, goes through mcap_ros2.
+(``_batch_store``): mcap_ros2 reads a float64[] element by element, rosbags with one numpy call
+(the batches are most of a replay's decoding time). The rows are the same numbers. Any other
+definition under the batch's name, and every other type, goes through mcap_ros2.
 """
 
 import functools

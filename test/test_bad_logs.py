@@ -128,6 +128,14 @@ def cases(tmp_path_factory):
     early = (params[0], params[1], params[2], state[0][3] - 1, bad_params[4])
     case('a bad params announcement before the good one', [early] + records,
          0, 'samples_per_period must be an integer in [1, 8192], got 0', timeline='intact')
+    deep = (params[0], params[1], params[2], state[0][3] - 1,
+            {'data': '{"params": ' + '[' * 20000 + ']' * 20000 + '}'})
+    case('a deeply nested params announcement before the good one', [deep] + records,
+         0, '/gear/params at log time', 'JSON nested deeper than', timeline='intact')
+    incomplete = params[:4] + (params_text(params[4], params={'omega': 3.0}),)
+    case('an incomplete params announcement only',
+         [incomplete if r is params else r for r in records],
+         2, 'missing parameter(s): backlash, clearance_1', 'no valid /gear/params')
     nan_at = {id(r) for r in state[len(state) // 2:]}
     case('NaN rows in the second half',
          [r[:4] + (with_nan_rows(r[4], 3),) if id(r) in nan_at else r for r in records],
@@ -175,6 +183,8 @@ CASES = ['state schema is not Float64MultiArray',
          'regime schema from a package not installed, state intact',
          'state schema from a package not installed', 'foreign topics beside intact ones',
          'params with samples_per_period 0 only', 'a bad params announcement before the good one',
+         'a deeply nested params announcement before the good one',
+         'an incomplete params announcement only',
          'NaN rows in the second half', 'NaN in every state row',
          'thousands of bad regime messages', 'garbled state bytes', 'chunk index offsets wrong',
          'binary metadata.yaml']

@@ -6,43 +6,17 @@ gear_monitor (its subscription callbacks called directly: no discovery, no timin
 to a recording, to ``offline.reanalyse.replay``: both must find the same windows.
 """
 
-import json
-import os
-
 import numpy as np
 import pytest
 
 from gear_twin.core import streams
 from gear_twin.core.ingest import StreamIngest
 from gear_twin.core.presets import preset
-from gear_twin.core.stepper import GearStepper
 from gear_twin.core.window import WindowTracker
+from in_process import deliver_params, deliver_state, monitors, params_text, stream_rows
 
 SPP, STEPS = 8, 256
 WINDOW, HOP = 30, 10
-
-
-def stream_rows(p, periods, transient=300):
-    """Return the rows (n, len(STATE)) the sim would publish after ``transient`` periods."""
-    s = GearStepper(p, STEPS)
-    s.advance_periods(transient)
-    start = s.state
-    res = s.advance_periods(periods, record_every=STEPS // SPP)
-    cycles = np.concatenate([[transient], res.record_steps / STEPS])
-    z = np.concatenate([start[None], res.records[:, :, 0]])
-    rows = np.empty((cycles.size, len(streams.STATE)))
-    rows[:, streams.STATE['t']] = cycles * 2 * np.pi / p.omega
-    rows[:, streams.STATE['z1']:streams.STATE['z6'] + 1] = z
-    rows[:, streams.STATE['cycle']] = cycles
-    rows[:, streams.STATE['omega']] = p.omega
-    rows[:, streams.STATE['backlash']] = p.backlash
-    return rows
-
-
-def params_text(p, epoch=0, since_cycle=0.0):
-    return json.dumps({'params': p.as_dict(), 'steps_per_period': STEPS,
-                       'samples_per_period': SPP, 'epoch': epoch, 'since_cycle': since_cycle,
-                       'omega_n_rad_s': 1.0})
 
 
 def faulty_batches(rows, size=20, nan_every=23, repeat_every=10):
@@ -84,37 +58,9 @@ def test_repeated_batches_change_nothing_and_non_finite_rows_are_dropped_and_cou
 
 @pytest.fixture
 def monitor():
-    """Return a factory of in-process GearMonitors (parameter overrides as keywords)."""
-    rclpy = pytest.importorskip('rclpy')
-    from rclpy.parameter import Parameter
-
-    from gear_twin.nodes.monitor import GearMonitor
-    rclpy.init(domain_id=150 + os.getpid() % 80)
-    nodes = []
-
-    def make(**overrides):
-        node = GearMonitor([Parameter(k, value=v) for k, v in overrides.items()])
-        node.published = []
-        node._publish_windows = node.published.extend
-        nodes.append(node)
-        return node
-    try:
+    pytest.importorskip('rclpy')
+    with monitors() as make:
         yield make
-    finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.shutdown()
-
-
-def deliver_state(node, rows):
-    """Hand one /gear/state batch to the monitor as its subscription would."""
-    from gear_twin.nodes import common
-    node._on_state(common.batch_message(streams.STATE, rows))
-
-
-def deliver_params(node, text):
-    from std_msgs.msg import String
-    node._on_params(String(data=text))
 
 
 def test_the_monitor_and_the_replay_find_the_same_windows(monitor, tmp_path):

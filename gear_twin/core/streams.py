@@ -146,7 +146,8 @@ class RegimeStatus:
     in a transient: the first windows after a window reset or a parameter change),
     ``rejected_messages``, ``windows`` (analysed so far), ``windows_since_reset``,
     ``window_resets``, ``stream_start`` (section cycle where the tangent vectors last started),
-    ``publishers`` (publishers of the analysed batch topic). Of the last window (absent before
+    ``publishers`` (publishers of the analysed batch topic), ``params_rejected`` (why the last
+    /gear/params was rejected; absent once a valid one followed). Of the last window (absent before
     one): ``window_regime``, ``period``, ``lle``, ``lle2``, ``lle_mesh`` (per unit t),
     ``zero_one``, ``confidence``, ``window`` (periods), ``t_start``, ``t_end`` (nondimensional,
     written exactly: a replay matches windows by them), ``residual_max`` (b_c), ``reason``. Of
@@ -163,6 +164,7 @@ class RegimeStatus:
     window_resets: Optional[int] = None
     stream_start: Optional[int] = None
     publishers: Optional[int] = None
+    params_rejected: Optional[str] = None
     window_regime: Optional[str] = None
     period: Optional[int] = None
     lle: Optional[float] = None

@@ -119,6 +119,7 @@ class GearMonitor(Node):
         warm.enable_tangent()
         warm.advance(0)                    # compile (or load) the kernel now
         self._info = None                  # the last /gear/params JSON, parsed
+        self._params_rejected = None       # why the last /gear/params was rejected
         self._logged_resets = 0
         self._last = None                  # the last WindowEvent
         self._last_residual_cycle = -np.inf
@@ -175,8 +176,12 @@ class GearMonitor(Node):
                                      info['samples_per_period'], info.get('epoch'),
                                      info['since_cycle'])
         except (ValueError, TypeError, KeyError) as exc:
+            self._params_rejected = str(exc)
             self._reject(self._reject.kind_of('params', exc), f'/gear/params skipped: {exc}')
+            if self._tracker.params is None:
+                self._publish_diagnostics()
             return
+        self._params_rejected = None
         self._info = info
         self._log_resets()
 
@@ -283,7 +288,7 @@ class GearMonitor(Node):
             and 0 < tracker.windows_since_reset <= self._settling,
             rejected_messages=sum(self._reject.counts.values()), windows=tracker.windows,
             windows_since_reset=tracker.windows_since_reset, window_resets=len(tracker.resets),
-            stream_start=tracker.stream_start)
+            stream_start=tracker.stream_start, params_rejected=self._params_rejected)
         if self._last is not None:
             r = self._last.result
             status.window_regime, status.period = r.regime, r.period
@@ -301,6 +306,8 @@ class GearMonitor(Node):
     def _level(self):
         """Return (level, message) of the regime status now."""
         tracker = self._tracker
+        if tracker.params is None and self._params_rejected:
+            return DiagnosticStatus.ERROR, f'gear/params rejected: {self._params_rejected}'
         if self._stale:
             return DiagnosticStatus.STALE, 'no data on /gear/state'
         if tracker.alert is None:

@@ -1,0 +1,70 @@
+"""An in-process gear_monitor for tests: its callbacks are called directly (no discovery)."""
+
+import contextlib
+import os
+
+import numpy as np
+
+from gear_twin.core import streams
+from gear_twin.core.stepper import GearStepper
+
+
+@contextlib.contextmanager
+def monitors(domain_id=None):
+    """Yield a factory of in-process GearMonitors (parameter overrides as keywords)."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from gear_twin.nodes.monitor import GearMonitor
+    rclpy.init(domain_id=150 + os.getpid() % 80 if domain_id is None else domain_id)
+    nodes = []
+
+    def make(**overrides):
+        node = GearMonitor([Parameter(k, value=v) for k, v in overrides.items()])
+        node.published = []                      # the WindowEvents it would publish
+        node._publish_windows = node.published.extend
+        nodes.append(node)
+        return node
+    try:
+        yield make
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown()
+
+
+def stream_rows(p, periods, samples_per_period=8, steps=256, transient=300):
+    """Return the rows (n, len(STATE)) the sim would publish after ``transient`` periods."""
+    s = GearStepper(p, steps)
+    s.advance_periods(transient)
+    start = s.state
+    res = s.advance_periods(periods, record_every=steps // samples_per_period)
+    cycles = np.concatenate([[transient], res.record_steps / steps])
+    z = np.concatenate([start[None], res.records[:, :, 0]])
+    rows = np.empty((cycles.size, len(streams.STATE)))
+    rows[:, streams.STATE['t']] = cycles * 2 * np.pi / p.omega
+    rows[:, streams.STATE['z1']:streams.STATE['z6'] + 1] = z
+    rows[:, streams.STATE['cycle']] = cycles
+    rows[:, streams.STATE['omega']] = p.omega
+    rows[:, streams.STATE['backlash']] = p.backlash
+    return rows
+
+
+def params_text(p, epoch=0, since_cycle=0.0, samples_per_period=8, steps=256):
+    """Return a complete /gear/params JSON text of GearParams ``p``."""
+    import json
+    return json.dumps({'params': p.as_dict(), 'steps_per_period': steps,
+                       'samples_per_period': samples_per_period, 'epoch': epoch,
+                       'since_cycle': since_cycle, 'omega_n_rad_s': 1.0})
+
+
+def deliver_state(node, rows):
+    """Hand one /gear/state batch to the monitor as its subscription would."""
+    from gear_twin.nodes import common
+    node._on_state(common.batch_message(streams.STATE, rows))
+
+
+def deliver_params(node, text):
+    """Hand one /gear/params text to the monitor as its subscription would."""
+    from std_msgs.msg import String
+    node._on_params(String(data=text))

@@ -9,12 +9,21 @@ utime + stime, all threads) per wall second, each sim's real-time factor (its /d
 ``t`` and the monitor's last window end ``t_end``) at the start and the end of the interval. A
 fleet keeps up when every sim's mean real-time factor is >= 0.99 and no lag grew by more than
 half a second of stream (the 1 Hz statuses and 10 Hz batches make the lag itself jitter by
-about one batch, ~440 periods). The recording is then read back: every twin's /gear/state
-rows must follow each other without a gap in the cycle (a lost batch would show as one).
-``--profile`` runs the first twin's monitor under cProfile and prints where its time goes.
+about one batch, ~440 periods). The recording (a rosbag2 directory) is then read back with the
+independent rosbags library: every twin's /gear/state rows must follow each other without a
+gap in the cycle (a lost batch shows as one). Beside it the recorder's own account: its
+``gear_recorder: recording`` status (the gaps and lost batches it reported, and how long after
+the first gap's log time its first status with a loss arrived) and the counts stored in the
+recording. A recording's state is *whole* when rosbags finds no gap in any twin's state and the
+recorder reports no state batch lost; it is *complete* when, besides, the recorder reports no
+message lost on any topic (DDS reports the latched depth-1 /gear/regime messages a monitor
+overwrites before they are delivered); streams the recorder shed under overload
+(displacement, force: derived from the state) are listed apart. ``--profile`` runs the first
+twin's monitor under cProfile and prints where its time goes.
 
 Usage: ``python bench/bench_fleet.py [--sizes 1 2 4 8] [--seconds 60] [--profile]``. Prints a
-table and a final ``ratio`` line (CPU per twin at the largest size over that at N = 1).
+table, the largest fleet that keeps up and the largest whose recording is complete, and a
+final ``ratio`` line (CPU per twin at the largest size over that at N = 1).
 """
 
 import argparse
@@ -86,32 +95,55 @@ def lags(probe, n):
 
 def recording_gaps(path, n):
     """
-    Return {twin: (state batches, samples, gaps)} of the fleet's recording.
+    Return ({twin: (state batches, samples, gaps)}, log time of the first gap in ns or None).
 
-    A gap is a cycle step other than 1 / samples_per_period between two consecutive recorded
-    /gear_i/gear/state rows: a batch the recorder lost (or received out of order).
+    Read with rosbags (not gear_twin's reader). A gap is a cycle step other than
+    1 / samples_per_period between two consecutive recorded /gear_i/gear/state rows: a batch
+    the recorder lost (or received out of order).
     """
+    from pathlib import Path
+    from rosbags.highlevel import AnyReader
     from gear_twin.core import streams
-    from gear_twin.io.bag import LogReader, decode_batch
     topics = {f'/gear_{i}/{streams.STATE_TOPIC}': i for i in range(1, n + 1)}
-    last, out = {}, {i: [0, 0, 0] for i in topics.values()}
+    last, out, first_gap = {}, {i: [0, 0, 0] for i in topics.values()}, None
     step = 1.0 / SIM['samples_per_period']
-    for msg in LogReader(path, topics=set(topics)):
-        channels, rows = decode_batch(msg)
-        cycles = streams.STATE.take(channels, rows)[:, streams.STATE['cycle']]
-        i = topics[msg.topic]
-        joined = np.concatenate([last.get(i, cycles[:0]), cycles])
-        out[i][0] += 1
-        out[i][1] += cycles.size
-        out[i][2] += int(np.sum(np.abs(np.diff(joined) - step) > 1e-6))
-        last[i] = cycles[-1:]
-    return {i: tuple(v) for i, v in out.items()}
+    with AnyReader([Path(path)]) as reader:
+        connections = [c for c in reader.connections if c.topic in topics]
+        for c, t, raw in reader.messages(connections):
+            msg = reader.deserialize(raw, c.msgtype)
+            names = msg.layout.dim[1].label.split(',')
+            cycles = np.asarray(msg.data).reshape(-1, len(names))[:, names.index('cycle')]
+            i = topics[c.topic]
+            joined = np.concatenate([last.get(i, cycles[:0]), cycles])
+            gaps = int(np.sum(np.abs(np.diff(joined) - step) > 1e-6))
+            out[i][0] += 1
+            out[i][1] += cycles.size
+            out[i][2] += gaps
+            if gaps and (first_gap is None or t < first_gap):
+                first_gap = t
+            last[i] = cycles[-1:]
+    return {i: tuple(v) for i, v in out.items()}, first_gap
+
+
+RECORDER_STATUS = 'gear_recorder: recording'
+
+
+def recorder_report(probe, n, t_end):
+    """
+    Return (arrival of the recorder's first status with a state gap or None, its last values).
+
+    A state gap: a gap on some twin's /gear_i/gear/state (KeyValue ``<topic>: gaps``).
+    """
+    statuses = [(t, kv(s)) for t, s in probe.statuses(RECORDER_STATUS) if t <= t_end]
+    keys = [f'/gear_{i}/gear/state: gaps' for i in range(1, n + 1)]
+    first = next((t for t, v in statuses if any(int(v.get(k, 0)) for k in keys)), None)
+    return first, statuses[-1][1] if statuses else {}
 
 
 def run_fleet(n, seconds, settle_s, profile_dir=None):
     env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''))
-    recording = os.path.join(tempfile.mkdtemp(prefix='bench_fleet_'), 'fleet.mcap')
+    recording = os.path.join(tempfile.mkdtemp(prefix='bench_fleet_'), 'fleet')
     specs = compose(n, sim_parameters=SIM, record_arguments=('--output', recording))
     probe = TwinProbe(DOMAIN_ID, 'bench_fleet_probe')
     procs = []
@@ -146,18 +178,31 @@ def run_fleet(n, seconds, settle_s, profile_dir=None):
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+        t_stop = time.monotonic()
+        wall_offset = time.time() - time.monotonic()     # monotonic + offset = wall clock
+        first_loss, last_status = recorder_report(probe, n, t_stop + 5.0)
         probe.close()
     wall = t1 - t0
     by_kind = {}
     for (spec, _), a, b in zip(procs, cpu0, cpu1):
         by_kind.setdefault(spec.executable, []).append((b - a) / wall)
     growth = [lag1[i] - lag0[i] for i in lag0]
-    gaps = recording_gaps(recording, n)
+    gaps, first_gap = recording_gaps(recording, n)
+    from gear_twin.io.bag.losses import recorder_counts
+    stored = recorder_counts(recording) or {}
+    state = {t: c for t, c in stored.get('topics', {}).items() if t.endswith('/gear/state')}
+    delay = first_loss + wall_offset - first_gap * 1e-9 \
+        if first_loss is not None and first_gap is not None else None
     return {'n': n, 'cpu': by_kind, 'rtf_min': min(rtfs),
             'rtf_mean': sum(rtfs) / len(rtfs), 'lag_growth_max': max(growth),
             'lag_end_max': max(lag1.values()),
             'recorded_batches': sum(g[0] for g in gaps.values()),
-            'recorded_gaps': sum(g[2] for g in gaps.values())}
+            'recorded_gaps': sum(g[2] for g in gaps.values()),
+            'reported_state_gaps': sum(c['gaps'] for c in state.values()),
+            'reported_state_lost': sum(c['lost'] for c in state.values()),
+            'reported_lost': stored.get('total', {}).get('lost'),
+            'status_lost': last_status.get('lost'), 'shed': len(stored.get('shed', [])),
+            'detection_delay_s': delay}
 
 
 def main():
@@ -169,9 +214,10 @@ def main():
     args = ap.parse_args()
     print(f'machine: {os.cpu_count()} CPUs; sim {SIM}; monitor defaults (window 64, hop 16)')
     print('  N  sim %/twin  monitor %/twin  recorder %  total %  rtf min  rtf mean  '
-          'lag growth (periods)  keeps up  recorded state batches (gaps)   (rtf: per-sim '
-          'means over the interval)')
-    rows = []
+          'lag growth (periods)  keeps up  state batches (rosbags gaps)  recorder: state gaps '
+          '/ lost, all lost, shed streams, first state-gap status after the first state gap '
+          '(s)  state whole  complete  (rtf: per-sim means over the interval)')
+    rows, keeps, complete, unshed, whole_state = [], [], [], [], []
     for n in args.sizes:
         r = run_fleet(n, args.seconds, args.settle)
         sim = 100 * sum(r['cpu']['sim']) / n
@@ -179,10 +225,20 @@ def main():
         rec = 100 * sum(r['cpu'].get('record', [0.0]))
         total = 100 * sum(sum(v) for v in r['cpu'].values())
         ok = r['rtf_min'] >= 0.99 and r['lag_growth_max'] <= 0.5 * MESH_HZ
+        state = r['recorded_gaps'] == 0 and not r['reported_state_lost']
+        whole = state and not r['reported_lost']
+        whole_state += [n] if state else []
+        keeps += [n] if ok else []
+        complete += [n] if whole else []
+        unshed += [n] if whole and not r['shed'] else []
         rows.append((n, (total - rec) / n))
+        delay = f'{r["detection_delay_s"]:.2f}' if r['detection_delay_s'] is not None else '-'
         print(f'{n:3d}  {sim:10.1f}  {mon:14.1f}  {rec:10.1f}  {total:7.1f}  {r["rtf_min"]:7.3f}'
               f'  {r["rtf_mean"]:8.3f}  {r["lag_growth_max"]:20.1f}  {"yes" if ok else "no ":>8}'
-              f'  {r["recorded_batches"]:>22d} ({r["recorded_gaps"]})',
+              f'  {r["recorded_batches"]:>16d} ({r["recorded_gaps"]})'
+              f'  {r["reported_state_gaps"]} / {r["reported_state_lost"]}, '
+              f'{r["reported_lost"]}, {r["shed"]}, {delay}  {"yes" if state else "no":>11}'
+              f'  {"yes" if whole else "no":>8}',
               flush=True)
     if args.profile:         # a separate run: the profiler slows the monitor down
         profile_dir = tempfile.mkdtemp(prefix='bench_fleet_prof_')
@@ -190,6 +246,10 @@ def main():
         print('gear_1/gear_monitor under cProfile (own time, top 15), a separate run of N = 1:')
         pstats.Stats(os.path.join(profile_dir, 'monitor.prof')).sort_stats('tottime').print_stats(
             15)
+    print(f'largest fleet that keeps up: {max(keeps) if keeps else "none"}; largest whose '
+          f'recorded state is whole: {max(whole_state) if whole_state else "none"}; largest '
+          f'with a complete recording: {max(complete) if complete else "none"} '
+          f'({max(unshed) if unshed else "none"} with no stream shed either)')
     print(f'ratio: CPU per twin (sim + monitor) at N = {rows[-1][0]} / at N = {rows[0][0]}: '
           f'{rows[-1][1] / max(rows[0][1], 1e-9):.2f}')
 

@@ -8,6 +8,8 @@ default, ~20 forcing periods per wall s) and 1.0 (physical time). The figure is 
 (CDR bytes) written per wall second and per CPU second, with zstd chunks and the default 1 s
 flush; the ``ratio`` line compares the throughput with what time_scale 1.0 needs. The payload is
 random normal numbers, the worst case for zstd (the twin's smooth signals compress better).
+Beside it the recorder's continuity check (``io.bag.losses.Continuity``) on the same messages:
+CPU per message and per MB.
 
 Usage: ``python bench/bench_recorder.py [--seconds 3] [--out DIR]``.
 """
@@ -24,6 +26,7 @@ from rclpy.serialization import serialize_message
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 from gear_twin.io.bag import McapLogWriter, read_log  # noqa: E402
+from gear_twin.io.bag.losses import Continuity  # noqa: E402
 from gear_twin.nodes import common  # noqa: E402
 
 MESH_HZ = 4900.0
@@ -38,7 +41,7 @@ def batches(time_scale, rng):
     rows = max(1, int(round(periods * SPP)))
     out = []
     for topic, c in CHANNELS.items():
-        names = tuple(f'c{i}' for i in range(c))
+        names = tuple(f'c{i}' for i in range(c - 1)) + ('cycle',)
         out.append((topic, serialize_message(common.batch_message(names,
                                                                   rng.normal(size=(rows, c))))))
     section = max(1, int(round(periods)))
@@ -70,7 +73,16 @@ def run(time_scale, seconds, out_dir):
     messages, report = read_log(path)
     assert report.ok and len(messages) == w.message_count, str(report)
     os.remove(path)
-    return {'time_scale': time_scale, 'needed_mb_s': needed / 1e6,
+    continuity = Continuity()
+    c0 = time.process_time()
+    for tick, _ in ticks:
+        for topic, data in tick:
+            continuity.check(topic.lstrip('/'), topic, data)
+    check_cpu = time.process_time() - c0
+    n_messages = sum(len(tick) for tick, _ in ticks)
+    return {'check_us_per_message': 1e6 * check_cpu / n_messages,
+            'check_mb_per_cpu_s': written / max(check_cpu, 1e-9) / 1e6,
+            'time_scale': time_scale, 'needed_mb_s': needed / 1e6,
             'mb_per_wall_s': written / wall / 1e6, 'mb_per_cpu_s': written / cpu / 1e6,
             'cpu_per_recorded_s': cpu / (n_ticks / PUBLISH_RATE),
             'compression': written / size}
@@ -88,7 +100,9 @@ def main():
         print(f"time_scale {r['time_scale']:g}: stream {r['needed_mb_s']:.3f} MB/s; writer "
               f"{r['mb_per_wall_s']:.1f} MB/s wall, {r['mb_per_cpu_s']:.1f} MB/s CPU; "
               f"{100 * r['cpu_per_recorded_s']:.2f} % of one core per recorded s; "
-              f"zstd ratio {r['compression']:.2f}")
+              f"zstd ratio {r['compression']:.2f}; continuity check "
+              f"{r['check_us_per_message']:.1f} us per message "
+              f"({r['check_mb_per_cpu_s']:.0f} MB/s CPU)")
     fast = results[-1]
     print(f"ratio: writer throughput / time_scale 1.0 stream = "
           f"{fast['mb_per_wall_s'] / fast['needed_mb_s']:.1f}x")

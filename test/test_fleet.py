@@ -232,6 +232,12 @@ def test_gear_twin_fleet_runs_two_twins_apart_and_stops_them_all(tmp_path):
     topics = {m.topic for m in got}
     assert {'/gear_1/gear/state', '/gear_2/gear/state', '/gear_1/gear/regime',
             '/gear_2/gear/params', '/diagnostics'} <= topics, topics
+    # the recorder's own account: every twin's stream checked, nothing lost
+    from gear_twin.io.bag.losses import recorder_counts
+    counts = recorder_counts(out)
+    assert counts['total']['lost'] == 0 and counts['total']['received'] > 0, counts
+    assert counts['topics']['/gear_2/gear/state']['written'] == sum(
+        m.topic == '/gear_2/gear/state' for m in got)
 
 
 @pytest.mark.ros

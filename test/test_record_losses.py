@@ -141,3 +141,30 @@ def test_reindex_keeps_the_recorder_counts(tmp_path):
         w.custom_data[COUNTS_KEY] = counts_text({'/gear/state': TopicCounts(3, 1, 2, 1)})
     reindex(bag)
     assert recorder_counts(bag)['topics']['/gear/state']['lost'] == 2
+
+
+@pytest.mark.parametrize('text', ['[' * 100_000 + ']' * 100_000, '{"topics": {"/a": 3}}',
+                                  '{"shed": [1]}', '{"total": []}', 'not json'])
+def test_foreign_counts_in_a_recording_read_as_none_stored(tmp_path, text):
+    path = tmp_path / 'x.mcap'
+    with McapLogWriter(path) as w:
+        w.add_topic('/gear/state', streams.BATCH_TYPE)
+        w.custom_data[COUNTS_KEY] = text
+    assert recorder_counts(path) is None
+
+
+def test_replay_and_reindex_print_the_stored_counts(tmp_path):
+    import subprocess
+    import sys
+    bag = tmp_path / 'bag'
+    with McapLogWriter(bag) as w:
+        w.add_topic('/gear/state', streams.BATCH_TYPE)
+        w.write('/gear/state', state_batch(0))
+        w.custom_data[COUNTS_KEY] = counts_text({'/gear/state': TopicCounts(5, 3, 2, 1)})
+    gear_twin = Path(sys.executable).with_name('gear-twin')
+    for command in (['replay', str(bag)], ['reindex', str(bag)]):
+        proc = subprocess.run([str(gear_twin), *command], capture_output=True, text=True,
+                              timeout=120)
+        assert 'Traceback' not in proc.stderr, proc.stderr
+        assert ('recorder counts: 5 received, 3 written, 2 lost in 1 gap(s) on /gear/state'
+                in proc.stdout), (command, proc.stdout, proc.stderr)

@@ -537,7 +537,9 @@ def test_a_divergence_loop_does_not_keep_the_old_ok(twin, tmp_path):
     ('sim', ['-p', 'ramp_parameter:=backlash', '-p', 'ramp_end:=15.0'], 'range of backlash'),
     ('sim', ['-p', 'stiffness_harmonics:=[0.5, 0.0, 0.6, 0.0]'], 'amplitudes'),
     ('monitor', ['-p', 'mode:=sensor'], 'mode'),
-    ('monitor', ['-p', 'window_periods:=1'], 'window_periods')])
+    ('monitor', ['-p', 'window_periods:=1'], 'window_periods'),
+    ('sim', ['-p', ':=1.0'], 'parameter override rule'),
+    ('monitor', ['--no-such-ros-argument'], 'unknown ROS arguments')])
 def test_a_bad_start_up_parameter_gives_one_line_and_exit_2(tmp_path, node, args, word):
     proc = subprocess.run([GEAR_TWIN, node, '--ros-args', *args], cwd=ROOT, env=node_env(),
                           capture_output=True, text=True, timeout=120)

@@ -471,6 +471,7 @@ def run_reproduce(args):
 
 
 def run_replay(args):
+    from ..io.bag.losses import describe_counts, recorder_counts
     from ..offline.reanalyse import format_table, replay, write_outputs
     remap = {}
     for item in args.remap:
@@ -495,6 +496,7 @@ def run_replay(args):
         print(f'{result.windows} windows, {len(result.resets)} window resets; '
               f'{result.log_seconds:.1f} s of recording analysed in {result.wall_seconds:.2f} s '
               f'({speed:.0f}x real time)')
+        print(describe_counts(recorder_counts(args.log)))
     status = 0 if result.state_rows else 2          # 2: nothing in the log to analyse
     if not result.report.ok:
         print(f'gear-twin replay: {"warning" if status == 0 else "error"}: {result.report}',
@@ -503,6 +505,7 @@ def run_replay(args):
 
 
 def run_reindex(args):
+    from ..io.bag.losses import describe_counts, recorder_counts
     from ..io.bag.reindex import reindex
     try:
         report = reindex(args.log, args.output)
@@ -510,6 +513,7 @@ def run_reindex(args):
         raise ValueError(f'{exc.filename or args.log}: {exc.strerror or exc}') from None
     print(f'{args.output or args.log}: {report.messages} messages rewritten with summary, index '
           'and metadata.yaml')
+    print(describe_counts(recorder_counts(args.output or args.log)))
     if not report.ok:
         print(f'gear-twin reindex: warning: what was not rewritten: {report}', file=sys.stderr)
     return 0

@@ -186,11 +186,24 @@ def run(node_factory: Callable[[list[Any]], Node], args: Optional[Sequence[str]]
     from rclpy.signals import SignalHandlerOptions
     from rclpy.utilities import remove_ros_args
 
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+
     argv = list(sys.argv if args is None else args)
     prog = os.path.basename(argv[0]) if argv and argv[0] else 'gear_twin'
     if parser is None:
         parser = node_parser(prog, sys.modules[node_factory.__module__].__doc__)
-    options = parser.parse_args(remove_ros_args(args=argv)[1:])    # --help, bad options: exit
+    try:
+        plain_args = remove_ros_args(args=argv)[1:]
+    except rclpy_implementation.UnknownROSArgsError as exc:
+        print(f'{prog}: cannot start: unknown ROS arguments: {exc}', file=sys.stderr)
+        ignore_signals_for_good()
+        return 2
+    except rclpy_implementation.RCLInvalidROSArgsError as exc:
+        # rcl's message ends with its source locations (", at .../arguments.c:1325").
+        print(f'{prog}: cannot start: {str(exc).split(", at /")[0]}', file=sys.stderr)
+        ignore_signals_for_good()
+        return 2
+    options = parser.parse_args(plain_args)    # --help, bad options: exit
     # Single-lane steppers gain nothing from threads, and a parallel region waits for a worker
     # thread that a busy machine may not schedule for milliseconds.
     numba.set_num_threads(1)

@@ -36,6 +36,8 @@ STEP_RTOL = 1e-6
 """Relative tolerance on the cycle step (cycles are step_index / steps_per_period)."""
 MAX_PARAMS_BYTES = 1 << 20
 """Longest /gear/params message read for its epoch (the sim's are about 1.5 kB)."""
+MAX_COUNTS_CHARS = 1 << 22
+"""The longest stored counts text read (4 Mi characters: thousands of topics)."""
 
 
 @dataclass
@@ -164,15 +166,29 @@ def recorder_counts(path: Union[str, os.PathLike]) -> Optional[dict]:
             info = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))
             text = info['rosbag2_bagfile_information'].get('custom_data', {}).get(COUNTS_KEY)
             if text:
-                return json.loads(text)
+                return _parse_counts(text)
         except (OSError, ValueError, KeyError, TypeError, AttributeError, yaml.YAMLError):
             pass
     files = sorted(path.glob('*.mcap')) if path.is_dir() else [path]
     for f in reversed(files):
         text = _metadata_counts(f)
         if text:
-            return json.loads(text)
+            return _parse_counts(text)
     return None
+
+
+def _parse_counts(text):
+    """Return the counts in a stored JSON ``text``, or None where it is not the recorder's."""
+    try:
+        counts = streams.load_json_object(text, max_chars=MAX_COUNTS_CHARS)
+    except ValueError:
+        return None
+    topics, total, shed = counts.get('topics', {}), counts.get('total', {}), counts.get('shed', [])
+    if not (isinstance(topics, dict) and all(isinstance(c, dict) for c in topics.values())
+            and isinstance(total, dict) and isinstance(shed, list)
+            and all(isinstance(t, str) for t in shed)):
+        return None
+    return counts
 
 
 def _metadata_counts(path):

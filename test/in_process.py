@@ -59,9 +59,11 @@ def params_text(p, epoch=0, since_cycle=0.0, samples_per_period=8, steps=256):
 
 
 def deliver_state(node, rows):
-    """Hand one /gear/state batch to the monitor as its subscription would."""
+    """Hand one /gear/state batch to the monitor as its subscription would (serialized)."""
+    from rclpy.serialization import serialize_message
+
     from gear_twin.nodes import common
-    node._on_state(common.batch_message(streams.STATE, rows))
+    node._on_state(serialize_message(common.batch_message(streams.STATE, rows)))
 
 
 def deliver_params(node, text):

@@ -7,6 +7,8 @@ tests depend on no discovery and no timing.
 
 import json
 
+import numpy as np
+
 import pytest
 
 from gear_twin.core import streams
@@ -62,3 +64,31 @@ def test_an_incomplete_params_announcement_is_rejected_naming_the_missing(monito
     # no batch is analysed against the generic defaults
     deliver_state(node, stream_rows(p, 40))
     assert node._tracker.windows == 0 and not node.published
+
+
+def test_a_batch_above_max_batch_bytes_is_skipped_before_it_is_decoded(monitor):
+    import tracemalloc
+
+    from rclpy.serialization import serialize_message
+
+    from gear_twin.nodes import common
+    node = monitor()
+    p = preset().with_changes(omega=3.0)
+    deliver_params(node, params_text(p))
+    rows = np.zeros((500_000, len(streams.STATE)))            # 40 MB of float64
+    raw = serialize_message(common.batch_message(streams.STATE, rows))
+    assert len(raw) > streams.MAX_BATCH_BYTES
+    before = sum(node._reject.counts.values())
+    tracemalloc.start()
+    try:
+        for _ in range(5):
+            node._on_state(raw)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 2 ** 20, f'{peak} bytes allocated for skipped batches'
+    assert sum(node._reject.counts.values()) == before + 5
+    assert node._ingest.counts.batches == 0
+    # a batch within the bound is analysed as before
+    deliver_state(node, stream_rows(p, 40))
+    assert node._ingest.counts.analysed_rows > 0

@@ -241,6 +241,10 @@ class RegimeStatus:
 
 MAX_STEPS_PER_PERIOD = MAX_SAMPLES_PER_PERIOD = 8192
 """Bounds of the sim's steps_per_period and samples_per_period, checked by every reader."""
+MAX_BATCH_BYTES = 8 * 2 ** 20
+"""Default bound of a serialized batch a monitor or viewer reads (bytes): about 100 000
+/gear/state rows; the sim at time_scale 1 with 32 samples per period and 50 batches a second
+sends about 2 800. A larger batch is skipped before it is decoded."""
 DATA_MODE_SAMPLES_DIVISOR = 4
 """Data mode's delay coordinate is a quarter period: samples_per_period must be a multiple."""
 

@@ -51,6 +51,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray, String
 
 from ..core import streams
@@ -98,6 +99,9 @@ class GearMonitor(Node):
         self.declare_parameter('settling_windows', 4, d(
             'windows after a window reset during which a chaotic reading is reported as WARN '
             '(settling), not ERROR', integer_range=(0, 100000), read_only=True))
+        self.declare_parameter('max_batch_bytes', streams.MAX_BATCH_BYTES, d(
+            'largest serialized batch analysed, bytes: a larger one is skipped unread',
+            integer_range=(1024, 2 ** 31 - 1), read_only=True))
         self.declare_parameter('hardware_id', 'gear_twin', d(
             'hardware_id of the /diagnostics and /gear/regime status', read_only=True))
         g = self.get_parameter
@@ -106,6 +110,7 @@ class GearMonitor(Node):
             raise ValueError(f"mode must be 'twin' or 'data', got {self._mode!r}")
         self._settling = g('settling_windows').value
         self._hardware_id = g('hardware_id').value
+        self._max_batch_bytes = g('max_batch_bytes').value
         self._stale_timeout = g('stale_timeout').value
         self._reject = common.RateLimitedLog(self.get_logger())
         self._reset_log = common.RateLimitedLog(self.get_logger(), interval_s=1.0)
@@ -130,10 +135,10 @@ class GearMonitor(Node):
 
         if self._mode == 'twin':
             self.create_subscription(Float64MultiArray, streams.STATE_TOPIC, self._on_state,
-                                     common.BATCH_QOS)
+                                     common.BATCH_QOS, raw=True)
         else:
             self.create_subscription(Float64MultiArray, streams.DISPLACEMENT_TOPIC,
-                                     self._on_displacement, common.BATCH_QOS)
+                                     self._on_displacement, common.BATCH_QOS, raw=True)
         self.create_subscription(String, streams.PARAMS_TOPIC, self._on_params,
                                  common.LATCHED_QOS)
         self._lle_pub = self.create_publisher(Float64MultiArray, streams.LLE_TOPIC,
@@ -185,25 +190,38 @@ class GearMonitor(Node):
         self._info = info
         self._log_resets()
 
-    def _on_state(self, msg):
-        try:
-            channels, rows = common.read_batch(msg)
-            rows = streams.STATE.take(channels, rows)
-        except (ValueError, TypeError) as exc:
-            self._reject(self._reject.kind_of('state', exc), f'/gear/state batch skipped: {exc}')
-            return
-        self._receive(rows)
+    def _read(self, raw, layout):
+        """
+        Return the rows of a serialized batch ``raw`` (CDR bytes) in ``layout``, or None.
 
-    def _on_displacement(self, msg):
+        A batch above ``max_batch_bytes`` is rejected before it is decoded or copied; one that
+        does not decode or lacks a channel is rejected too (each logged, rate-limited).
+        """
+        if len(raw) > self._max_batch_bytes:
+            self._reject(f'{self._source}:oversize',
+                         f'{self._source} batch of {len(raw)} bytes skipped unread: more than '
+                         f'max_batch_bytes ({self._max_batch_bytes})')
+            return None
+        try:
+            channels, rows = common.read_batch(deserialize_message(raw, Float64MultiArray))
+            return layout.take(channels, rows)
+        except Exception as exc:   # noqa: B902 - a CDR decoder raises anything on bad bytes
+            self._reject(self._reject.kind_of(self._source, exc),
+                         f'{self._source} batch skipped: {exc}')
+            return None
+
+    def _on_state(self, raw):
+        """Feed the twin mode from a serialized /gear/state batch."""
+        rows = self._read(raw, streams.STATE)
+        if rows is not None:
+            self._receive(rows)
+
+    def _on_displacement(self, raw):
         """Feed the data mode: z5 = p / b_c, t = omega_n time_s from the sensor-like topic."""
         if self._info is None:
             return
-        try:
-            channels, rows = common.read_batch(msg)
-            rows = streams.DISPLACEMENT.take(channels, rows)
-        except (ValueError, TypeError) as exc:
-            self._reject(self._reject.kind_of('displacement', exc),
-                         f'/gear/displacement batch skipped: {exc}')
+        rows = self._read(raw, streams.DISPLACEMENT)
+        if rows is None:
             return
         rows = rows[:, [streams.DISPLACEMENT[c] for c in ('time_s', 'p_m', 'cycle')]]
         rows = rows * np.array([self._info['omega_n_rad_s'], 1.0 / self._info['b_c_m'], 1.0])

@@ -5,7 +5,8 @@ Parameters: ``rrd`` (path: save an .rrd, closed cleanly on SIGINT / SIGTERM; '' 
 viewer over gRPC, headless-friendly: open the printed address in a browser), ``web_port``
 (9090), ``grpc_port`` (9876), ``bind`` (where the served viewer listens: '127.0.0.1', this host
 only, by default; '0.0.0.0' for every interface), ``spectrum_periods`` (forcing periods per
-spectrum, 64).
+spectrum, 64), ``max_batch_bytes`` (a larger serialized batch is skipped unread,
+``streams.MAX_BATCH_BYTES``).
 
 The served viewer is the Rerun CLI's (``rerun_log.ServedViewer``), a child process that stops
 with the node: the SDK's own server has no bind address.
@@ -17,6 +18,7 @@ from typing import Any, Iterable, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray, String
 
 from ..core import streams
@@ -42,6 +44,9 @@ class GearViz(Node):
         self.declare_parameter('bind', rerun_log.DEFAULT_BIND, d(
             "address the served viewer listens on ('0.0.0.0': every interface)",
             read_only=True))
+        self.declare_parameter('max_batch_bytes', streams.MAX_BATCH_BYTES, d(
+            'largest serialized batch shown, bytes: a larger one is skipped unread',
+            integer_range=(1024, 2 ** 31 - 1), read_only=True))
         self.declare_parameter('spectrum_periods', 64, d(
             'forcing periods of z5 per spectrum', integer_range=(4, 100000), read_only=True))
         g = lambda name: self.get_parameter(name).value   # noqa: E731
@@ -56,8 +61,10 @@ class GearViz(Node):
                                    f'{self._viewer.uri}, listening on {g("bind")})')
         self._logger = rerun_log.TwinLogger(self._rec, g('spectrum_periods'))
         self._reject = common.RateLimitedLog(self.get_logger())
+        self._max_batch_bytes = g('max_batch_bytes')
         for topic in BATCH_TOPICS:
-            self.create_subscription(Float64MultiArray, topic, self._on(topic), common.BATCH_QOS)
+            self.create_subscription(Float64MultiArray, topic, self._on_batch(topic),
+                                     common.BATCH_QOS, raw=True)
         self.create_subscription(String, streams.PARAMS_TOPIC, self._on(streams.PARAMS_TOPIC),
                                  common.LATCHED_QOS)
         self.create_subscription(DiagnosticStatus, streams.REGIME_TOPIC,
@@ -72,6 +79,22 @@ class GearViz(Node):
             except (ValueError, TypeError, KeyError, IndexError) as exc:
                 self._reject(topic, f'{topic} message not logged: {exc}')
         return log
+
+    def _on_batch(self, topic):
+        log = self._on(topic)
+
+        def read(raw):
+            if len(raw) > self._max_batch_bytes:
+                self._reject(f'{topic}:oversize', f'{topic} batch of {len(raw)} bytes skipped '
+                             f'unread: more than max_batch_bytes ({self._max_batch_bytes})')
+                return
+            try:
+                msg = deserialize_message(raw, Float64MultiArray)
+            except Exception as exc:   # noqa: B902 - a CDR decoder raises anything on bad bytes
+                self._reject(topic, f'{topic} message not logged: {exc}')
+                return
+            log(msg)
+        return read
 
     def destroy_node(self) -> None:
         """Finish the recording (and stop a served viewer), then destroy the node."""

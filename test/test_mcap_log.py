@@ -488,7 +488,10 @@ def test_rerun_text_log_level_of_a_diagnostic_status():
     assert [text_log_level(x) for x in (0, 2)] == ['INFO', 'ERROR']
 
 
-def test_type_lookups_without_an_ament_prefix_path_give_nothing_not_an_error(monkeypatch):
-    """A recorder started outside ./run (no AMENT_PREFIX_PATH) records without type hashes."""
+def test_type_lookups_without_an_ament_prefix_path_use_this_python_prefix(monkeypatch, tmp_path):
+    """Outside ./run (no AMENT_PREFIX_PATH) the wheels' ``<sys.prefix>/share`` is searched."""
     monkeypatch.delenv('AMENT_PREFIX_PATH', raising=False)
+    path = rostypes.share_file('std_msgs', 'msg', 'String', '.json')
+    assert path is not None and Path(path).is_relative_to(sys.prefix), path
+    monkeypatch.setattr(rostypes, 'prefixes', lambda: [str(tmp_path)])
     assert rostypes.share_file('std_msgs', 'msg', 'String', '.json') is None

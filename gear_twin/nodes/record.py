@@ -78,6 +78,7 @@ from ..io.bag import DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S, McapLogWriter
     message_class
 from ..io.bag.losses import CONTINUITY_STREAMS, Continuity, COUNTS_KEY, counts_text, \
     TopicCounts
+from ..io.bag.rostypes import missing_definitions, require_definitions
 from ..io.bag.writer import LogWriteError
 from . import common, runtime
 
@@ -174,6 +175,8 @@ class GearRecorder(Node):
             'discovery_interval_s', 'queue_depth', 'overload_lag_s')}
         check_settings(settings)
         self._topics = {self.resolve_topic_name(t) for t in g('topics') if t} or None
+        # Without the installed definitions every schema and type hash would be stored empty.
+        require_definitions(sorted(set(streams.TOPIC_TYPES.values())))
         output = g('output') or time.strftime('gear_twin_%Y_%m_%d-%H_%M_%S')
         flush = settings['flush_interval_s']
         self._depth = int(settings['queue_depth'])
@@ -240,6 +243,10 @@ class GearRecorder(Node):
                 cls = message_class(types[0])
             except (ImportError, ValueError) as exc:
                 self._warn_once(topic, f'{topic}: type {types[0]} not importable ({exc}): '
+                                       f'not recorded')
+                continue
+            if missing_definitions(types[:1]):
+                self._warn_once(topic, f'{topic}: no installed definition of {types[0]}: '
                                        f'not recorded')
                 continue
             self._writer.add_topic(topic, types[0], [e.qos_profile for e in endpoints])

@@ -4,9 +4,9 @@ ROS type introspection for the writer and the decoders: definitions, type hashes
 ``message_definition`` builds the ``ros2msg`` full text rosbag2_storage_mcap stores as a schema
 (the type's ``.msg``, then for every dependency a line of 80 ``=``, ``MSG: pkg/Type`` and its
 ``.msg``, depth first, each once: its ``message_definition_cache`` format) from the ``.msg`` files
-of the ament index. Kept here because rosidl has no Python function that writes this text (the
-cache is C++ inside rosbag2). rclpy is imported lazily: only ``qos_dict`` on rclpy profiles and
-``message_class`` need it.
+under the install prefixes (``prefixes``). Kept here because rosidl has no Python function that
+writes this text (the cache is C++ inside rosbag2). rclpy is imported lazily: only ``qos_dict``
+on rclpy profiles and ``message_class`` need it.
 """
 
 import functools
@@ -14,6 +14,9 @@ import importlib
 import json
 import os
 import re
+import site
+import sys
+import sysconfig
 
 import yaml
 
@@ -33,21 +36,49 @@ def split_type(type_name: str) -> tuple:
     return m.group(1), m.group(2) or 'msg', m.group(3)
 
 
+def prefixes() -> list:
+    """
+    Return the install prefixes searched for ``share/<package>``, in order.
+
+    ``AMENT_PREFIX_PATH``'s entries (a sourced workspace), then the Python environment's data
+    prefix (``sysconfig``'s ``data`` path, ``sys.prefix`` in a venv: where pip installs the ROS
+    wheels' ``share/``), then the user base (``pip install --user``). Hand-written because
+    ament_index_python knows only ``AMENT_PREFIX_PATH``.
+    """
+    out = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    for prefix in (sysconfig.get_path('data'), sys.prefix, site.getuserbase()):
+        if prefix and prefix not in out:
+            out.append(prefix)
+    return out
+
+
 def share_file(package, sub, name, ext):
-    """Return the path of ``share/<package>/<sub>/<name><ext>`` in the ament index, or None."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        share = get_package_share_directory(package)
-    except (ImportError, LookupError, ValueError, OSError):   # OSError: AMENT_PREFIX_PATH unset
-        share = None
-        for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-            if prefix and os.path.isdir(os.path.join(prefix, 'share', package)):
-                share = os.path.join(prefix, 'share', package)
-                break
-    if share is None:
-        return None
-    path = os.path.join(share, sub, name + ext)
-    return path if os.path.isfile(path) else None
+    """Return the path of ``share/<package>/<sub>/<name><ext>`` under ``prefixes()``, or None."""
+    for prefix in prefixes():
+        path = os.path.join(prefix, 'share', package, sub, name + ext)
+        if os.path.isfile(path):
+            return path
+    return None
+
+
+def missing_definitions(type_names) -> list:
+    """Return the names in ``type_names`` without an installed ``.msg`` definition or type hash."""
+    return [t for t in type_names if not message_definition(t) or not type_hash(t)]
+
+
+def require_definitions(type_names) -> None:
+    """
+    Raise ValueError (one line) naming every type of ``type_names`` whose definition is missing.
+
+    A recording of such a type would store an empty schema and type hash, which readers that
+    decode from the stored schema (rosbags, Foxglove) cannot decode.
+    """
+    missing = missing_definitions(type_names)
+    if missing:
+        raise ValueError(
+            f'message definitions not found for {", ".join(missing)} (searched share/ of '
+            f'{os.pathsep.join(prefixes())}): install the ROS message packages into this Python '
+            f'environment or source a ROS 2 workspace')
 
 
 @functools.lru_cache(maxsize=None)
@@ -55,8 +86,9 @@ def message_definition(type_name: str) -> str:
     """
     Return the ``ros2msg`` full text of a message type, as rosbag2_storage_mcap writes it.
 
-    ``type_name`` is ``pkg/msg/Type`` (or ``pkg/Type``); the ``.msg`` files are found through the
-    ament index (``AMENT_PREFIX_PATH``). Returns '' when a definition is missing.
+    ``type_name`` is ``pkg/msg/Type`` (or ``pkg/Type``); the ``.msg`` files are found under
+    ``prefixes()`` (``AMENT_PREFIX_PATH``, then this Python's prefix). Returns '' when a
+    definition is missing.
     """
     seen = set()
 

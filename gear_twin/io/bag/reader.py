@@ -2,12 +2,15 @@
 Reading recordings: a bare ``.mcap``, a rosbag2 directory (metadata.yaml + mcap), a folder of mcap.
 
 An intact file is read through its index with mcap's ``SeekingReader.iter_messages(log_time_order
-=True)``; split files are merged in log-time order with ``heapq.merge``. A file whose summary or
-index is unusable (truncated, writer killed, wrong chunk offsets, corrupted chunk) is recovered by
-a sequential scan that streams the file (one chunk in memory at a time) and keeps every record up
-to the first damage, skipping chunks that fail their CRC. The scan is our own: mcap's readers stop
-at the first bad record and cannot resume after a damaged chunk. Nothing is raised for damaged
-content; a ``ReadReport`` says what was wrong, naming the file.
+=True)``; split files are merged in log-time order with ``heapq.merge``. A damaged chunk in a file
+whose chunk index is intact (framing that disagrees with its index entry, a failed CRC, bad
+compression) costs that chunk only: the other chunks are read one by one through the index. A
+file whose summary or index is unusable (truncated, writer killed, every chunk offset wrong) is
+recovered by a sequential scan that streams the file (one chunk in memory at a time), skips
+chunks that fail their CRC and, after damaged framing, resynchronises at the next chunk that
+parses and passes its CRC. The scan is our own: mcap's readers stop at the first bad record and
+cannot resume after it. Nothing is raised for damaged content; a ``ReadReport`` says what was
+wrong, naming the file (and the byte offset of a lost chunk).
 """
 
 from dataclasses import dataclass, field
@@ -19,6 +22,7 @@ import re
 import struct
 from typing import Dict, Iterable, Iterator, List, NamedTuple, Optional, Tuple, Union
 
+from mcap.data_stream import ReadDataStream
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
 from mcap.stream_reader import breakup_chunk, StreamReader
@@ -27,8 +31,12 @@ import yaml
 from .writer import PROFILE, STORAGE_IDENTIFIER
 
 _YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
-"""libyaml's safe loader where PyYAML has it (metadata.yaml parses ~50x faster)."""
+"""libyaml's safe loader where PyYAML has it (much faster on a long metadata.yaml)."""
 _CHUNK_OPCODE = 0x06
+_CHUNK_FIXED_BYTES = 8 + 8 + 8 + 4 + 4 + 8
+"""A chunk record's fixed fields: start, end time, uncompressed size, CRC, two length prefixes."""
+_COMPRESSIONS = (b'', b'zstd', b'lz4')
+_RESYNC_BLOCK_BYTES = 1 << 20
 _LOOSE_SEGMENT_BYTES = 4 << 20
 """A run of messages outside chunks is re-read from disk in pieces of about this size."""
 SHOWN_REPEATS = 3
@@ -54,7 +62,8 @@ class ReadReport:
     What reading a log found: counts and every problem, in words, each naming its file.
 
     ``problems`` is empty for an intact log. ``recovered_by_scan``: a file had no usable
-    summary or index and was read record by record up to the first damage. ``complete`` is
+    summary or index and was read record by record. ``bad_chunks``: chunks skipped as
+    unreadable (each named in ``problems`` while fewer than ``SHOWN_REPEATS``). ``complete`` is
     False once the iteration stopped early (not everything was consumed). A problem given a
     ``kind`` is shown ``SHOWN_REPEATS`` times; further ones of that kind are counted
     (``repeats``) and summarised in one line.
@@ -116,13 +125,14 @@ def describe(exc: BaseException) -> str:
 
 
 class _Segment(NamedTuple):
-    """A piece of a scanned file re-read when its messages are due: a chunk or loose messages."""
+    """A piece of a file re-read when its messages are due: a chunk or loose messages."""
 
     start_time: int
     order: int
     offset: int
     length: int
     is_chunk: bool
+    end_time: int = 0
 
 
 class _File:
@@ -135,6 +145,7 @@ class _File:
         self.schemas = {}
         self.channels = {}
         self.summary = None          # a usable summary: read through the index
+        self.bad_offsets = set()     # chunks of the index whose framing disagrees with it
         self.segments = None         # a scanned file: its chunks / loose runs
         try:
             self.size = path.stat().st_size
@@ -153,7 +164,7 @@ class _File:
             with open(path, 'rb') as f:
                 summary = SeekingReader(f, record_size_limit=self.size).get_summary()
                 if summary is not None:
-                    why = _check_index(f, summary)
+                    why, bad = _check_index(f, summary)
         except Exception as exc:   # noqa: B902 - any damage to footer or summary: scan instead
             summary = None
             report.problem(f'{path}: no usable summary ({describe(exc)}): the file was not '
@@ -168,48 +179,75 @@ class _File:
             self.schemas.update(summary.schemas)
             self.channels.update(summary.channels)
             report.chunks += len(summary.chunk_indexes)
+            for ci, reason in bad:
+                self.bad_offsets.add(ci.chunk_start_offset)
+                report.bad_chunks += 1
+                report.problem(f'{path}: {_chunk_name(summary, ci)} lost: {reason}; the other '
+                               f'chunks are read through the index', kind='bad chunk')
             return
         self.scan()
 
     # -- the recovery scan: pass 1 finds schemas, channels and where the messages are
     def scan(self):
-        """Read records in file order up to the first unreadable one; bad chunks are skipped."""
+        """Read records in file order; bad chunks are skipped, damaged framing resynchronised."""
         self.segments = []
+        with open(self.path, 'rb') as f:
+            offset = 0
+            while offset is not None:
+                offset = self._scan_from(f, offset)
+
+    def _scan_from(self, f, offset):
+        """Scan records from ``offset`` (0: the magic); return where to resume, or None."""
         report, path, size = self.report, self.path, self.size
         loose = None                 # [offset, end, min log time] of the current loose run
-        last_good = 0
-        with open(path, 'rb') as f:
-            reader = StreamReader(f, emit_chunks=True, record_size_limit=size)
-            try:
-                for record in reader.records:
-                    start, last_good = last_good, f.tell()
-                    if isinstance(record, Message):
-                        if loose is None or last_good - loose[0] > _LOOSE_SEGMENT_BYTES:
-                            self._close_loose(loose)
-                            loose = [start, last_good, record.log_time]
-                        loose[1], loose[2] = last_good, min(loose[2], record.log_time)
-                        continue
-                    self._close_loose(loose)
-                    loose = None
-                    if isinstance(record, Schema):
-                        self.schemas[record.id] = record
-                    elif isinstance(record, Channel):
-                        self.channels[record.id] = record
-                    elif isinstance(record, Chunk):
-                        self._scanned_chunk(record, start, last_good - start)
-                    elif isinstance(record, Footer):
-                        break
-                    elif isinstance(record, Header) and record.profile not in (PROFILE, ''):
-                        report.problem(f'{path}: profile {record.profile!r}, not '
-                                       f"'{PROFILE}': messages may not be CDR")
-            except Exception as exc:   # noqa: B902 - damaged framing: keep what was read
-                if last_good >= size:
-                    report.problem(f'{path}: the file ends after its last complete record '
-                                   f'(byte {size}) without a footer')
-                else:
-                    report.problem(f'{path}: {describe(exc)} after byte {last_good} of {size}: '
-                                   f'the last {size - last_good} bytes hold no complete record '
-                                   f'and are lost')
+        last_good = offset
+        f.seek(offset)
+        reader = StreamReader(f, skip_magic=offset > 0, emit_chunks=True, record_size_limit=size)
+        try:
+            for record in reader.records:
+                start, last_good = last_good, f.tell()
+                if isinstance(record, Message):
+                    if loose is None or last_good - loose[0] > _LOOSE_SEGMENT_BYTES:
+                        self._close_loose(loose)
+                        loose = [start, last_good, record.log_time]
+                    loose[1], loose[2] = last_good, min(loose[2], record.log_time)
+                    continue
+                self._close_loose(loose)
+                loose = None
+                if isinstance(record, Schema):
+                    self.schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    self.channels[record.id] = record
+                elif isinstance(record, Chunk):
+                    self._scanned_chunk(record, start, last_good - start)
+                elif isinstance(record, Footer):
+                    return None
+                elif isinstance(record, Header) and record.profile not in (PROFILE, ''):
+                    report.problem(f'{path}: profile {record.profile!r}, not '
+                                   f"'{PROFILE}': messages may not be CDR")
+            return None
+        except Exception as exc:   # noqa: B902 - damaged framing: keep what was read, resync
+            self._close_loose(loose)
+            loose = None
+            if last_good >= size:
+                report.problem(f'{path}: the file ends after its last complete record '
+                               f'(byte {size}) without a footer')
+                return None
+            if last_good == 0:       # not even the magic: no MCAP file to resynchronise in
+                report.problem(f'{path}: {describe(exc)}: nothing readable')
+                return None
+            resume = _next_chunk(f, last_good + 1, size)
+            if resume is None:
+                report.problem(f'{path}: {describe(exc)} after byte {last_good} of {size}: '
+                               f'the last {size - last_good} bytes hold no complete record '
+                               f'and are lost')
+                return None
+            report.problem(f'{path}: {describe(exc)} at byte {last_good}: bytes {last_good}'
+                           f'..{resume} (a damaged record, a chunk if one began there) are '
+                           f'lost; reading on from the chunk at byte {resume}',
+                           kind='damaged framing')
+            return resume
+        finally:
             self._close_loose(loose)
 
     def _close_loose(self, loose):
@@ -250,9 +288,13 @@ class _File:
             records = breakup_chunk(records[0], validate_crc=True)
         return [r for r in records if isinstance(r, Message)]
 
-    def scanned_messages(self):
-        """Yield (schema, channel, Message) of a scanned file in log-time order (ties: file)."""
-        segments = sorted(self.segments)
+    def scanned_messages(self, segments=None):
+        """
+        Yield (schema, channel, Message) of a scanned file in log-time order (ties: file).
+
+        ``segments``: those to read instead of the scan's (the index's undamaged chunks).
+        """
+        segments = sorted(self.segments if segments is None else segments)
         heap = []
         k = 0
         with open(self.path, 'rb') as f:
@@ -262,11 +304,13 @@ class _File:
                     k += 1
                     try:
                         messages = self._load(f, segment)
-                    except Exception as exc:   # noqa: B902 - changed since the scan: skip it
+                    except Exception as exc:   # noqa: B902 - a damaged chunk: skip it
                         self.report.bad_chunks += 1
-                        self.report.problem(f'{self.path}: records at byte {segment.offset} '
-                                            f'unreadable, skipped: {describe(exc)}',
-                                            kind='bad chunk')
+                        what = (f'chunk at byte {segment.offset} (log time {segment.start_time}'
+                                f'..{segment.end_time} ns)' if segment.is_chunk and
+                                segment.end_time else f'records at byte {segment.offset}')
+                        self.report.problem(f'{self.path}: {what} unreadable, skipped: '
+                                            f'{describe(exc)}', kind='bad chunk')
                         continue
                     for j, m in enumerate(messages):
                         heapq.heappush(heap, (m.log_time, segment.order, j, m))
@@ -275,8 +319,23 @@ class _File:
                     channel = self.channels.get(m.channel_id)
                     yield self.schemas.get(channel.schema_id) if channel else None, channel, m
 
+    def index_segments(self, topics=None):
+        """Return the undamaged chunks of the index holding any of ``topics`` (None: all)."""
+        wanted = None if topics is None else {
+            c.id for c in self.summary.channels.values() if c.topic in set(topics)}
+        return [_Segment(ci.message_start_time, k, ci.chunk_start_offset, ci.chunk_length, True,
+                         ci.message_end_time)
+                for k, ci in enumerate(sorted(self.summary.chunk_indexes,
+                                              key=lambda c: c.chunk_start_offset))
+                if ci.chunk_start_offset not in self.bad_offsets and (
+                    wanted is None or not ci.message_index_offsets
+                    or wanted.intersection(ci.message_index_offsets))]
+
     def indexed_messages(self, topics):
-        """Yield (schema, channel, Message) through the index; the scan takes over on damage."""
+        """Yield (schema, channel, Message) through the index; a damaged chunk is skipped."""
+        if self.bad_offsets:
+            yield from self.scanned_messages(self.index_segments(topics))
+            return
         last, at_last = None, 0
         try:
             with open(self.path, 'rb') as f:
@@ -287,13 +346,11 @@ class _File:
                     last = m.log_time
                     yield schema, channel, m
             return
-        except Exception as exc:   # noqa: B902 - a damaged chunk: rescan the file
+        except Exception as exc:   # noqa: B902 - a damaged chunk: the others one by one
             self.report.problem(f'{self.path}: {describe(exc)} reading a chunk through the '
-                                f'index; reading the rest of the file record by record')
-            self.report.recovered_by_scan = True
-        self.report.chunks -= len(self.summary.chunk_indexes)
-        self.scan()
-        for schema, channel, m in self.scanned_messages():
+                                f'index; reading the other chunks one by one')
+        # mcap's reader stops at a bad chunk: go on chunk by chunk past what it yielded.
+        for schema, channel, m in self.scanned_messages(self.index_segments(topics)):
             if last is not None and (m.log_time < last or (m.log_time == last and at_last)):
                 if m.log_time == last:
                     at_last -= 1
@@ -303,17 +360,83 @@ class _File:
 
 
 def _check_index(f, summary):
-    """Return why the chunk index of ``summary`` is unusable, or None (a chunk at each offset)."""
+    """
+    Check the chunk index of ``summary`` against the chunks' framing in the file ``f``.
+
+    Returns (why the index is unusable or None, [(ChunkIndex, reason)] of the chunks whose
+    framing disagrees with their entry). The index is unusable when no entry agrees (offsets
+    shifted: the scan reads the file) or the summary names a schema it does not hold; one
+    damaged chunk leaves it usable for the others.
+    """
+    bad = []
     for ci in summary.chunk_indexes:
         f.seek(ci.chunk_start_offset)
         head = f.read(9)
-        if len(head) < 9 or head[0] != _CHUNK_OPCODE or \
-                struct.unpack('<Q', head[1:])[0] != ci.chunk_length - 9:
-            return f'the chunk index is wrong (no chunk of {ci.chunk_length} bytes at byte ' \
-                   f'{ci.chunk_start_offset})'
+        if len(head) < 9:
+            bad.append((ci, 'the file ends there'))
+        elif head[0] != _CHUNK_OPCODE:
+            bad.append((ci, f'opcode 0x{head[0]:02x} where the index has a chunk'))
+        elif struct.unpack('<Q', head[1:])[0] != ci.chunk_length - 9:
+            bad.append((ci, f'record length {struct.unpack("<Q", head[1:])[0]}, the index '
+                            f'says {ci.chunk_length - 9}'))
+    if bad and len(bad) == len(summary.chunk_indexes):
+        ci = bad[0][0]
+        return (f'the chunk index is wrong (no chunk of {ci.chunk_length} bytes at byte '
+                f'{ci.chunk_start_offset})', [])
     if any(c.schema_id and c.schema_id not in summary.schemas
            for c in summary.channels.values()):
-        return 'the summary names a schema it does not hold'
+        return 'the summary names a schema it does not hold', []
+    return None, bad
+
+
+def _chunk_name(summary, ci):
+    """'chunk K of N at byte B (log time a..b ns)': K counted in file order from 1."""
+    order = sorted(c.chunk_start_offset for c in summary.chunk_indexes)
+    return (f'chunk {order.index(ci.chunk_start_offset) + 1} of {len(order)} at byte '
+            f'{ci.chunk_start_offset} (log time {ci.message_start_time}..'
+            f'{ci.message_end_time} ns)')
+
+
+def _is_chunk_at(f, offset, size):
+    """Return whether a whole chunk record that passes its CRC starts at ``offset``."""
+    f.seek(offset)
+    head = f.read(9 + _CHUNK_FIXED_BYTES - 8)
+    if len(head) < 9 + _CHUNK_FIXED_BYTES - 8 or head[0] != _CHUNK_OPCODE:
+        return False
+    length = struct.unpack_from('<Q', head, 1)[0]
+    if length < _CHUNK_FIXED_BYTES or offset + 9 + length > size:
+        return False
+    crc, name_length = struct.unpack_from('<II', head, 9 + 24)
+    if name_length > 4 or crc == 0:
+        return False           # gear_twin writes CRCs; without one a match proves nothing
+    f.seek(offset + 9 + _CHUNK_FIXED_BYTES - 8)
+    name = f.read(name_length)
+    if name not in _COMPRESSIONS:
+        return False
+    records = f.read(8)
+    if len(records) < 8 or struct.unpack('<Q', records)[0] != \
+            length - _CHUNK_FIXED_BYTES - name_length:
+        return False
+    f.seek(offset + 9)
+    try:
+        breakup_chunk(Chunk.read(ReadDataStream(f)), validate_crc=True)
+    except Exception:   # noqa: B902 - anything but a valid chunk: not a place to resume
+        return False
+    return True
+
+
+def _next_chunk(f, start, size):
+    """Return the offset of the first valid chunk record at or after ``start``, or None."""
+    at = start
+    while at < size:
+        f.seek(at)
+        block = f.read(_RESYNC_BLOCK_BYTES)
+        k = block.find(bytes((_CHUNK_OPCODE,)))
+        while k >= 0:
+            if _is_chunk_at(f, at + k, size):
+                return at + k
+            k = block.find(bytes((_CHUNK_OPCODE,)), k + 1)
+        at += len(block)
     return None
 
 

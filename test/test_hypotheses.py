@@ -1,5 +1,5 @@
 """
-Each calibration hypothesis changes the model's right-hand side as documented (issue 11).
+Each calibration hypothesis changes the model's right-hand side as documented.
 
 The right-hand side here is a small numpy transcription of the equations in ``params``'s module
 docstring (seed-model.md), independent of the compiled kernel; each hypothesis is checked

@@ -113,7 +113,7 @@ def test_default_exponent_matches_the_floquet_exponent_of_a_periodic_orbit(omega
     """
     lambda_1 with the default settings against the Floquet exponent (DOP853 monodromy matrix).
 
-    The issue's bar is 3 %; measured 0.2 % (-0.01002 against -0.0100). Without the tangent
+    The bar is 3 %; measured 0.2 % (-0.01002 against -0.0100). Without the tangent
     transient and with the Euclidean norm the same 200 periods read -0.0093 .. -0.0117.
     """
     p = preset().with_changes(omega=omega)

@@ -1,5 +1,5 @@
 """
-The robust score on a small grid: branches, nudges, spread, ranking with ties (issue 11).
+The robust score on a small grid: branches, nudges, spread, ranking with ties.
 
 No published number is asserted: the tests check the machinery against its own definitions
 (``study.sweep`` for the branches, the documented nudge and summary formulas, the tie rule).

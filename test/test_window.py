@@ -132,7 +132,7 @@ def test_stream_exponent_is_negative_on_the_period_1_branch_next_to_period_doubl
     At omega 2.728, on the period-1 branch 5e-4 above period doubling (2.72755), read negative.
 
     Windows that restart the tangent vectors from the same seed read lambda_1 = +0.0039 there
-    (the issue's false positive); carried along the stream, every window reads negative and
+    (a false positive); carried along the stream, every window reads negative and
     agrees with the Floquet exponent of the orbit (DOP853 monodromy) within 3 standard errors.
     Measured: -0.0019 .. -0.0029 with standard errors 0.0001 .. 0.0017, Floquet -0.00220.
     """

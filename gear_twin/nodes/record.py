@@ -61,9 +61,12 @@ rest keeps up; a shed stream stays shed until the recorder restarts (the status 
 list it). What is lost anyway is counted.
 """
 
+from __future__ import annotations
+
 import math
 import sys
 import time
+from typing import TYPE_CHECKING, Any, Iterable, Mapping, Optional, Sequence
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterUninitializedException
@@ -81,6 +84,11 @@ from ..io.bag.losses import CONTINUITY_STREAMS, Continuity, COUNTS_KEY, counts_t
 from ..io.bag.rostypes import missing_definitions, require_definitions
 from ..io.bag.writer import LogWriteError
 from . import common, runtime
+
+if TYPE_CHECKING:
+    import argparse
+
+    from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 DEFAULT_MARKER = '/' + streams.TOPIC_PREFIX
 DEFAULT_TOPICS = (streams.DIAGNOSTICS_TOPIC,)
@@ -101,7 +109,7 @@ history arrives late by design."""
 LOSS_LOG_INTERVAL_S = 5.0
 
 
-def default_selection(topic):
+def default_selection(topic: str) -> bool:
     """
     Return whether ``topic`` is recorded by default: the gear topics of every namespace.
 
@@ -112,7 +120,7 @@ def default_selection(topic):
     return DEFAULT_MARKER in topic or topic in DEFAULT_TOPICS
 
 
-def request_qos(endpoints, depth):
+def request_qos(endpoints: Iterable[TopicEndpointInfo], depth: int) -> QoSProfile:
     """Return the subscription QoS that matches every publisher (rosbag2's adaptation rule)."""
     profiles = [e.qos_profile for e in endpoints]
     reliable = bool(profiles) and all(
@@ -127,8 +135,9 @@ def request_qos(endpoints, depth):
 
 
 class GearRecorder(Node):
+    """Record the selected topics to MCAP as they arrive (module docstring)."""
 
-    def __init__(self, overrides=()):
+    def __init__(self, overrides: Iterable[Any] = ()):
         super().__init__(NODE_NAME, parameter_overrides=list(overrides))
         self._status_name = streams.status_name(self.get_fully_qualified_name(),
                                                 RECORDER_TASK)
@@ -207,7 +216,8 @@ class GearRecorder(Node):
         self.create_timer(1.0, self._on_interval)
 
     @property
-    def writer(self):
+    def writer(self) -> McapLogWriter:
+        """Return the log writer (its files, counts and error)."""
         return self._writer
 
     def _wanted(self, topic):
@@ -353,7 +363,7 @@ class GearRecorder(Node):
                 f'{self._overload_lag_ns * 1e-9:g} s late): no longer recording '
                 f'{", ".join(sorted(shed))} (derived from gear/state and gear/params)')
 
-    def counts(self):
+    def counts(self) -> dict[str, TopicCounts]:
         """
         Return {topic: TopicCounts}: lost = never received + received but not written.
 
@@ -410,7 +420,7 @@ class GearRecorder(Node):
                                     self._hardware_id)]
         self._diag_pub.publish(arr)
 
-    def destroy_node(self):
+    def destroy_node(self) -> None:
         """Close the log (summary, indexes, metadata.yaml) before the node goes; print totals."""
         counts = self.counts()
         self._writer.custom_data[COUNTS_KEY] = counts_text(counts, self._writer.error)
@@ -434,7 +444,7 @@ class GearRecorder(Node):
         super().destroy_node()
 
 
-def check_settings(settings):
+def check_settings(settings: Mapping[str, Any]) -> None:
     """
     Check the recorder's numeric parameters (name -> value); ValueError names the first bad one.
 
@@ -456,7 +466,7 @@ def check_settings(settings):
             raise ValueError(f'{name} must be >= 0, got {settings[name]!r}')
 
 
-def parser(prog='gear_recorder'):
+def parser(prog: str = 'gear_recorder') -> argparse.ArgumentParser:
     """Return the recorder's own options (they win over the same ``-p`` parameters)."""
     p = runtime.node_parser(prog, __doc__)
     p.add_argument('--output', help="'*.mcap' bare file, else a rosbag2 directory")
@@ -469,7 +479,7 @@ def parser(prog='gear_recorder'):
     return p
 
 
-def overrides(options):
+def overrides(options: argparse.Namespace) -> list[Parameter]:
     """Return the parameter overrides given by the parsed options."""
     out = []
     for name in ('output', 'topics', 'split_size_mb', 'split_duration_s', 'flush_interval_s',
@@ -480,7 +490,7 @@ def overrides(options):
     return out
 
 
-def main(args=None):
+def main(args: Optional[Sequence[str]] = None) -> int:
     """Run the recorder; ``args`` is a full argv (program name first), default sys.argv."""
     argv = sys.argv if args is None else args
     prog = argv[0].rsplit('/', 1)[-1] if argv and argv[0] else 'gear_recorder'

@@ -9,6 +9,8 @@ writes this text (the cache is C++ inside rosbag2). rclpy is imported lazily: on
 on rclpy profiles and ``message_class`` need it.
 """
 
+from __future__ import annotations
+
 import functools
 import importlib
 import json
@@ -17,6 +19,7 @@ import re
 import site
 import sys
 import sysconfig
+from typing import Any, Iterable, Optional
 
 import yaml
 
@@ -28,7 +31,7 @@ _FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
 _TYPE_NAME = re.compile(r'^([a-zA-Z][a-zA-Z0-9_]*)/(?:(msg|srv|action)/)?([a-zA-Z][a-zA-Z0-9_]*)$')
 
 
-def split_type(type_name: str) -> tuple:
+def split_type(type_name: str) -> tuple[str, str, str]:
     """Return (package, 'msg', Type) of ``pkg/msg/Type`` or ``pkg/Type``; ValueError otherwise."""
     m = _TYPE_NAME.match(type_name)
     if m is None:
@@ -36,7 +39,7 @@ def split_type(type_name: str) -> tuple:
     return m.group(1), m.group(2) or 'msg', m.group(3)
 
 
-def prefixes() -> list:
+def prefixes() -> list[str]:
     """
     Return the install prefixes searched for ``share/<package>``, in order.
 
@@ -52,7 +55,7 @@ def prefixes() -> list:
     return out
 
 
-def share_file(package, sub, name, ext):
+def share_file(package: str, sub: str, name: str, ext: str) -> Optional[str]:
     """Return the path of ``share/<package>/<sub>/<name><ext>`` under ``prefixes()``, or None."""
     for prefix in prefixes():
         path = os.path.join(prefix, 'share', package, sub, name + ext)
@@ -61,12 +64,12 @@ def share_file(package, sub, name, ext):
     return None
 
 
-def missing_definitions(type_names) -> list:
+def missing_definitions(type_names: Iterable[str]) -> list[str]:
     """Return the names in ``type_names`` without an installed ``.msg`` definition or type hash."""
     return [t for t in type_names if not message_definition(t) or not type_hash(t)]
 
 
-def require_definitions(type_names) -> None:
+def require_definitions(type_names: Iterable[str]) -> None:
     """
     Raise ValueError (one line) naming every type of ``type_names`` whose definition is missing.
 
@@ -157,7 +160,7 @@ def _policy(value, policy):
     return value.short_key
 
 
-def qos_dict(profile) -> dict:
+def qos_dict(profile: Any) -> dict[str, Any]:
     """
     Return one QoS profile as rosbag2 (metadata version 9) writes it.
 
@@ -179,7 +182,7 @@ def qos_dict(profile) -> dict:
     }
 
 
-def qos_yaml(profiles) -> str:
+def qos_yaml(profiles: Iterable[Any]) -> str:
     """Return the ``offered_qos_profiles`` channel metadata string for a list of profiles."""
     dicts = [qos_dict(p) for p in profiles]
     return yaml.safe_dump(dicts, sort_keys=False, default_flow_style=False) if dicts else ''

@@ -2,7 +2,7 @@
 SIMD across lanes, measured before deciding (issue 8): would a lane-vectorised kernel pay.
 
 Run: ./run python bench/bench_simd.py [--lanes 901] [--periods 200]
-The production kernel (``core.kernels``) keeps one lane's state in registers and steps lanes one
+The production kernel (``core.integrate``) keeps one lane's state in registers and steps lanes one
 after another; numba's vectoriser cannot pack lanes there. A structure-of-arrays loop with the
 lanes innermost (``_soa_advance`` below) lets LLVM use the vector units for 4-8 lanes at once,
 with the same IEEE operations per lane (no reduction crosses lanes, no fast-math, so no lane's
@@ -31,7 +31,7 @@ BLOCK = 64
 
 @nb.njit(inline='always')
 def _rhs_soa(P, y, out, g, c, s, lo, hi):
-    """``kernels._rhs`` with slopes 1 and offsets 0 (smooth model) over lanes lo..hi, in place."""
+    """``integrate.rhs._rhs``, slopes 1, offsets 0 (smooth model), over lanes lo..hi in place."""
     for i in range(lo, hi):
         z1, z2, z3, z4, z5, z6 = y[0, i], y[1, i], y[2, i], y[3, i], y[4, i], y[5, i]
         fb1 = 1.0 * z1 - 0.0

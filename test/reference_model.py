@@ -1,7 +1,7 @@
 """
 An independent plain-Python right-hand side of the seed equations, for scipy's solve_ivp.
 
-Written from seed-model.md directly (no code shared with gear_twin.core.kernels), with the
+Written from seed-model.md directly (no code shared with gear_twin.core.integrate), with the
 forcing evaluated from t by trig rather than from the kernel's phase table.
 """
 

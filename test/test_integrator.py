@@ -1,12 +1,17 @@
 """The RK4 stepper with located kinks: DOP853 with event location, step halving, determinism."""
 
+import importlib
+import pkgutil
+
 import numba
 import numpy as np
 import pytest
 import reference_model
 from scipy.optimize import brentq
 
-from gear_twin.core import stepper as stepper_module
+from gear_twin.core import integrate, stepper as stepper_module
+from gear_twin.core.integrate.jit import SOURCE_DIGEST
+from gear_twin.core.integrate.layout import MAP_MESH, TANGENT_BLOCK
 from gear_twin.core.presets import preset
 from gear_twin.core.stepper import GearStepper, static_equilibrium
 
@@ -175,22 +180,21 @@ def test_a_lane_is_bit_identical_at_any_width_thread_count_and_chunking():
 
 def test_tangent_block_maps_are_the_products_of_their_step_maps():
     """Each block map's tangent part is M_(k0+B-1) ... M_k0 of its branch (numpy's product)."""
-    from gear_twin.core import kernels
     s = GearStepper(preset().with_changes(omega=2.52), 64)
     s.enable_tangent()
     s.advance(1)                                # a tangent advance fills the block maps in
-    B, n = kernels.TANGENT_BLOCK, 64
+    B, n = TANGENT_BLOCK, 64
     maps = s.maps[0]
     assert maps.shape[1] == n + n // B
     for branch in range(3):
         for j in range(n // B):
             steps = [maps[branch, k, :36].reshape(6, 6) for k in range(j * B, (j + 1) * B)]
-            mesh = [maps[branch, k, kernels.MAP_MESH:].reshape(2, 2)
+            mesh = [maps[branch, k, MAP_MESH:].reshape(2, 2)
                     for k in range(j * B, (j + 1) * B)]
             block = maps[branch, n + j]
             np.testing.assert_allclose(block[:36].reshape(6, 6),
                                        np.linalg.multi_dot(steps[::-1]), rtol=1e-13, atol=1e-15)
-            np.testing.assert_allclose(block[kernels.MAP_MESH:].reshape(2, 2),
+            np.testing.assert_allclose(block[MAP_MESH:].reshape(2, 2),
                                        np.linalg.multi_dot(mesh[::-1]), rtol=1e-13, atol=1e-15)
 
 
@@ -215,3 +219,21 @@ def test_restarted_tangent_vectors_forget_an_open_block():
         s.advance(13)                           # open a block again, then jump
         s.reseed(s.state, 64 * 10)
     assert np.array_equal(restarted.advance(64 * 3).log_growth, fresh.advance(64 * 3).log_growth)
+
+
+def test_every_cached_kernel_is_keyed_on_all_the_integrate_sources():
+    """
+    Each cached kernel carries SOURCE_DIGEST: numba checks a function against its own file only.
+
+    Otherwise an entry point (``batch.advance``) would keep its old compiled code after a change
+    in the functions it inlines from the package's other files (``integrate.jit``).
+    """
+    cached = []
+    for info in pkgutil.iter_modules(integrate.__path__):
+        module = importlib.import_module(f'{integrate.__name__}.{info.name}')
+        for name, obj in vars(module).items():
+            if isinstance(obj, numba.core.registry.CPUDispatcher) and obj.__module__ == \
+                    module.__name__ and obj._cache.__class__.__name__ != 'NullCache':
+                cached.append(name)
+                assert obj._cache._cache_file._source_stamp[1] == SOURCE_DIGEST, name
+    assert {'advance', 'advance_serial', 'step_maps', 'block_maps', '_kink_step'} <= set(cached)

@@ -7,7 +7,8 @@ import pytest
 from scipy.linalg import expm
 
 from gear_twin.core import geometry
-from gear_twin.core.kernels import dead_zone, dead_zone_slope, MAX_MAP_STEPS
+from gear_twin.core.integrate.layout import MAX_MAP_STEPS
+from gear_twin.core.integrate.rhs import branch, dead_zone
 from gear_twin.core.params import GearParams
 from gear_twin.core.presets import preset
 from gear_twin.core.stepper import GearStepper, static_equilibrium
@@ -17,7 +18,15 @@ from gear_twin.core.stepper import GearStepper, static_equilibrium
                                             (-3.0, 1.0, -2.0), (0.3, 0.0, 0.3)])
 def test_dead_zone(x, b, expected):
     assert dead_zone(x, b) == expected
-    assert dead_zone_slope(x, b) == (1.0 if abs(x) >= b else 0.0)  # kink point: slope 1
+
+
+@pytest.mark.parametrize('x, b', [(2.0, 1.0), (0.5, 1.0), (-0.5, 1.0), (-3.0, 1.0), (0.3, 0.0),
+                                  (-0.3, 0.0)])
+def test_a_branch_slope_is_the_dead_zone_derivative(x, b):
+    """A step integrates slope |branch| (``rhs._slopes``): df/dx of the dead zone off its kinks."""
+    dx = 1e-6
+    assert abs(branch(x, b)) == pytest.approx((dead_zone(x + dx, b) - dead_zone(x - dx, b))
+                                              / (2 * dx))
 
 
 @pytest.mark.parametrize('change', [{'omega': 0.0}, {'omega': -1.0}, {'backlash': -0.1},
@@ -154,7 +163,7 @@ def test_tangent_integration_leaves_the_trajectory_bit_identical():
 
 
 def test_steps_per_period_above_the_step_map_limit_use_the_stage_path_at_any_width():
-    """Above kernels.MAX_MAP_STEPS no maps are built; a lane still matches itself in a batch."""
+    """Above MAX_MAP_STEPS no maps are built; a lane still matches itself in a batch."""
     n = 2 * MAX_MAP_STEPS
     alone = GearStepper(preset().with_changes(omega=3.0), n)
     batch = GearStepper([preset().with_changes(omega=w) for w in (3.0, 2.5, 2.7, 2.9)], n)

@@ -17,7 +17,10 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import kernels
+from .integrate.batch import advance as advance_parallel, advance_serial
+from .integrate.forcing import forcing_table, harmonics_table
+from .integrate.layout import MAX_MAP_STEPS, N_BLOCK_STATE, N_MAP, N_TANGENT
+from .integrate.maps import block_maps, block_maps_serial, step_maps, step_maps_serial
 from .params import GearParams, N_PARAMS
 
 DEFAULT_STEPS_PER_PERIOD = 64
@@ -26,14 +29,15 @@ on the seed's settled period-1 orbits and put the period-doubling point near ome
 2e-6 of DOP853's; the period test's tolerance is 1e-3 of the range (``test_integrator``). Each
 halving costs 2x for a 16x smaller error (128: 3e-7, 256: 2e-8)."""
 SERIAL_BELOW = 4
-"""Batches with fewer lanes run on the calling thread (``kernels.advance_serial``); the results
-are bit-identical to the parallel kernel's (``kernels`` module docstring): this sets speed only."""
+"""Batches with fewer lanes run on the calling thread (``integrate.batch.advance_serial``); the
+results are bit-identical to the parallel kernel's (``integrate`` package docstring): this sets
+speed only."""
 PARALLEL_CHUNK = 4
 """Lanes per work item of the parallel kernel, handed to the threads as they become free. Lanes
 cost different times within one call (a located kink costs several steps; the seed's orbits
-have 0.2-2 per period), and neighbouring lanes of a sweep are alike, so numba's default (each
-thread one contiguous block) left one thread idle for part of a sweep (2-thread speed-up 1.37x
-before, 1.6x after). Scheduling changes no result (lanes are independent)."""
+have 0.2-2 per period), and neighbouring lanes of a sweep are alike, so with numba's default
+(each thread one contiguous block) one thread would idle for part of a sweep. Scheduling changes
+no result (lanes are independent)."""
 DIVERGENCE_LIMIT = 1e6
 """|z_i| above this (or a non-finite value) counts as numerical divergence."""
 
@@ -81,7 +85,7 @@ class GearStepper:
         self._tab_harmonics = None
         self._refresh()
         self.Q = np.zeros((0, 6, self.n_lanes))
-        self.tangent_block = np.zeros((kernels.N_BLOCK_STATE, self.n_lanes))
+        self.tangent_block = np.zeros((N_BLOCK_STATE, self.n_lanes))
         self.peak_memory = np.full((2, self.n_lanes), np.nan)
         self.reset(state)
 
@@ -105,28 +109,27 @@ class GearStepper:
             tables = {}
             for p in self.lane_params:
                 if p.stiffness_harmonics not in tables:
-                    tables[p.stiffness_harmonics] = kernels.forcing_table(
-                        p, self.steps_per_period)
+                    tables[p.stiffness_harmonics] = forcing_table(p, self.steps_per_period)
             self.tabs = np.ascontiguousarray(np.stack([tables[h] for h in harmonics]))
             self._tab_harmonics = harmonics
-            self.harms = np.ascontiguousarray(kernels.harmonics_table(self.lane_params,
-                                                                      self.steps_per_period))
+            self.harms = np.ascontiguousarray(harmonics_table(self.lane_params,
+                                                              self.steps_per_period))
         self._refresh_maps()
 
     def _refresh_maps(self):
-        """Compute the lanes' step maps (``kernels.step_maps``) for their parameters."""
+        """Compute the lanes' step maps (``integrate.maps.step_maps``) for their parameters."""
         self.map_index = np.arange(self.n_lanes, dtype=np.int64)
         self._close_blocks()                    # an open tangent block used the old maps
         self._block_maps_ready = False          # filled in by the first tangent ``advance``
-        if self.steps_per_period > kernels.MAX_MAP_STEPS:       # the stage evaluation only
-            self.maps = np.empty((self.n_lanes, 0, 0, kernels.N_MAP))
+        if self.steps_per_period > MAX_MAP_STEPS:       # the stage evaluation only
+            self.maps = np.empty((self.n_lanes, 0, 0, N_MAP))
             return
-        maps = kernels.step_maps if self.n_lanes >= SERIAL_BELOW else kernels.step_maps_serial
+        maps = step_maps if self.n_lanes >= SERIAL_BELOW else step_maps_serial
         self.maps = maps(self.P, self.h, self.tabs)
 
     def _close_blocks(self, lanes=slice(None)):
         """
-        Forget the tangent blocks left open (``kernels.advance``'s ``block``) of ``lanes``.
+        Forget the tangent blocks left open (``integrate.batch.advance``'s ``block``) of ``lanes``.
 
         Q is always up to date, so nothing is lost: the next call starts new blocks. Needed
         whenever Q, the step maps or the step index change other than by ``advance``.
@@ -199,7 +202,7 @@ class GearStepper:
 
     def enable_tangent(self, seed: int = 12345) -> None:
         """
-        Start tangent (variational) integration: kernels.N_TANGENT vectors per lane.
+        Start tangent (variational) integration: N_TANGENT vectors per lane.
 
         Two random orthonormal vectors of the full 6-D system (lambda_1, lambda_2) and one of the
         mesh block (z5, z6) alone (lambda_mesh).
@@ -211,7 +214,7 @@ class GearStepper:
     def _initial_tangent(seed):
         """Return the (N_TANGENT, 6) initial tangent vectors: the same for every lane."""
         q, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((6, 2)))
-        Q = np.zeros((kernels.N_TANGENT, 6))
+        Q = np.zeros((N_TANGENT, 6))
         Q[:2] = q.T
         Q[2, 4:6] = np.sqrt(0.5)
         return Q
@@ -349,15 +352,15 @@ class GearStepper:
             reseed = np.ascontiguousarray(reseed)
         serial = self.n_lanes < SERIAL_BELOW
         if m and not self._block_maps_ready:
-            fill = kernels.block_maps_serial if serial else kernels.block_maps
+            fill = block_maps_serial if serial else block_maps
             fill(self.maps, self.steps_per_period)
             self._block_maps_ready = True
-        kernel = kernels.advance_serial if serial else kernels.advance
+        kernel = advance_serial if serial else advance_parallel
         with numba.parallel_chunksize(PARALLEL_CHUNK):
-            kernel(self.Z, self.Q, self.tangent_block, self.P, self.h, self.tabs, self.harms,
-                   self.maps, self.map_index, k0, n_steps, renorm_every, log_growth,
-                   max(int(record_every), 1), rec, peak_values, peak_count, self.peak_memory,
-                   rng, reseed)
+            kernel((self.Z, self.Q, self.tangent_block, self.peak_memory),           # state
+                   (self.P, self.h, self.tabs, self.harms, self.maps, self.map_index),  # model
+                   (k0, n_steps, renorm_every, max(int(record_every), 1), reseed),   # schedule
+                   (log_growth, rec, peak_values, peak_count, rng))                   # outputs
         self.step_index += n_steps
         self.t += n_steps * self.h
         return AdvanceResult(rec, rec_steps + 1, log_growth)

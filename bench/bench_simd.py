@@ -1,5 +1,5 @@
 """
-SIMD across lanes, measured before deciding (issue 8): would a lane-vectorised kernel pay.
+SIMD across lanes, measured before deciding: would a lane-vectorised kernel pay.
 
 Run: ./run python bench/bench_simd.py [--lanes 901] [--periods 200]
 The production kernel (``core.integrate``) keeps one lane's state in registers and steps lanes one

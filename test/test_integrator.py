@@ -41,7 +41,7 @@ def test_located_kinks_match_dop853_on_the_attractor(omega, clearances):
     """
     Follow DOP853 (rtol 1e-12, every kink located by scipy's event finder) for 10 periods.
 
-    The issue's bars on the settled period-1 orbits with b = 1: 1e-5 of the z5 range at 64 steps
+    The bars on the settled period-1 orbits with b = 1: 1e-5 of the z5 range at 64 steps
     per period, 2e-8 at 256 (measured 3.7e-6 .. 4.8e-6 and 1.3e-8 .. 2.0e-8).
     """
     p = preset().with_changes(omega=omega, bearing_clearances=clearances)
@@ -106,7 +106,7 @@ def test_period_doubling_point_matches_dop853():
     The period-1 orbit's Floquet multiplier -1 near omega 2.7276, at 64 steps and with DOP853.
 
     Measured: DOP853 2.7275462; 64 steps 2.7275441, 256 steps 2.7275464 (without event location
-    256 steps put it about 1e-3 away). The bar is the issue's 1e-4.
+    256 steps put it about 1e-3 away). The bar is 1e-4.
     """
     T = 2 * np.pi
 

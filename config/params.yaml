@@ -7,7 +7,8 @@
     backlash: 1.0              # half backlash / b_c
     time_scale: 0.004          # simulated s per wall s: forcing at ~17 Hz on the wall clock
     publish_rate: 50.0         # Hz: one chunk (and one message per topic) per 20 ms
-    steps_per_period: 64       # RK4 steps per forcing period (read-only; kinks located)
+    steps_per_period: 64       # RK4 steps per forcing period (read-only; kinks located); the
+                               # step 2 pi / (omega steps) must be RK4-stable: omega >= 0.0998 (seed)
     samples_per_period: 32     # published samples per forcing period (use 4 at time_scale 1.0)
     ramp_parameter: ""         # "omega" or "backlash" starts a live ramp
     ramp_start: 3.0

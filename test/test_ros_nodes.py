@@ -478,10 +478,10 @@ def test_a_repeated_signal_exits_cleanly(tmp_path, node, first, second, delay):
 
 
 def test_divergence_is_reported_and_reset_and_the_node_lives_on(twin, tmp_path):
-    """k11 = 900 at 16 steps per period makes RK4 unstable (h omega_b ~ 3.9 > 2.8)."""
+    """Mesh damping couplings zeta13 = 1, zeta23 = -1 make the motion grow (Re lambda ~ +1.35)."""
     client, _ = twin
     t0 = time.monotonic()
-    with running('sim', ['-p', 'steps_per_period:=16', '-p', 'k11:=900.0', '-p', 'k22:=900.0',
+    with running('sim', ['-p', 'steps_per_period:=16', '-p', 'zeta13:=1.0', '-p', 'zeta23:=-1.0',
                          '-p', 'time_scale:=0.05', '-p', 'warmup_periods:=0',
                          '-p', 'samples_per_period:=16'],
                  str(tmp_path)) as proc:
@@ -500,7 +500,7 @@ def test_divergence_is_reported_and_reset_and_the_node_lives_on(twin, tmp_path):
 
 
 def test_a_divergence_loop_does_not_keep_the_old_ok(twin, tmp_path):
-    """A periodic twin in /div, then k11 = 900 live: the sim diverges at every chunk."""
+    """A periodic twin in /div, then growing mesh couplings live: it diverges at every chunk."""
     client, _ = twin
     probe = TwinProbe(DOMAIN_ID, 'gear_twin_div_probe', namespace='/div')
     name = 'div/gear_monitor: regime'
@@ -513,7 +513,8 @@ def test_a_divergence_loop_does_not_keep_the_old_ok(twin, tmp_path):
                               if s.level == DiagnosticStatus.OK] or sim.poll() is not None
                      or mon.poll() is not None, STARTUP_S, 'OK in /div')
             assert sim.poll() is None and mon.poll() is None, log_of(sim) + log_of(mon)
-            assert probe.set_parameter('k11', 900.0).successful
+            assert all(r.successful for r in probe.set_parameters(
+                '/div/gear_sim', {'zeta13': 1.0, 'zeta23': -1.0}))
             t1 = time.monotonic()
             wait_for(lambda: [s for _, s in probe.statuses('div/gear_sim: simulation', t1)
                               if 'diverged' in s.message], 10, 'the divergence')

@@ -7,6 +7,9 @@ omega_n from the seed geometry (``geometry.seed_scales`` for the current k33). A
 at ~17 Hz of wall time. Every ``1 / publish_rate`` s the node advances by the steps owed to the
 clock (one chunk), then publishes every record of the chunk, ``samples_per_period`` per forcing
 period, one of them on the Poincare section (phase 0). Parameter changes apply at the next chunk.
+Start-up values and live changes pass the same checks (``GearSim._settings``), the RK4 step among
+them: omega below ``min_omega`` (``rk4_stable_step``: the step 2 pi / (omega steps_per_period)
+must keep the stiffest mode in RK4's stability region) is refused with the lowest value.
 
 Topics (batches: ``common.batch_message`` layout, channel names in ``layout.dim[1].label``):
 
@@ -69,6 +72,80 @@ JOINT_NAMES = ('y_g1', 'y_g2', 'p')
 """/gear/joint_states: the three displacements (m) and their velocities (m/s)."""
 
 
+RK4_STABILITY_TOLERANCE = 1e-12
+"""|R(h lam)| counts as <= 1 up to this round-off."""
+
+
+def _rk4_amplification(z):
+    """RK4's factor per step for y' = lam y at z = h lam: 1 + z + z^2/2 + z^3/6 + z^4/24."""
+    return 1 + z * (1 + z / 2 * (1 + z / 3 * (1 + z / 4)))
+
+
+def _rk4_step_limit(lam: complex) -> float:
+    """
+    Return the largest h > 0 with |R(h lam)| <= 1 (``_rk4_amplification``) for Re lam <= 0.
+
+    Along the ray of ``lam`` the stability region ends at s = h |lam| between 2.785 (negative
+    real axis) and 2 sqrt(2) (imaginary axis): a scan of s in [0, 4] finds the first step out
+    of it, bisection the boundary.
+    """
+    u = lam / abs(lam)
+    s = np.linspace(0.0, 4.0, 4001)
+    out = np.nonzero(np.abs(_rk4_amplification(s * u)) > 1 + RK4_STABILITY_TOLERANCE)[0]
+    if not len(out):
+        return math.inf
+    low, high = s[out[0] - 1], s[out[0]]
+    for _ in range(60):
+        mid = 0.5 * (low + high)
+        if abs(_rk4_amplification(mid * u)) > 1 + RK4_STABILITY_TOLERANCE:
+            high = mid
+        else:
+            low = mid
+    return low / abs(lam)
+
+
+def rk4_stable_step(model) -> float:
+    """
+    Return the largest RK4 step h (nondimensional time) that keeps ``model`` stable.
+
+    The stiffest configuration is the linearisation in contact (mesh and both bearings
+    engaged; a dead zone only removes stiffness) at the mesh stiffness's maximum g = 1 +
+    sum |a_r|: z' = A z with the 6 x 6 matrix of the model equations (``core.params``). A
+    fixed-step RK4 stays bounded on it when h lam lies in RK4's stability region for every
+    eigenvalue lam of A (frozen coefficients: g varies slowly against the fastest mode). A mode
+    that grows physically (Re lam > 0) is taken at its mirror image -Re lam + i Im lam: the
+    step must resolve it either way. Checked against the stepper: the seed model runs at 1.02
+    times the bound and diverges at 0.98 (test_sim_limits).
+    """
+    g = 1.0 + sum(abs(a) for a, _ in model.stiffness_harmonics)
+    m = model
+    a = np.zeros((6, 6))
+    a[Z1, Z2] = a[Z3, Z4] = a[Z5, Z6] = 1.0
+    a[Z2, [Z1, Z2, Z5, Z6]] = -m.k11, -2 * m.zeta11, -m.k13 * g, -2 * m.zeta13
+    a[Z4, [Z3, Z4, Z5, Z6]] = -m.k22, -2 * m.zeta22, m.k23 * g, 2 * m.zeta23
+    a[Z6, [Z2, Z4, Z5, Z6]] = -2 * m.zeta13, 2 * m.zeta23, -m.k33 * g, -2 * m.zeta33
+    limits = [_rk4_step_limit(complex(-abs(lam.real), lam.imag))
+              for lam in np.linalg.eigvals(a) if abs(lam) > 0]
+    return min(limits, default=math.inf)
+
+
+def min_omega(model, steps_per_period: int) -> float:
+    """Return the lowest omega whose RK4 step 2 pi / (omega steps_per_period) is stable."""
+    return 2 * math.pi / (steps_per_period * rk4_stable_step(model))
+
+
+def check_step(model, steps_per_period: int) -> None:
+    """Raise ValueError (one line) when ``model``'s omega is too low for the RK4 step."""
+    low = min_omega(model, steps_per_period)
+    if model.omega < low:
+        h = 2 * math.pi / (model.omega * steps_per_period)
+        raise ValueError(
+            f'omega {model.omega:g} is too low for steps_per_period {steps_per_period}: the '
+            f'RK4 step 2 pi / (omega steps_per_period) = {h:.3g} exceeds the stable step '
+            f'{rk4_stable_step(model):.3g} of the stiffest mode; omega must be at least '
+            f'{math.ceil(low * 1e4) / 1e4:g} here (or start with more steps_per_period)')
+
+
 class GearSim(Node):
 
     def __init__(self, overrides: Iterable[Any] = ()):
@@ -107,7 +184,7 @@ class GearSim(Node):
         self._params_pub = self.create_publisher(String, streams.PARAMS_TOPIC,
                                                  common.LATCHED_QOS)
         self._joint_pub = self.create_publisher(JointState, streams.JOINT_STATE_TOPIC, 10)
-        self._last_joint_pub = -math.inf
+        self._joint_due = -math.inf                   # monotonic s the next JointState is due
         self._diag_pub = self.create_publisher(DiagnosticArray, streams.DIAGNOSTICS_TOPIC,
                                                common.DIAGNOSTICS_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
@@ -141,6 +218,13 @@ class GearSim(Node):
         base = preset(self.get_parameter('preset').value)
         for name, (text, rng) in FIELD_INFO.items():
             self.declare_parameter(name, common.ros_value(base, name), d(text, rng))
+        try:
+            self.get_parameter('stiffness_harmonics')
+        except ParameterUninitializedException:
+            # An empty list at start-up (-p stiffness_harmonics:=[], or a dumped params file)
+            # arrives untyped: it is the empty double array a live change gives.
+            self.set_parameters([Parameter('stiffness_harmonics', Parameter.Type.DOUBLE_ARRAY,
+                                           [])])
         self.declare_parameter('time_scale', DEFAULT_TIME_SCALE, d(
             'simulated physical seconds per wall-clock second (1.0 = real time, mesh ~4.4 kHz; '
             f'default {DEFAULT_TIME_SCALE}: forcing at ~17 Hz on the wall clock)', (1e-6, 10.0)))
@@ -227,6 +311,7 @@ class GearSim(Node):
                                       for name in FIELD_INFO})
         check_state(static_equilibrium(model), DIVERGENCE_LIMIT,
                     'the static equilibrium of these parameters')
+        check_step(model, steps_per_period)
         spp = get('samples_per_period')
         if steps_per_period % spp:
             raise ValueError(f'samples_per_period must divide steps_per_period '
@@ -244,7 +329,8 @@ class GearSim(Node):
                     raise ValueError(f'ramp_{key} must lie in the range of '
                                      f'{ramp["parameter"]}, [{low:g}, {high:g}], got '
                                      f'{ramp[key]:g}')
-                model.with_changes(**{ramp['parameter']: ramp[key]})
+                check_step(model.with_changes(**{ramp['parameter']: ramp[key]}),
+                           steps_per_period)
         return {'model': model, 'spp': spp, 'state': state, 'ramp': ramp}
 
     def _on_set_parameters(self, parameters):
@@ -394,13 +480,19 @@ class GearSim(Node):
         self._publish_joint_state(z[-1], time_s[-1])
 
     def _publish_joint_state(self, z, time_s):
-        """Publish the latest sample as sensor_msgs/JointState, at most joint_state_rate Hz."""
+        """
+        Publish the latest sample as sensor_msgs/JointState at joint_state_rate Hz on average.
+
+        Chunks end every 1 / publish_rate s, so "a period since the last one" stretched every
+        interval to the next chunk (~9 Hz for 10): the next one is due a period after this one
+        was due, unless the chunks fell a whole period behind. At most one per chunk.
+        """
         now = time.monotonic()
-        if (self._joint_pub.get_subscription_count() == 0
-                or now - self._last_joint_pub
-                < 1.0 / self.get_parameter('joint_state_rate').value):
+        if self._joint_pub.get_subscription_count() == 0 or now < self._joint_due:
             return
-        self._last_joint_pub = now
+        period = 1.0 / self.get_parameter('joint_state_rate').value
+        self._joint_due = self._joint_due + period if now - self._joint_due < period \
+            else now + period
         b_c, w_n = self._scales.b_c_m, self._scales.omega_n_rad_s
         msg = JointState(name=list(JOINT_NAMES),
                          position=[float(z[i]) * b_c for i in (Z1, Z3, Z5)],

@@ -4,9 +4,12 @@ Sim + monitor with config/params.yaml: ``ros2 launch gear_twin twin.launch.py``.
 ``params_file:=...`` picks another parameter file; ``time_scale:=1.0`` (or ``1``: the value is
 passed as a double) runs in physical time; ``omega:=2.7`` / ``backlash:=0.5`` set the sim's
 forcing frequency (/ omega_n) and half backlash (/ b_c) over the parameter file's (empty, the
-default: the file's value); ``namespace:=left`` moves the twin (topics, nodes and status names).
+default: the file's value); ``namespace:=left`` moves the twin (topics, nodes and status names);
+``hardware_id:=gearbox_7`` names the plant in both nodes' /diagnostics statuses (empty, the
+default: the namespace's name, ``left``; in the root namespace the parameter file's).
 A value out of range (``core.params.FIELD_INFO``) stops the launch before any node starts. The
-composition is ``gear_twin.nodes.fleet.twin``. The launch shuts down when the sim exits.
+composition is ``gear_twin.nodes.launching.twin_specs`` (``nodes.fleet.twin``), a plain function
+of the arguments. The launch shuts down when the sim exits.
 ``sigterm_timeout`` (launch's setting, 60 s here: ``nodes.fleet.LAUNCH_SIGTERM_TIMEOUT_S``) lets
 a first start finish compiling.
 """
@@ -18,19 +21,15 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 
-from gear_twin.nodes.fleet import LAUNCH_SIGTERM_TIMEOUT_S, twin
-from gear_twin.nodes.launching import node_actions
-
-OVERRIDES = ('omega', 'backlash')
-"""gear_sim parameters that a non-empty launch argument of the same name sets."""
+from gear_twin.nodes.fleet import LAUNCH_SIGTERM_TIMEOUT_S
+from gear_twin.nodes.launching import node_actions, TWIN_ARGUMENTS, twin_specs
 
 
 def _twin(context):
-    value = lambda name: LaunchConfiguration(name).perform(context).strip()   # noqa: E731
-    sim = {'time_scale': value('time_scale')}
-    sim.update({name: value(name) for name in OVERRIDES if value(name)})
+    value = lambda name: LaunchConfiguration(name).perform(context)   # noqa: E731
+    specs = twin_specs({name: value(name) for name in TWIN_ARGUMENTS})
     # the parameter file first: the explicit launch arguments win
-    return node_actions(twin(value('namespace'), sim), [value('params_file')])
+    return node_actions(specs, [value('params_file').strip()])
 
 
 def generate_launch_description():
@@ -49,6 +48,10 @@ def generate_launch_description():
                                           'parameter file\'s)'),
         DeclareLaunchArgument('namespace', default_value='',
                               description='namespace of the twin (empty: the root)'),
+        DeclareLaunchArgument('hardware_id', default_value='',
+                              description='hardware_id of both nodes\' /diagnostics statuses '
+                                          '(empty: the namespace\'s name; in the root '
+                                          'namespace the parameter file\'s)'),
         DeclareLaunchArgument('sigterm_timeout', default_value=str(LAUNCH_SIGTERM_TIMEOUT_S),
                               description='s from SIGINT to SIGTERM (launch default 5: too short '
                                           'for a first start that compiles the kernels)'),

@@ -1,7 +1,9 @@
 """
-``gear/joint_states`` keeps its nominal rate: a sim at publish_rate 50 and joint_state_rate 10
-sends one JointState per 0.1 s on average (header stamps), not one per "at least 0.1 s since
-the last", which the 20 ms chunk grid stretched to about 0.12 s.
+``gear/joint_states`` keeps its nominal rate.
+
+A sim at publish_rate 50 and joint_state_rate 10 sends one JointState per 0.1 s on average
+(header stamps), not one per "at least 0.1 s since the last", which the 20 ms chunk grid
+stretched to about 0.11 s.
 """
 
 import os

@@ -34,7 +34,7 @@ STATE = ('t', 'z1', 'z2', 'z3', 'z4', 'z5', 'z6', 'cycle')
 
 
 def plain_env():
-    """The environment of a plain venv: its bin first on PATH, no ROS workspace variables."""
+    """Return the environment of a plain venv: its bin first on PATH, no ROS workspace."""
     env = {k: v for k, v in os.environ.items()
            if not k.startswith(('AMENT_', 'COLCON_', 'CMAKE_PREFIX_PATH'))}
     env.update(PATH=BIN + os.pathsep + os.environ.get('PATH', ''), ROS_DOMAIN_ID=str(DOMAIN_ID),

@@ -1,6 +1,8 @@
 """
-gear_sim's start-up and live checks: what ``ros2 param dump`` writes starts a sim again, and a
-forcing frequency too low for the RK4 step is refused with its reason, at start-up and live.
+gear_sim's start-up and live checks.
+
+What ``ros2 param dump`` writes starts a sim again, and a forcing frequency too low for the RK4
+step is refused with its reason, at start-up and live.
 
 The step bound is checked against the stepper itself: just above it the seed model runs, just
 below it diverges. The sims run as the README documents them (``gear-twin sim --ros-args``).

@@ -493,10 +493,10 @@ def run_replay(args):
     else:
         print(format_table(result))
         speed = result.sim_seconds and result.log_seconds / max(result.wall_seconds, 1e-9)
+        print(describe_counts(recorder_counts(args.log)))
         print(f'{result.windows} windows, {len(result.resets)} window resets; '
               f'{result.log_seconds:.1f} s of recording analysed in {result.wall_seconds:.2f} s '
               f'({speed:.0f}x real time)')
-        print(describe_counts(recorder_counts(args.log)))
     status = 0 if result.state_rows else 2          # 2: nothing in the log to analyse
     if not result.report.ok:
         print(f'gear-twin replay: {"warning" if status == 0 else "error"}: {result.report}',

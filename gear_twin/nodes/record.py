@@ -217,7 +217,7 @@ class GearRecorder(Node):
 
     @property
     def writer(self) -> McapLogWriter:
-        """Return the log writer (its files, counts and error)."""
+        """Return the McapLogWriter of the recording: its files, counts and error."""
         return self._writer
 
     def _wanted(self, topic):

@@ -26,11 +26,19 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- zstd chunk compression of the MCAP writer (imported by mcap). -->
-  <exec_depend>python3-zstandard</exec_depend>
-  <!-- Not in rosdep's base keys: numba, mcap, mcap-ros2-support, rosbags, rerun-sdk and dask come from
-       PyPI (requirements.txt). -->
+  <!-- rosdep's python.yaml: python3-numba maps to the distribution's package on every Debian
+       and Ubuntu release (noble included); the pinned numba of requirements.txt comes from PyPI
+       all the same. -->
   <exec_depend>python3-numba</exec_depend>
+  <!-- No rosdep key, so no exec_depend (an unknown key makes `rosdep install` fail):
+       zstandard (the MCAP writer's zstd chunk compression; Debian and Ubuntu package it as
+       python3-zstandard), mcap, rerun-sdk, dask and distributed. mcap-ros2-support and rosbags
+       have pip-only keys (mcap-ros2-support, python3-rosbags-pip), left out for the same pinned
+       install. All of them: `pip install -r requirements.txt` beside `rosdep install`. The key
+       rosdep lacks, as it would go into rosdistro's rosdep/python.yaml:
+         python3-zstandard:
+           debian: [python3-zstandard]
+           ubuntu: [python3-zstandard] -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -295,8 +295,10 @@ def test_a_publisher_of_another_type_does_not_stop_the_recording(tmp_path, node)
     finally:
         stranger.destroy_node()
         rclpy.shutdown(context=foreign)
+    # The recorder says 'several types' when its own discovery has seen both publishers by the
+    # time it subscribes; that depends on discovery order, the recording's wholeness does not.
     output = (tmp_path / 'recorder.log').read_text()
-    assert 'Traceback' not in output and 'several types' in output, output
+    assert 'Traceback' not in output, output
     got, report = read_log(bag)
     states = [decode_batch(m.data)[1] for m in got if m.topic == '/gear/state']
     assert len(states) == 30

@@ -35,7 +35,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from typing import Any, Iterable, Optional, Sequence
+from typing import TYPE_CHECKING, Any, Iterable, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
@@ -55,6 +55,9 @@ from ..core.presets import PRESET_NAMES, preset
 from ..core.stepper import DEFAULT_STEPS_PER_PERIOD, DIVERGENCE_LIMIT, GearStepper, \
     static_equilibrium
 from . import common, runtime
+
+if TYPE_CHECKING:
+    from ..core.params import GearParams
 
 NODE_NAME = 'gear_sim'
 STATUS_NAME = streams.status_name(NODE_NAME, streams.SIM_TASK)
@@ -104,7 +107,7 @@ def _rk4_step_limit(lam: complex) -> float:
     return low / abs(lam)
 
 
-def rk4_stable_step(model) -> float:
+def rk4_stable_step(model: GearParams) -> float:
     """
     Return the largest RK4 step h (nondimensional time) that keeps ``model`` stable.
 
@@ -129,12 +132,12 @@ def rk4_stable_step(model) -> float:
     return min(limits, default=math.inf)
 
 
-def min_omega(model, steps_per_period: int) -> float:
+def min_omega(model: GearParams, steps_per_period: int) -> float:
     """Return the lowest omega whose RK4 step 2 pi / (omega steps_per_period) is stable."""
     return 2 * math.pi / (steps_per_period * rk4_stable_step(model))
 
 
-def check_step(model, steps_per_period: int) -> None:
+def check_step(model: GearParams, steps_per_period: int) -> None:
     """Raise ValueError (one line) when ``model``'s omega is too low for the RK4 step."""
     low = min_omega(model, steps_per_period)
     if model.omega < low:

@@ -16,14 +16,15 @@ checked before the tracker sees it; the policy:
 
 ``add`` returns what happened (``Ingested``): the WindowEvents that became due and, for the
 caller's log, one line on what was dropped. The counters (``IngestCounts``) add up over the
-stream, for a report.
+stream, for a report. ``add_batches`` ingests many consecutive batches at once (a recording's):
+the same events, counters and resets as ``add`` batch by batch, in fewer tracker calls.
 """
 
 from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -31,6 +32,8 @@ from .window import CYCLE_TOL, WindowEvent, WindowTracker
 
 RECENT_BATCHES = 16
 """Accepted batches remembered to recognise a repeated one."""
+BLOCK_ROWS = 1 << 16
+"""Most rows ``add_batches`` hands to the tracker in one call (whole batches; at least one)."""
 
 
 @dataclass
@@ -124,6 +127,82 @@ class StreamIngest:
         if out.problem is None:
             out.problem, out.kind = f'window reset: {why}', 'non-finite'
         return out
+
+    def add_batches(self, batches: Sequence[np.ndarray],
+                    from_cycle: Optional[float] = None) -> Ingested:
+        """
+        Ingest consecutive batches (each (n, len(layout))) as ``add`` would one by one.
+
+        Returns one Ingested: all due events in order, the last problem line, the first and last
+        analysed times. The events, counters and resets are those of ``add`` batch by batch:
+        runs of plain batches (finite, not repeated, valid parameters in every row, continuous
+        within themselves) go to the tracker together, cut where two of them do not join (there
+        ``tracker.add`` resets as it would between them); any other batch goes through ``add``.
+        """
+        out = Ingested()
+        run = []                       # (rows after from_cycle, the rows the tracker keeps)
+        for rows in batches:
+            rows = np.asarray(rows, dtype=float).reshape(-1, len(self.layout))
+            plain = self._plain(rows, from_cycle)
+            if plain is None:
+                self._feed_run(run, out)
+                run = []
+                self.merge(out, self.add(rows, from_cycle))
+            else:
+                run.append(plain)
+        self._feed_run(run, out)
+        return out
+
+    def _plain(self, rows, from_cycle):
+        """
+        Return (fed, kept) if ``add`` would hand ``rows`` to the tracker whole, else None.
+
+        ``fed``: the rows after ``from_cycle`` (what ``add`` feeds); ``kept``: those the tracker
+        keeps (from its since_cycle). A plain batch is remembered for the repeat test (as ``add``
+        remembers every batch it does not find repeated) and counted.
+        """
+        tracker, cycle = self.tracker, self.layout['cycle']
+        if tracker.params is None or not rows.shape[0] or not np.isfinite(rows).all():
+            return None
+        fed = rows if from_cycle is None else rows[rows[:, cycle] >= from_cycle - CYCLE_TOL]
+        kept = fed[fed[:, cycle] >= tracker.since_cycle - CYCLE_TOL]
+        if not kept.shape[0] or tracker.breaks(kept).size or not tracker.rows_valid(kept):
+            return None
+        if self._repeated(rows):       # left to add, which counts it
+            return None
+        self.counts.batches += 1
+        self.counts.rows += rows.shape[0]
+        return fed, kept
+
+    def _feed_run(self, run, out):
+        """Feed a run of plain batches ((fed, kept) pairs) in blocks cut where they do not join."""
+        start, size = 0, 0
+        for i, (fed, kept) in enumerate(run):
+            joins = i == start or not self.tracker.breaks(
+                np.concatenate([run[i - 1][1][-1:], kept[:1]])).size
+            if i > start and (not joins or size + fed.shape[0] > BLOCK_ROWS):
+                self.merge(out, self._block(run[start:i]))
+                start, size = i, 0
+            size += fed.shape[0]
+        if start < len(run):
+            self.merge(out, self._block(run[start:]))
+
+    def _block(self, run):
+        """Feed one block of plain batches that join; return its Ingested."""
+        out = Ingested()
+        rows = run[0][0] if len(run) == 1 else np.concatenate([fed for fed, _ in run])
+        out.events = self._feed(rows, out)
+        return out
+
+    @staticmethod
+    def merge(out: Ingested, got: Ingested) -> None:
+        """Add ``got`` (what a later batch gave) to ``out``, in place."""
+        out.events.extend(got.events)
+        if got.problem is not None:
+            out.problem, out.kind = got.problem, got.kind
+        if got.t_last is not None:
+            out.t_first = got.t_first if out.t_first is None else out.t_first
+            out.t_last = got.t_last
 
     def _feed(self, rows: np.ndarray, out: Ingested) -> list[WindowEvent]:
         """Give finite ``rows`` to the tracker; a model rejection resets it (said in ``out``)."""

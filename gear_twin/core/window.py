@@ -493,6 +493,34 @@ class WindowTracker:
         return [(int(a), int(b), self._params_at(rows[a]))
                 for a, b in zip(bounds[:-1], bounds[1:])]
 
+    def breaks(self, rows: NDArray[np.float64]) -> NDArray[np.intp]:
+        """
+        Return the indices j where ``rows`` (n, len(layout)) do not continue from row j to j + 1.
+
+        Continuous: a cycle step of 1 / samples_per_period and an increasing time (``add``).
+        """
+        dc, dt = np.diff(rows[:, self._cycle]), np.diff(rows[:, self.layout['t']])
+        return np.flatnonzero((np.abs(dc - 1.0 / self.samples_per_period) > CYCLE_TOL)
+                              | ~(dt > 0))
+
+    def rows_valid(self, rows: NDArray[np.float64]) -> bool:
+        """
+        Return whether every row's omega and backlash give valid parameters (twin mode).
+
+        ``add`` raises ValueError for rows whose parameters the model rejects; in data mode the
+        rows carry none (always True).
+        """
+        if self.mode != 'twin':
+            return True
+        keys = rows[:, [streams.STATE['omega'], streams.STATE['backlash']]]
+        cuts = np.flatnonzero(np.any(keys[1:] != keys[:-1], axis=1)) + 1
+        try:
+            for i in np.concatenate([[0], cuts]):
+                self._params_at(rows[i])
+        except (ValueError, ArithmeticError):
+            return False
+        return True
+
     def add(self, rows: ArrayLike) -> list[WindowEvent]:
         """Append rows (n, len(layout)) and return the WindowEvents now due (possibly none)."""
         rows = np.asarray(rows, dtype=float).reshape(-1, len(self.layout))
@@ -504,8 +532,7 @@ class WindowTracker:
         step = 1.0 / self.samples_per_period
         joined = np.concatenate([self._rows[-1:], rows])
         t = self.layout['t']
-        dc, dt = np.diff(joined[:, self._cycle]), np.diff(joined[:, t])
-        bad = np.flatnonzero((np.abs(dc - step) > CYCLE_TOL) | ~(dt > 0))
+        bad = self.breaks(joined)
         if bad.size:
             j, c = bad[-1], self._cycle
             self.discontinuities += 1

@@ -70,3 +70,37 @@ def deliver_params(node, text):
     """Hand one /gear/params text to the monitor as its subscription would."""
     from std_msgs.msg import String
     node._on_params(String(data=text))
+
+
+def changing_rows(segments, samples_per_period=8, steps=256, transient=300):
+    """
+    Return [(rows, since_cycle)], one per segment of a stream whose parameters change.
+
+    ``segments``: [(GearParams, periods)]: the plant runs each for its periods, one trajectory
+    (the state carries over, the time t accumulates each segment's 2 pi / omega per period);
+    ``since_cycle``: the forcing cycle at which the segment's parameters hold. The first
+    segment's rows start with the sample at its since_cycle, the others after it (the sim's
+    stream).
+    """
+    s = GearStepper(segments[0][0], steps)
+    s.advance_periods(transient)
+    out, t0 = [], 0.0
+    for k, (p, periods) in enumerate(segments):
+        if k:
+            s.set_params(p)
+        since = s.step_index / steps
+        start = s.state
+        res = s.advance_periods(periods, record_every=steps // samples_per_period)
+        cycles = res.record_steps / steps
+        z = res.records[:, :, 0]
+        if k == 0:
+            cycles, z = np.concatenate([[since], cycles]), np.concatenate([start[None], z])
+        rows = np.empty((cycles.size, len(streams.STATE)))
+        rows[:, streams.STATE['t']] = t0 + (cycles - since) * 2 * np.pi / p.omega
+        rows[:, streams.STATE['z1']:streams.STATE['z6'] + 1] = z
+        rows[:, streams.STATE['cycle']] = cycles
+        rows[:, streams.STATE['omega']] = p.omega
+        rows[:, streams.STATE['backlash']] = p.backlash
+        t0 = float(rows[-1, streams.STATE['t']])
+        out.append((rows, since))
+    return out

@@ -136,6 +136,24 @@ def cases(tmp_path_factory):
     case('an incomplete params announcement only',
          [incomplete if r is params else r for r in records],
          2, 'missing parameter(s): backlash, clearance_1', 'no valid /gear/params')
+    repeated = []
+    for k, r in enumerate(records):
+        repeated.append(r)
+        if r[0] == '/gear/state' and k % 10 == 0:
+            repeated.append(r[:3] + (r[3] + 1, r[4]))
+    case('every 10th state message recorded twice', repeated,
+         0, 'messages repeat an earlier one: left out', timeline='intact')
+    twins = list(records)
+    for r in state:             # a second twin on the same topic, 1000 periods later
+        info = {'layout': r[4].layout, 'data': list(r[4].data)}
+        c = r[4].layout.dim[1].size
+        for i in range(0, len(info['data']), c):
+            info['data'][i] += 1000 * 2 * math.pi / 3.0
+            info['data'][i + 7] += 1000
+        twins.append(r[:3] + (r[3] + 1, info))
+    twins.sort(key=lambda r: r[3])
+    case('two twins interleaved on the state topic', twins,
+         2, 'stream broke', 'more than one publisher on the topic')
     nan_at = {id(r) for r in state[len(state) // 2:]}
     case('NaN rows in the second half',
          [r[:4] + (with_nan_rows(r[4], 3),) if id(r) in nan_at else r for r in records],
@@ -185,6 +203,7 @@ CASES = ['state schema is not Float64MultiArray',
          'params with samples_per_period 0 only', 'a bad params announcement before the good one',
          'a deeply nested params announcement before the good one',
          'an incomplete params announcement only',
+         'every 10th state message recorded twice', 'two twins interleaved on the state topic',
          'NaN rows in the second half', 'NaN in every state row',
          'thousands of bad regime messages', 'garbled state bytes', 'chunk index offsets wrong',
          'binary metadata.yaml']

@@ -92,3 +92,97 @@ def test_a_batch_above_max_batch_bytes_is_skipped_before_it_is_decoded(monitor):
     # a batch within the bound is analysed as before
     deliver_state(node, stream_rows(p, 40))
     assert node._ingest.counts.analysed_rows > 0
+
+
+def test_two_publishers_on_the_state_topic_are_said_in_the_status(monitor):
+    from std_msgs.msg import Float64MultiArray
+
+    from gear_twin.nodes import common
+    from gear_twin.testing.probe import wait_for
+    node = monitor(window_periods=30, hop_periods=10)
+    p = preset().with_changes(omega=3.0)
+    deliver_params(node, params_text(p))
+    # two twins on one domain: their batches interleave (the second started 1000 periods later)
+    ours, theirs = stream_rows(p, 120), stream_rows(p, 120, transient=1300)
+    for a, b in zip(np.array_split(ours, 48), np.array_split(theirs, 48)):
+        deliver_state(node, a)
+        deliver_state(node, b)
+    level, message, values = status_of(node)
+    assert node._tracker.windows == 0 and values.stream_breaks >= 90
+    other = rclpy.create_node('another_twin')
+    try:
+        pubs = [other.create_publisher(Float64MultiArray, '/gear/state', common.BATCH_QOS)
+                for _ in range(2)]
+        wait_for(lambda: node.count_publishers('/gear/state') == len(pubs), 10,
+                 'the monitor to see both publishers')
+        node._every_second()
+        level, message, values = status_of(node)
+        assert level == DiagnosticStatus.ERROR and values.publishers == 2
+        assert message.startswith('2 publishers on /gear/state') and 'namespace' in message
+    finally:
+        other.destroy_node()
+    wait_for(lambda: node.count_publishers('/gear/state') == 0, 10, 'the publishers gone')
+    node._every_second()
+    assert status_of(node)[2].publishers == 0 and status_of(node)[0] != DiagnosticStatus.ERROR
+
+
+def test_start_up_waits_for_the_first_batch_without_going_stale(monitor):
+    node = monitor(stale_timeout=0.05)
+    node._started -= 10.0                  # as if it had waited 10 s for the first batch
+    node._check_stale()
+    level, message, _ = status_of(node)
+    assert not node._stale
+    assert level == DiagnosticStatus.STALE and message == 'waiting for the first /gear/state'
+
+
+def run_change(node, before, after, periods_before, periods_after):
+    """Stream ``before``, then announce and stream ``after``; return the statuses after it."""
+    from in_process import changing_rows
+    (first, since0), (second, since1) = changing_rows([(before, periods_before),
+                                                       (after, periods_after)])
+    deliver_params(node, params_text(before, epoch=0, since_cycle=since0))
+    for batch in np.array_split(first, periods_before // 2):
+        deliver_state(node, batch)
+    settled = status_of(node)
+    deliver_params(node, params_text(after, epoch=1, since_cycle=since1))
+    statuses = [status_of(node)]
+    for batch in np.array_split(second, periods_after // 2):
+        deliver_state(node, batch)
+        statuses.append(status_of(node))
+    return settled, statuses
+
+
+SETTLING = 'settling after parameter change'
+
+
+def test_a_change_into_chaos_settles_before_it_is_an_error(monitor):
+    node = monitor(window_periods=30, hop_periods=10, settling_windows=2,
+                   settling_periods=150)
+    settled, after = run_change(node, preset().with_changes(omega=3.0),
+                                preset().with_changes(omega=2.21), 200, 400)
+    assert settled[:2] == (DiagnosticStatus.OK, 'periodic')
+    errors = [i for i, (level, _, _) in enumerate(after) if level == DiagnosticStatus.ERROR]
+    assert errors, [m for _, m, _ in after]
+    # before: 'settling', never the old OK periodic; from the window 150 periods after the
+    # change on: chaotic (all the later windows of this stretch read chaotic)
+    assert all(level == DiagnosticStatus.WARN and message.startswith(SETTLING)
+               and values.regime in ('undecided', 'chaotic', 'intermittent')
+               for level, message, values in after[:errors[0]])
+    assert after[errors[0]][1] == 'chaotic'
+    assert any(message == SETTLING + ': chaotic so far' for _, message, _ in after)
+    assert node._change_cycle is None          # settled
+
+
+def test_the_transient_after_a_change_into_a_periodic_regime_is_not_an_error(monitor):
+    node = monitor(window_periods=30, hop_periods=10, settling_windows=2,
+                   settling_periods=5000)
+    settled, after = run_change(node, preset().with_changes(omega=2.21),
+                                preset().with_changes(omega=3.0), 200, 800)
+    assert settled[0] in (DiagnosticStatus.ERROR, DiagnosticStatus.WARN)   # chaotic before
+    ok = [i for i, (level, _, _) in enumerate(after) if level == DiagnosticStatus.OK]
+    assert ok and after[ok[0]][1] == 'periodic'
+    assert all(level == DiagnosticStatus.WARN and message.startswith(SETTLING)
+               for level, message, _ in after[:ok[0]])
+    assert all(values.settling for _, _, values in after[:ok[0]])
+    # the transient read chaotic for a while: the old code made it an ERROR after 2 windows
+    assert any('chaotic' in message for _, message, _ in after[:ok[0]])

@@ -22,8 +22,9 @@ def _replay(*args):
 
 
 def _windows(stdout):
-    """Return the window count of the table output's last line ('N windows, ...')."""
-    return int(stdout.strip().splitlines()[-1].split(' windows,')[0])
+    """Return the window count of the table output's summary line ('N windows, ...')."""
+    (line,) = [s for s in stdout.splitlines() if ' windows, ' in s]
+    return int(line.split(' windows,')[0])
 
 
 @pytest.mark.skipif(not os.path.isdir(BAG), reason='sample log missing')

@@ -45,10 +45,11 @@ DOMAIN_ID = 1 + os.getpid() % 100
 SIM_ARGS = ['-p', 'time_scale:=0.05', '-p', 'omega:=3.0', '-p', 'samples_per_period:=16',
             '-p', 'publish_rate:=50.0']
 WINDOW, HOP, HYSTERESIS = 40, 10, 2
-SETTLING = 2
+SETTLING, SETTLING_PERIODS = 2, 1000
 MONITOR_ARGS = ['-p', f'window_periods:={WINDOW}', '-p', f'hop_periods:={HOP}',
                 '-p', f'hysteresis_windows:={HYSTERESIS}', '-p', 'stale_timeout:=1.5',
-                '-p', f'settling_windows:={SETTLING}']
+                '-p', f'settling_windows:={SETTLING}',
+                '-p', f'settling_periods:={SETTLING_PERIODS}']
 STARTUP_S = 120.0   # first start compiles the numba kernels when the cache is cold
 
 
@@ -223,29 +224,43 @@ def test_invalid_values_are_rejected_with_a_reason_and_the_stream_goes_on(twin):
     assert latest_params(client)['params']['omega'] == 3.0
 
 
+def _epoch_statuses(client, t0, epoch):
+    return [s for _, s in client.statuses(STATUS_NAME, t0)
+            if streams.RegimeStatus.from_message(s).epoch == epoch]
+
+
 def test_live_omega_change_switches_the_alert(twin):
     client, _ = twin
     epoch = latest_params(client)['epoch']
     t0 = time.monotonic()
     assert client.set_parameter('omega', 2.2).successful
     wait_for(lambda: latest_params(client)['epoch'] > epoch, 10, 'the new /gear/params')
-    status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t0)
-                               if s.level == DiagnosticStatus.ERROR], 30, 'ERROR')[-1]
+    epoch = latest_params(client)['epoch']
+    status = wait_for(lambda: [s for s in _epoch_statuses(client, t0, epoch)
+                               if s.level == DiagnosticStatus.ERROR], 30, 'ERROR')[0]
     assert status.message == 'chaotic'
-    # The alert changes after HYSTERESIS chaotic windows of the new epoch and is an ERROR once
-    # SETTLING windows are past (allow two windows that read intermittent, as finite windows of
-    # chaos sometimes do); before, a chaotic alert is a WARN "settling".
-    since = int(values(status)['windows_since_reset'])
-    assert SETTLING < since <= max(HYSTERESIS, SETTLING + 1) + 2, values(status)
-    settling = [s for _, s in client.statuses(STATUS_NAME, t0) if s.message == 'settling: chaotic']
-    assert all(s.level == DiagnosticStatus.WARN for s in settling)
+    # Until SETTLING_PERIODS periods of the new parameters are analysed, the status says the
+    # plant is settling after the change (never the old OK periodic, not yet the ERROR).
+    new = _epoch_statuses(client, t0, epoch)
+    before = new[:next(i for i, s in enumerate(new) if s.level == DiagnosticStatus.ERROR)]
+    assert before and all(s.level == DiagnosticStatus.WARN
+                          and s.message.startswith('settling after parameter change')
+                          for s in before), [s.message for s in before]
+    assert int(values(status)['windows_since_reset']) >= (SETTLING_PERIODS - WINDOW) // HOP
     assert values(status)['omega'] == '2.2'
-    # and back into a periodic regime (omega 3.0 leaves the chaotic transient in 200-400 periods)
+    # and back into a periodic regime (omega 3.0 leaves the chaotic transient in 200-400
+    # periods): the transient is 'settling after parameter change', never an ERROR
     t1 = time.monotonic()
     assert client.set_parameter('omega', 3.0).successful
-    status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t1)
-                               if s.level == DiagnosticStatus.OK], 40, 'OK again')[-1]
+    wait_for(lambda: latest_params(client)['epoch'] > epoch, 10, 'the new /gear/params')
+    epoch = latest_params(client)['epoch']
+    status = wait_for(lambda: [s for s in _epoch_statuses(client, t1, epoch)
+                               if s.level == DiagnosticStatus.OK], 40, 'OK again')[0]
     assert status.message == 'periodic'
+    new = _epoch_statuses(client, t1, epoch)
+    assert all(s.level == DiagnosticStatus.WARN
+               and s.message.startswith('settling after parameter change')
+               for s in new[:new.index(status)]), [s.message for s in new]
 
 
 def test_viz_logs_the_live_streams_to_a_valid_rrd(twin, tmp_path):
@@ -343,7 +358,7 @@ def test_live_ramp_moves_omega_in_the_stream(twin):
 
     def streamed():
         return {round(float(w), 6) for m in client.since(client.batches['state'], t0)
-                for w in common.read_batch(m)[1][:, 8]}
+                for w in common.read_batch(m)[1][:, streams.STATE['omega']]}
     # /gear/params can arrive before the last batch of the ramp: it is another topic
     wait_for(lambda: 2.9 in streamed(), 5, 'a /gear/state batch at the ramp end')
     omegas = streamed()
@@ -431,12 +446,13 @@ def test_every_message_fault_is_skipped_and_the_monitor_stays_up(twin):
         assert words in log, words
     assert 'Traceback' not in log
     assert procs['monitor'].poll() is None
-    # The plant is periodic: a NaN sample reset the window, it did not make a chaotic alert.
+    # The plant is periodic: a NaN sample reset the window, it did not make a chaotic alert
+    # (the fault publisher is a second publisher on gear/state while it lives: said as such).
     status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t0)
                                if s.level == DiagnosticStatus.OK], 30, 'OK after the faults')[-1]
     assert status.message == 'periodic'
     assert not [s for _, s in client.statuses(STATUS_NAME, t0)
-                if s.level == DiagnosticStatus.ERROR]
+                if s.level == DiagnosticStatus.ERROR and 'publishers on' not in s.message]
 
 
 def test_monitor_goes_stale_after_the_sim_stops(twin):

@@ -497,7 +497,9 @@ def run_replay(args):
         print(f'{result.windows} windows, {len(result.resets)} window resets; '
               f'{result.log_seconds:.1f} s of recording analysed in {result.wall_seconds:.2f} s '
               f'({speed:.0f}x real time)')
-    status = 0 if result.state_rows else 2          # 2: nothing in the log to analyse
+    # 2: nothing in the log to analyse, or no window in a stream with problems (e.g. two
+    # publishers interleaved on the state topic)
+    status = 0 if result.state_rows and (result.windows or result.report.ok) else 2
     if not result.report.ok:
         print(f'gear-twin replay: {"warning" if status == 0 else "error"}: {result.report}',
               file=sys.stderr)

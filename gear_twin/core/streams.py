@@ -146,7 +146,8 @@ class RegimeStatus:
     in a transient: the first windows after a window reset or a parameter change),
     ``rejected_messages``, ``windows`` (analysed so far), ``windows_since_reset``,
     ``window_resets``, ``stream_start`` (section cycle where the tangent vectors last started),
-    ``publishers`` (publishers of the analysed batch topic), ``params_rejected`` (why the last
+    ``publishers`` (publishers of the analysed batch topic), ``stream_breaks`` (window resets
+    because the received stream was not continuous), ``params_rejected`` (why the last
     /gear/params was rejected; absent once a valid one followed). Of the last window (absent before
     one): ``window_regime``, ``period``, ``lle``, ``lle2``, ``lle_mesh`` (per unit t),
     ``zero_one``, ``confidence``, ``window`` (periods), ``t_start``, ``t_end`` (nondimensional,
@@ -164,6 +165,7 @@ class RegimeStatus:
     window_resets: Optional[int] = None
     stream_start: Optional[int] = None
     publishers: Optional[int] = None
+    stream_breaks: Optional[int] = None
     params_rejected: Optional[str] = None
     window_regime: Optional[str] = None
     period: Optional[int] = None
@@ -182,7 +184,8 @@ class RegimeStatus:
     epoch: Optional[int] = None
 
     ALWAYS = ('regime', 'mode', 'settling', 'rejected_messages', 'windows',
-              'windows_since_reset', 'window_resets', 'stream_start', 'publishers')
+              'windows_since_reset', 'window_resets', 'stream_start', 'publishers',
+              'stream_breaks')
     """The keys written even when their value is absent (as NONE_VALUE)."""
     EXACT = ('t_start', 't_end')
     """Floats written with every digit (``repr``); the others with 6 significant digits."""

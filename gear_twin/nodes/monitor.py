@@ -34,9 +34,16 @@ Outputs:
 The windows one received batch completes go out in one message per topic.
 - ``/diagnostics``: ``<namespace>/gear_monitor: regime`` (the name on /gear/regime too) at 1 Hz
   and at once on change: OK periodic, WARN quasi-periodic or intermittent, ERROR chaotic, STALE
-  no data, no regime yet, or no window since the last window reset (e.g. a divergence loop);
-  during the first ``settling_windows`` windows after a window reset a chaotic reading is a WARN
-  ("settling"): the plant may still be in the transient that a parameter change starts.
+  "waiting for the first gear/state" (start-up), no data, no regime yet, or no window since the
+  last window reset (e.g. a divergence loop). After a parameter change (a new epoch with other
+  parameters) the status is WARN "settling after parameter change" (with the reading so far)
+  until a periodic alert of the new parameters, or until ``settling_periods`` forcing periods of
+  them are analysed: the transient after a change is not reported as chaos, nor the old alert
+  as the new one. During the first ``settling_windows`` windows after another window reset a
+  chaotic reading is a WARN ("settling"). ERROR "gear/params rejected: ..." while no valid
+  /gear/params arrived; ERROR "N publishers on gear/state: ..." while more than one node
+  publishes the analysed topic (two twins on one domain without namespaces interleave their
+  streams, and no window completes).
 
 Every received message is validated: a malformed /gear/params or batch is logged (each kind at
 most once per 5 s, with a count) and skipped; batches go through ``core.ingest.StreamIngest``,
@@ -102,6 +109,11 @@ class GearMonitor(Node):
         self.declare_parameter('max_batch_bytes', streams.MAX_BATCH_BYTES, d(
             'largest serialized batch analysed, bytes: a larger one is skipped unread',
             integer_range=(1024, 2 ** 31 - 1), read_only=True))
+        self.declare_parameter('settling_periods', 1000, d(
+            'forcing periods after a parameter change during which a reading other than '
+            "periodic is a WARN 'settling after parameter change', not its own level (a "
+            'periodic alert ends the settling at once)', integer_range=(0, 10 ** 7),
+            read_only=True))
         self.declare_parameter('hardware_id', 'gear_twin', d(
             'hardware_id of the /diagnostics and /gear/regime status', read_only=True))
         g = self.get_parameter
@@ -109,6 +121,7 @@ class GearMonitor(Node):
         if self._mode not in ('twin', 'data'):
             raise ValueError(f"mode must be 'twin' or 'data', got {self._mode!r}")
         self._settling = g('settling_windows').value
+        self._settling_periods = g('settling_periods').value
         self._hardware_id = g('hardware_id').value
         self._max_batch_bytes = g('max_batch_bytes').value
         self._stale_timeout = g('stale_timeout').value
@@ -125,6 +138,10 @@ class GearMonitor(Node):
         warm.advance(0)                    # compile (or load) the kernel now
         self._info = None                  # the last /gear/params JSON, parsed
         self._params_rejected = None       # why the last /gear/params was rejected
+        self._source_publishers = None     # publishers of the source topic at the last look
+        self._breaks = 0                   # the tracker's stream breaks at the last look
+        self._change_cycle = None          # the cycle of a parameter change still settling
+        self._waiting_logged = False
         self._logged_resets = 0
         self._last = None                  # the last WindowEvent
         self._last_residual_cycle = -np.inf
@@ -152,7 +169,7 @@ class GearMonitor(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.create_timer(0.1, self._check_stale)
-        self.create_timer(1.0, self._publish_diagnostics)
+        self.create_timer(1.0, self._every_second)
         self.get_logger().info(
             f'gear_monitor: {self._mode} mode on {self._source}, windows of '
             f"{g('window_periods').value} periods every {g('hop_periods').value}, status "
@@ -175,11 +192,13 @@ class GearMonitor(Node):
         self._logged_resets = len(self._tracker.resets)
 
     def _on_params(self, msg):
+        tracker = self._tracker
+        before, epoch = tracker.params, tracker.epoch
         try:
             info = streams.parse_params(msg.data, self._mode)
-            self._tracker.set_params(info['model'], info['steps_per_period'],
-                                     info['samples_per_period'], info.get('epoch'),
-                                     info['since_cycle'])
+            tracker.set_params(info['model'], info['steps_per_period'],
+                               info['samples_per_period'], info.get('epoch'),
+                               info['since_cycle'])
         except (ValueError, TypeError, KeyError) as exc:
             self._params_rejected = str(exc)
             self._reject(self._reject.kind_of('params', exc), f'/gear/params skipped: {exc}')
@@ -188,7 +207,12 @@ class GearMonitor(Node):
             return
         self._params_rejected = None
         self._info = info
+        if before is not None and info.get('epoch') != epoch:
+            # a new epoch with other parameters starts a transient; one with the same (a state
+            # reset, a divergence) only restarts the window
+            self._change_cycle = info['since_cycle'] if info['model'] != before else None
         self._log_resets()
+        self._publish_diagnostics()
 
     def _read(self, raw, layout):
         """
@@ -245,25 +269,59 @@ class GearMonitor(Node):
         if got.problem is not None:
             self._reject(self._reject.kind_of(got.kind, got.problem), got.problem)
         self._log_resets(got.problem or '')
+        if self._tracker.discontinuities != self._breaks:
+            self._breaks = self._tracker.discontinuities
+            self._check_publishers()            # a second twin on the topic breaks the stream
         events = got.events
         for event in events:
             if event.alert_changed:
                 self.get_logger().info(f'regime alert: {event.alert}')
         if events:
             self._last = events[-1]
+            self._settle()
             self._publish_windows(events)
             if self._level()[0] != self._published_level:
                 self._publish_diagnostics()     # at once on every change of level
 
+    def _settle(self):
+        """End the settling after a parameter change once the windows since allow it."""
+        tracker = self._tracker
+        if self._change_cycle is None or not tracker.alert_current:
+            return
+        end = float(self._last.rows[-1, tracker.layout['cycle']])
+        if tracker.alert == 'periodic' or end - self._change_cycle >= self._settling_periods:
+            self._change_cycle = None
+
     def _check_stale(self):
         timeout = self._stale_timeout
-        since = self._last_rx if self._last_rx is not None else self._started
-        if not self._stale and time.monotonic() - since > timeout:
+        if self._last_rx is None:           # nothing yet: waiting, not stale (the status says)
+            if not self._waiting_logged and time.monotonic() - self._started > timeout:
+                self._waiting_logged = True
+                self.get_logger().info(f'waiting for the first {self._source}')
+            return
+        if not self._stale and time.monotonic() - self._last_rx > timeout:
             self._stale = True
-            self._tracker.reset(f'no /gear/state for {timeout:g} s: stale', clear_alert=True)
+            self._tracker.reset(f'no {self._source} for {timeout:g} s: stale',
+                                clear_alert=True)
+            self._change_cycle = None
             self._log_resets()
-            self.get_logger().warning(f'no /gear/state for {timeout:g} s: STALE')
+            self.get_logger().warning(f'no {self._source} for {timeout:g} s: STALE')
             self._publish_diagnostics()
+
+    def _check_publishers(self):
+        """Count the source topic's publishers; say it when there is more than one."""
+        n = self.count_publishers(self._source)
+        if n != self._source_publishers:
+            if n > 1:
+                self.get_logger().error(self._publishers_problem(n))
+            elif self._source_publishers is not None and self._source_publishers > 1:
+                self.get_logger().info(f'{n} publisher(s) on {self._source} now')
+            self._source_publishers = n
+            self._publish_diagnostics()
+
+    def _publishers_problem(self, n):
+        return (f'{n} publishers on {self._source}: their batches interleave and reset the '
+                'window (two twins on one domain? give each a namespace: -r __ns:=/NAME)')
 
     # -- output --------------------------------------------------------------------------
     def _publish_windows(self, events):
@@ -301,12 +359,14 @@ class GearMonitor(Node):
         """Return the regime status's key-value pairs (``streams.RegimeStatus``)."""
         tracker = self._tracker
         status = streams.RegimeStatus(
-            regime=tracker.alert or 'undecided', mode=self._mode,
-            settling=tracker.alert is not None
-            and 0 < tracker.windows_since_reset <= self._settling,
+            regime=(tracker.alert if self._change_cycle is None or tracker.alert_current
+                    else None) or 'undecided', mode=self._mode,
+            settling=self._change_cycle is not None or (
+                tracker.alert is not None and 0 < tracker.windows_since_reset <= self._settling),
             rejected_messages=sum(self._reject.counts.values()), windows=tracker.windows,
             windows_since_reset=tracker.windows_since_reset, window_resets=len(tracker.resets),
-            stream_start=tracker.stream_start, params_rejected=self._params_rejected)
+            stream_start=tracker.stream_start, publishers=self._source_publishers,
+            stream_breaks=tracker.discontinuities, params_rejected=self._params_rejected)
         if self._last is not None:
             r = self._last.result
             status.window_regime, status.period = r.regime, r.period
@@ -326,8 +386,18 @@ class GearMonitor(Node):
         tracker = self._tracker
         if tracker.params is None and self._params_rejected:
             return DiagnosticStatus.ERROR, f'gear/params rejected: {self._params_rejected}'
+        if self._source_publishers is not None and self._source_publishers > 1:
+            return DiagnosticStatus.ERROR, self._publishers_problem(self._source_publishers)
         if self._stale:
-            return DiagnosticStatus.STALE, 'no data on /gear/state'
+            return DiagnosticStatus.STALE, f'no data on {self._source}'
+        if self._last_rx is None:
+            return DiagnosticStatus.STALE, f'waiting for the first {self._source}'
+        if self._change_cycle is not None:
+            last = self._last if self._last is not None and float(
+                self._last.rows[-1, tracker.layout['cycle']]) > self._change_cycle else None
+            return DiagnosticStatus.WARN, 'settling after parameter change' + (
+                f': {tracker.alert} so far' if tracker.alert_current
+                else f' (last window: {last.result.regime})' if last is not None else '')
         if tracker.alert is None:
             return DiagnosticStatus.STALE, 'collecting the first windows'
         if tracker.windows_since_reset == 0:
@@ -337,6 +407,10 @@ class GearMonitor(Node):
         if level == DiagnosticStatus.ERROR and tracker.windows_since_reset <= self._settling:
             return DiagnosticStatus.WARN, f'settling: {tracker.alert}'
         return level, tracker.alert
+
+    def _every_second(self):
+        self._check_publishers()
+        self._publish_diagnostics()
 
     def _publish_diagnostics(self):
         level, message = self._level()

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Optional
 
 
 from ..core import streams
-from ..core.ingest import StreamIngest
+from ..core.ingest import BLOCK_ROWS, Ingested, StreamIngest
 from ..core.window import WindowTracker
 from ..io.bag import decode_batch, decode_message, LogReader
 
@@ -60,6 +60,9 @@ class ReplayResult:
     live_windows: dict[float, str]      # window end t -> regime, recorded /gear/regime
     offline_windows: dict[float, str]   # window end t -> regime, from this analysis
     state_rows: int = 0       # /gear/state rows analysed
+    periods: float = 0.0      # forcing periods analysed: rows / samples_per_period
+    window_summaries: list[dict[str, Any]] = field(default_factory=list, repr=False)
+    """Every window in order: its end t (nondimensional) and ``WindowResult.summary``."""
 
     def window_agreement(self) -> tuple[int, int]:
         """Return (windows found both live and offline, of which with the same regime)."""
@@ -104,7 +107,7 @@ def _live_stream_starts(path, regime_topic, remap):
 
 def replay(path: str, window_periods: int = 64, hop_periods: int = 16,
            hysteresis_windows: int = 2, remap: Optional[Mapping[str, str]] = None,
-           namespace: str = '/') -> ReplayResult:
+           namespace: str = '/', batchwise: bool = False) -> ReplayResult:
     """
     Re-analyse the log at ``path`` (bare .mcap or rosbag2 directory); see the module doc.
 
@@ -123,6 +126,9 @@ def replay(path: str, window_periods: int = 64, hop_periods: int = 16,
         Recorded topic name -> the name it is read as.
     namespace : str, optional
         The twin's namespace: its topics are resolved in it.
+    batchwise : bool, optional
+        Ingest the batches one by one as the monitor receives them (``StreamIngest.add``), not
+        together (``StreamIngest.add_batches``, the default): the same windows, slower.
 
     Returns
     -------
@@ -145,6 +151,36 @@ def replay(path: str, window_periods: int = 64, hop_periods: int = 16,
     first_log = last_log = None
     t_first = t_last = None
     wrong_type = Counter()                  # (topic, recorded type) -> messages skipped
+    pending = []                # decoded state batches not yet ingested (since the last params)
+    pending_rows = periods = 0
+
+    def ingest_pending():
+        nonlocal t_first, t_last, pending_rows, periods
+        if not pending:
+            return
+        analysed = counts.analysed_rows
+        # from where the live monitor's stream started (None: wherever it starts)
+        start = live_starts.get(tracker.epoch)
+        try:
+            if batchwise:
+                got = Ingested()
+                for rows in pending:
+                    StreamIngest.merge(got, ingest.add(rows, from_cycle=start))
+            else:
+                got = ingest.add_batches(pending, from_cycle=start)
+        except (ValueError, KeyError, TypeError, AttributeError, ArithmeticError) as exc:
+            report.problem(f'{path}: {len(pending)} {state_topic} message(s) left out: {exc}',
+                           kind=f'{state_topic} messages left out')
+            got = Ingested()
+        pending.clear()
+        pending_rows = 0
+        if counts.analysed_rows > analysed:
+            periods += (counts.analysed_rows - analysed) / tracker.samples_per_period
+        if got.t_last is not None:
+            t_first = got.t_first if t_first is None else t_first
+            t_last = got.t_last
+        events.extend(got.events)
+
     for msg in reader:
         first_log = msg.log_time_ns if first_log is None else first_log
         last_log = msg.log_time_ns
@@ -155,17 +191,15 @@ def replay(path: str, window_periods: int = 64, hop_periods: int = 16,
         try:
             if msg.topic == params_topic:
                 args, omega = _params_announcement(decode_message(msg).data)
+                ingest_pending()                # the batches before it, with the old ones
                 tracker.set_params(*args)
                 omega_n = omega if omega is not None else omega_n
             elif msg.topic == state_topic:
                 channels, rows = decode_batch(msg)
-                rows = streams.STATE.take(channels, rows)
-                # from where the live monitor's stream started (None: wherever it starts)
-                got = ingest.add(rows, from_cycle=live_starts.get(tracker.epoch))
-                if got.t_last is not None:
-                    t_first = got.t_first if t_first is None else t_first
-                    t_last = got.t_last
-                events.extend(got.events)
+                pending.append(streams.STATE.take(channels, rows))
+                pending_rows += rows.shape[0]
+                if pending_rows >= BLOCK_ROWS:  # bounded memory: a whole number of batches
+                    ingest_pending()
             else:
                 status = streams.RegimeStatus.from_message(decode_message(msg))
                 if status.t_end is not None and status.window_regime is not None:
@@ -173,6 +207,7 @@ def replay(path: str, window_periods: int = 64, hop_periods: int = 16,
         except (ValueError, KeyError, TypeError, AttributeError, ArithmeticError) as exc:
             report.problem(f'{path}: {msg.topic} at log time {msg.log_time_ns} ns left out: '
                            f'{exc}', kind=f'{msg.topic} messages left out')
+    ingest_pending()
     for (topic, type_name), n in wrong_type.items():
         report.problem(f'{path}: {n} {topic} message(s) recorded as {type_name or "untyped"}, '
                        f'not {streams.TOPIC_TYPES[topics[topic]]}: skipped')
@@ -220,7 +255,8 @@ def replay(path: str, window_periods: int = 64, hop_periods: int = 16,
         log_seconds=(last_log - first_log) * 1e-9 if first_log is not None else 0.0,
         wall_seconds=time.perf_counter() - t0, live_windows=live,
         offline_windows={e.t_end: e.result.regime for e in events},
-        state_rows=counts.analysed_rows)
+        state_rows=counts.analysed_rows, periods=periods,
+        window_summaries=[{'t_end': e.t_end, **e.result.summary()} for e in events])
 
 
 def format_table(result: ReplayResult) -> str:

@@ -265,6 +265,17 @@ def log_recording(path: Union[str, os.PathLike], rrd_path: Union[str, os.PathLik
     reader = LogReader(path, remap=remap)
     rec = new_stream(application_id, rrd_path, blueprint())
     logger = TwinLogger(rec, spectrum_periods=spectrum_periods)
+    # Times are divided by omega_n from gear/params; a recording may hold monitor messages
+    # logged before its first gear/params, which would land on the timeline nondimensional.
+    params = [t for t in reader.topics_and_types() if streams.stream_name(t) ==
+              streams.PARAMS_TOPIC]
+    first = next(iter(LogReader(path, topics=params, remap=remap)), None) if params else None
+    try:
+        if first is not None:
+            logger.omega_n = streams.ParamsHeader.from_text(
+                decode_message(first).data).omega_n_rad_s or 1.0
+    except (ValueError, TypeError, ImportError):
+        pass                    # reported when the main pass reaches it
     try:
         for m in reader:
             name = streams.stream_name(m.topic)

@@ -29,10 +29,11 @@ Topic names are relative (``streams``): ``-r __ns:=/left`` moves the whole twin.
 
 Time alignment: the batch topics are std_msgs/Float64MultiArray, which has no header, and stay
 so (recordings, rosbags' decoding and every reader depend on the type). Each row carries its own
-time: ``t`` (nondimensional, t = omega_n tau) or ``time_s`` (simulated s, the same clock as
-``t / omega_n_rad_s`` of /gear/params), so consumers align batches by that column, not by a
-stamp. ``/gear/joint_states`` is the stamped topic (header stamp = this node's clock: sim time
-under ``use_sim_time``) for message_filters and plot tools that need a header.
+time: ``t`` (nondimensional, t = omega_n tau) or ``time_s`` (simulated s), so consumers align
+batches by that column, not by a stamp. ``/gear/joint_states`` is the stamped topic (header
+stamp = this node's clock: sim time under ``use_sim_time``) for message_filters and plot tools
+that need a header.
+
 Before it publishes, the sim integrates ``warmup_periods`` forcing periods off the clock, so the
 stream starts on the attractor rather than in the start-up transient.
 """

@@ -52,7 +52,10 @@ there, with the reason), a repeated batch is dropped, rows the model rejects res
 No message stops the node. The status's keys are ``core.streams.RegimeStatus``.
 """
 
+from __future__ import annotations
+
 import time
+from typing import Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
@@ -422,7 +425,8 @@ class GearMonitor(Node):
         self._diag_pub.publish(arr)
 
 
-def main(args=None):
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Run gear_monitor; ``args``: the full argv (default sys.argv); return the exit status."""
     return runtime.run(GearMonitor, args)
 
 

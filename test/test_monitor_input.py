@@ -186,3 +186,32 @@ def test_the_transient_after_a_change_into_a_periodic_regime_is_not_an_error(mon
     assert all(values.settling for _, _, values in after[:ok[0]])
     # the transient read chaotic for a while: the old code made it an ERROR after 2 windows
     assert any('chaotic' in message for _, message, _ in after[:ok[0]])
+
+
+def test_the_viewer_node_skips_an_oversized_batch_unread(tmp_path):
+    import tracemalloc
+
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
+
+    from gear_twin.nodes import common
+    pytest.importorskip('rerun')
+    from gear_twin.nodes.viz import GearViz
+    with monitors():                        # the rclpy context
+        node = GearViz([Parameter('rrd', value=str(tmp_path / 'v.rrd'))])
+        try:
+            raw = serialize_message(common.batch_message(
+                streams.STATE, np.zeros((500_000, len(streams.STATE)))))
+            on_state = node._on_batch(streams.STATE_TOPIC)
+            tracemalloc.start()
+            try:
+                on_state(raw)
+                _, peak = tracemalloc.get_traced_memory()
+            finally:
+                tracemalloc.stop()
+            assert peak < 2 ** 20 and sum(node._reject.counts.values()) == 1
+            on_state(serialize_message(common.batch_message(
+                streams.STATE, stream_rows(preset(), 4))))          # a normal one is logged
+            assert sum(node._reject.counts.values()) == 1
+        finally:
+            node.destroy_node()

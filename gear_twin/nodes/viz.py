@@ -59,7 +59,7 @@ class GearViz(Node):
                                                       grpc_port=g('grpc_port'), bind=g('bind'))
             self.get_logger().info(f'web viewer on {self._viewer.url} (stream '
                                    f'{self._viewer.uri}, listening on {g("bind")})')
-        self._logger = rerun_log.TwinLogger(self._rec, g('spectrum_periods'))
+        self._twin = rerun_log.TwinLogger(self._rec, g('spectrum_periods'))   # _logger: rclpy's
         self._reject = common.RateLimitedLog(self.get_logger())
         self._max_batch_bytes = g('max_batch_bytes')
         for topic in BATCH_TOPICS:
@@ -75,7 +75,7 @@ class GearViz(Node):
     def _on(self, topic):
         def log(msg):
             try:
-                self._logger.log(topic, msg)
+                self._twin.log(topic, msg)
             except (ValueError, TypeError, KeyError, IndexError) as exc:
                 self._reject(topic, f'{topic} message not logged: {exc}')
         return log

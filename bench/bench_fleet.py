@@ -40,6 +40,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+from gear_twin.core import streams  # noqa: E402
 from gear_twin.nodes.fleet import compose  # noqa: E402
 from gear_twin.testing.probe import TwinProbe, wait_until  # noqa: E402
 
@@ -80,8 +81,9 @@ def lags(probe, n):
     out = {}
     for i in range(1, n + 1):
         sims = probe.statuses(f'gear_{i}/gear_sim: simulation')
-        mons = [(t, kv(s)) for t, s in probe.statuses(f'gear_{i}/gear_monitor: regime')
-                if any(k.key == 't_end' for k in s.values)]
+        mons = [(t, streams.RegimeStatus.from_message(s))
+                for t, s in probe.statuses(f'gear_{i}/gear_monitor: regime')]
+        mons = [(t, m) for t, m in mons if m.t_end is not None]
         if not sims or not mons:
             out[i] = None
             continue
@@ -89,7 +91,7 @@ def lags(probe, n):
         omega = float(sim['omega'])
         pace = float(sim['mesh_frequency_hz']) * float(sim['time_scale'])
         sim_cycle = float(sim['t']) * omega / (2 * math.pi) + (t_mon - t_sim) * pace
-        out[i] = sim_cycle - float(mon['t_end']) * omega / (2 * math.pi)
+        out[i] = sim_cycle - mon.t_end * omega / (2 * math.pi)
     return out
 
 

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD, detect_periods, settle_test
 from .lyapunov import MIN_BLOCKS
-from .params import FIELD_INFO, STUDY_PARAMETERS
+from .params import FIELD_INFO, STUDY_PARAMETERS, Z5, Z6
 from .regime import ZERO_SIGMAS, classify, indicators_from_section, zero_floor
 from .stepper import DEFAULT_STEPS_PER_PERIOD, GearStepper, static_equilibrium
 
@@ -25,6 +25,9 @@ if TYPE_CHECKING:
     from .params import GearParams
 
 SWEEP_MODES = ('fresh', 'up', 'down')
+
+SECTION_Z5Z6 = slice(Z5, Z6 + 1)
+"""The (z5, z6) columns of a Poincare section (n, 6) or (n, 6, lanes): its phase plane."""
 
 
 SETTLE_CHUNK = 100
@@ -330,7 +333,7 @@ def _collect(g, s, periods_t, floors):
         if lane.phase == DONE:
             continue
         if lane.phase == SETTLE:
-            lane.buffer.append(section[:, 4:6, c].copy())
+            lane.buffer.append(section[:, SECTION_Z5Z6, c].copy())
         elif lane.phase == RECORD:
             lane.history.append(g.res.records[:, :, c].copy())
             lane.growth.append(g.res.log_growth[:, :, c].copy())
@@ -460,7 +463,7 @@ def _result(stepper, s, lane, i, peaks, z5_range, interval, floor, diverged=Fals
     scale = float(rng[1] - rng[0])
     if diverged or not np.all(np.isfinite(exps)):
         exps, err = np.full(3, np.nan), np.full(3, np.nan)
-    ind = indicators_from_section(section[:, 4:6], scale, exps[0], exps[1], s.period_rtol,
+    ind = indicators_from_section(section[:, SECTION_Z5Z6], scale, exps[0], exps[1], s.period_rtol,
                                   s.max_period, err[0], err[1], floor)
     reg = classify(ind)
     confidence, reason = reg.confidence, reg.reason
@@ -539,7 +542,7 @@ def initial_conditions(params: GearParams, n: int, seed: int = 0) -> NDArray[np.
 
 def _cycle(result):
     """Return a periodic result's cycle on the section: its last ``period`` (z5, z6) samples."""
-    return result.section[-result.period:, 4:6]
+    return result.section[-result.period:, SECTION_Z5Z6]
 
 
 def same_attractor(a: PointResult, b: PointResult) -> bool:
@@ -562,7 +565,7 @@ def same_attractor(a: PointResult, b: PointResult) -> bool:
     family = {'chaotic': 0, 'intermittent': 0, 'quasi-periodic': 1, 'periodic': 2}
     if family[a.regime] != family[b.regime]:
         return False
-    sa, sb = a.section[:, 4:6], b.section[:, 4:6]
+    sa, sb = a.section[:, SECTION_Z5Z6], b.section[:, SECTION_Z5Z6]
     span = np.maximum(np.maximum(np.ptp(sa, axis=0), np.ptp(sb, axis=0)), 1e-12)
     drift = np.maximum(np.abs(sa.mean(axis=0) - sb.mean(axis=0)),
                        np.abs(sa.std(axis=0) - sb.std(axis=0))) / span

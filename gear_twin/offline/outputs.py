@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING, Optional, Sequence
 
 import numpy as np
 
+from ..core.study import SECTION_Z5Z6
+
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
@@ -71,7 +73,7 @@ def sweep_files(out: str, name: str, values: ArrayLike, results: Sequence[PointR
         lle2=[r.lle2 for r in results], lle2_stderr=[r.lle2_stderr for r in results],
         lle_mesh=[r.lle_mesh for r in results], period=period,
         regime=np.array([r.regime for r in results]),
-        poincare_z5z6=np.stack([r.section[:, 4:6] for r in results]),
+        poincare_z5z6=np.stack([r.section[:, SECTION_Z5Z6] for r in results]),
         peaks=np.concatenate([r.peaks for r in results]),
         peak_offsets=np.cumsum([0] + [r.peaks.size for r in results]),
         settled=[bool(r.settled) for r in results], **extra)

@@ -59,7 +59,8 @@ class GearViz(Node):
                                                       grpc_port=g('grpc_port'), bind=g('bind'))
             self.get_logger().info(f'web viewer on {self._viewer.url} (stream '
                                    f'{self._viewer.uri}, listening on {g("bind")})')
-        self._twin = rerun_log.TwinLogger(self._rec, g('spectrum_periods'))   # _logger: rclpy's
+        # Not self._logger: rclpy's Node keeps its logger there.
+        self._twin = rerun_log.TwinLogger(self._rec, g('spectrum_periods'))
         self._reject = common.RateLimitedLog(self.get_logger())
         self._max_batch_bytes = g('max_batch_bytes')
         for topic in BATCH_TOPICS:

@@ -23,7 +23,7 @@ from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 
 from gear_twin.io.bag import rostypes  # noqa: E402
 from gear_twin.nodes import common  # noqa: E402
-from gear_twin.testing.probe import killed_on_exit, wait_for  # noqa: E402
+from gear_twin.testing.probe import isolated_node, killed_on_exit, wait_for  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -45,12 +45,8 @@ def plain_env():
 @pytest.fixture
 def node():
     """Yield a test node in its own context on the test's domain; destroy it afterwards."""
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=DOMAIN_ID)
-    test_node = rclpy.create_node('gear_twin_plain_venv_test', context=context)
-    yield test_node
-    test_node.destroy_node()
-    rclpy.shutdown(context=context)
+    with isolated_node(DOMAIN_ID, 'gear_twin_plain_venv_test') as test_node:
+        yield test_node
 
 
 def test_record_without_ament_prefix_path_is_decodable_by_rosbags(tmp_path, node):

@@ -132,13 +132,18 @@ def test_counts_are_read_from_a_bare_file_and_from_a_file_cut_short(tmp_path):
     assert describe_counts(None) == 'recorder counts: none stored'
 
 
-def test_reindex_keeps_the_recorder_counts(tmp_path):
-    from gear_twin.io.bag.reindex import reindex
-    bag = tmp_path / 'bag'
-    with McapLogWriter(bag) as w:
+def bag_with_counts(path, counts):
+    """Write a rosbag2 directory ``path``: one state batch and the given TopicCounts stored."""
+    with McapLogWriter(path) as w:
         w.add_topic('/gear/state', streams.BATCH_TYPE)
         w.write('/gear/state', state_batch(0))
-        w.custom_data[COUNTS_KEY] = counts_text({'/gear/state': TopicCounts(3, 1, 2, 1)})
+        w.custom_data[COUNTS_KEY] = counts_text({'/gear/state': counts})
+    return path
+
+
+def test_reindex_keeps_the_recorder_counts(tmp_path):
+    from gear_twin.io.bag.reindex import reindex
+    bag = bag_with_counts(tmp_path / 'bag', TopicCounts(3, 1, 2, 1))
     reindex(bag)
     assert recorder_counts(bag)['topics']['/gear/state']['lost'] == 2
 
@@ -156,11 +161,7 @@ def test_foreign_counts_in_a_recording_read_as_none_stored(tmp_path, text):
 def test_replay_and_reindex_print_the_stored_counts(tmp_path):
     import subprocess
     import sys
-    bag = tmp_path / 'bag'
-    with McapLogWriter(bag) as w:
-        w.add_topic('/gear/state', streams.BATCH_TYPE)
-        w.write('/gear/state', state_batch(0))
-        w.custom_data[COUNTS_KEY] = counts_text({'/gear/state': TopicCounts(5, 3, 2, 1)})
+    bag = bag_with_counts(tmp_path / 'bag', TopicCounts(5, 3, 2, 1))
     gear_twin = Path(sys.executable).with_name('gear-twin')
     for command in (['replay', str(bag)], ['reindex', str(bag)]):
         proc = subprocess.run([str(gear_twin), *command], capture_output=True, text=True,

@@ -26,7 +26,7 @@ from gear_twin.core import streams  # noqa: E402
 from gear_twin.io.bag import decode, decode_batch, read_log  # noqa: E402
 from gear_twin.io.bag.losses import recorder_counts  # noqa: E402
 from gear_twin.nodes import common  # noqa: E402
-from gear_twin.testing.probe import killed_on_exit, wait_for  # noqa: E402
+from gear_twin.testing.probe import isolated_node, killed_on_exit, wait_for  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -60,12 +60,8 @@ def probe_parameters(node, target):
 @pytest.fixture
 def node():
     """Yield a test node in its own context on the test's domain; destroy it afterwards."""
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=DOMAIN_ID)
-    test_node = rclpy.create_node('gear_twin_record_test', context=context)
-    yield test_node
-    test_node.destroy_node()
-    rclpy.shutdown(context=context)
+    with isolated_node(DOMAIN_ID, 'gear_twin_record_test') as test_node:
+        yield test_node
 
 
 @contextlib.contextmanager

@@ -9,6 +9,7 @@ through.
 """
 
 import contextlib
+import itertools
 import json
 import math
 import os
@@ -224,6 +225,14 @@ def test_invalid_values_are_rejected_with_a_reason_and_the_stream_goes_on(twin):
     assert latest_params(client)['params']['omega'] == 3.0
 
 
+def _assert_settles_first(statuses):
+    """After a parameter change: the epoch's statuses open with WARN 'settling ...' only."""
+    settling = list(itertools.takewhile(
+        lambda s: s.message.startswith('settling after parameter change'), statuses))
+    assert settling and all(s.level == DiagnosticStatus.WARN for s in settling), \
+        [s.message for s in statuses]
+
+
 def _epoch_statuses(client, t0, epoch):
     return [s for _, s in client.statuses(STATUS_NAME, t0)
             if streams.RegimeStatus.from_message(s).epoch == epoch]
@@ -232,6 +241,9 @@ def _epoch_statuses(client, t0, epoch):
 def test_live_omega_change_switches_the_alert(twin):
     client, _ = twin
     epoch = latest_params(client)['epoch']
+    # a change the monitor sees as one: it runs on the current parameters first (a monitor
+    # that joins after the change cannot tell the change's transient from the start-up's)
+    wait_for(lambda: _epoch_statuses(client, 0.0, epoch), 60, 'the monitor on the running epoch')
     t0 = time.monotonic()
     assert client.set_parameter('omega', 2.2).successful
     wait_for(lambda: latest_params(client)['epoch'] > epoch, 10, 'the new /gear/params')
@@ -241,15 +253,14 @@ def test_live_omega_change_switches_the_alert(twin):
     assert status.message == 'chaotic'
     # Until SETTLING_PERIODS periods of the new parameters are analysed, the status says the
     # plant is settling after the change (never the old OK periodic, not yet the ERROR).
-    new = _epoch_statuses(client, t0, epoch)
-    before = new[:next(i for i, s in enumerate(new) if s.level == DiagnosticStatus.ERROR)]
-    assert before and all(s.level == DiagnosticStatus.WARN
-                          and s.message.startswith('settling after parameter change')
-                          for s in before), [s.message for s in before]
+    _assert_settles_first(_epoch_statuses(client, t0, epoch))
     assert int(values(status)['windows_since_reset']) >= (SETTLING_PERIODS - WINDOW) // HOP
     assert values(status)['omega'] == '2.2'
-    # and back into a periodic regime (omega 3.0 leaves the chaotic transient in 200-400
-    # periods): the transient is 'settling after parameter change', never an ERROR
+    # and back into a periodic regime (omega 3.0 has only periodic attractors): the first
+    # SETTLING_PERIODS are 'settling after parameter change', never an ERROR. A chaotic
+    # transient can outlast them (1 000-20 000 periods in this model; the change is timed by
+    # the wall clock, so each run takes another trajectory): it is then reported as what it
+    # is until the orbit settles.
     t1 = time.monotonic()
     assert client.set_parameter('omega', 3.0).successful
     wait_for(lambda: latest_params(client)['epoch'] > epoch, 10, 'the new /gear/params')
@@ -257,10 +268,7 @@ def test_live_omega_change_switches_the_alert(twin):
     status = wait_for(lambda: [s for s in _epoch_statuses(client, t1, epoch)
                                if s.level == DiagnosticStatus.OK], 40, 'OK again')[0]
     assert status.message == 'periodic'
-    new = _epoch_statuses(client, t1, epoch)
-    assert all(s.level == DiagnosticStatus.WARN
-               and s.message.startswith('settling after parameter change')
-               for s in new[:new.index(status)]), [s.message for s in new]
+    _assert_settles_first(_epoch_statuses(client, t1, epoch))
 
 
 def test_viz_logs_the_live_streams_to_a_valid_rrd(twin, tmp_path):

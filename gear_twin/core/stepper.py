@@ -19,9 +19,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .integrate.batch import advance as advance_parallel, advance_serial
 from .integrate.forcing import forcing_table, harmonics_table
-from .integrate.layout import MAX_MAP_STEPS, N_BLOCK_STATE, N_MAP, N_TANGENT
+from .integrate.layout import BLOCK_STEPS, MAX_MAP_STEPS, N_BLOCK_STATE, N_MAP, N_TANGENT
 from .integrate.maps import block_maps, block_maps_serial, step_maps, step_maps_serial
-from .params import GearParams, N_PARAMS
+from .params import GearParams, N_PARAMS, Z5, Z6
 
 DEFAULT_STEPS_PER_PERIOD = 64
 """With the kinks located, 64 steps per period follow DOP853 (rtol 1e-12) to 5e-6 of the z5 range
@@ -135,7 +135,7 @@ class GearStepper:
         whenever Q, the step maps or the step index change other than by ``advance``.
         """
         if hasattr(self, 'tangent_block'):
-            self.tangent_block[0, lanes] = 0.0
+            self.tangent_block[BLOCK_STEPS, lanes] = 0.0
 
     @property
     def params(self) -> GearParams:
@@ -216,7 +216,7 @@ class GearStepper:
         q, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((6, 2)))
         Q = np.zeros((N_TANGENT, 6))
         Q[:2] = q.T
-        Q[2, 4:6] = np.sqrt(0.5)
+        Q[2, Z5:Z6 + 1] = np.sqrt(0.5)             # the mesh block's vector: (z5, z6)
         return Q
 
     def reset_tangent(self, lanes: ArrayLike, seed: int = 12345) -> None:

@@ -69,7 +69,7 @@ import time
 from typing import TYPE_CHECKING, Any, Iterable, Mapping, Optional, Sequence
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import InvalidHandle, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -107,6 +107,8 @@ LAG_GRACE_S = 10.0
 """A topic's lag counts from this long after it was subscribed: a latched or transient_local
 history arrives late by design."""
 LOSS_LOG_INTERVAL_S = 5.0
+DRAIN_FACTOR = 4
+"""At a stop, each subscription's queue is taken up to this many times its depth."""
 
 
 def default_selection(topic: str) -> bool:
@@ -420,8 +422,32 @@ class GearRecorder(Node):
                                     self._hardware_id)]
         self._diag_pub.publish(arr)
 
+    def drain(self) -> int:
+        """
+        Record the messages the subscriptions hold that the executor had not taken yet.
+
+        A stop (SIGINT) ends the spin loop between two callbacks: messages already received
+        by DDS, and acknowledged to their publishers, would otherwise be lost at the close.
+        Takes each subscription's queue until it is empty (at most ``DRAIN_FACTOR`` times its
+        depth, so a publisher that keeps sending cannot hold the stop); returns how many.
+        """
+        taken = 0
+        for sub in list(self._subscriptions_by_topic.values()):
+            for _ in range(DRAIN_FACTOR * max(self._depth, 1)):
+                try:
+                    with sub.handle:
+                        message = sub.handle.take_message(sub.msg_type, sub.raw)
+                except InvalidHandle:
+                    break
+                if message is None:
+                    break
+                sub.callback(message[0])
+                taken += 1
+        return taken
+
     def destroy_node(self) -> None:
-        """Close the log (summary, indexes, metadata.yaml) before the node goes; print totals."""
+        """Record what is still queued, close the log (summary, indexes, metadata.yaml)."""
+        self.drain()
         counts = self.counts()
         self._writer.custom_data[COUNTS_KEY] = counts_text(counts, self._writer.error)
         try:

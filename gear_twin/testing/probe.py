@@ -63,6 +63,19 @@ def killed_on_exit(proc: subprocess.Popen) -> Iterator[subprocess.Popen]:
             proc.wait()
 
 
+@contextlib.contextmanager
+def isolated_node(domain_id: int, name: str) -> Iterator[Any]:
+    """Yield an rclpy node ``name`` in a context of its own on ``domain_id``; destroy both."""
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    node = rclpy.create_node(name, context=context)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
 TIMEOUT_SLACK = 3.0
 """Factor on the tests' wait ceilings (``wait_for``). A wait ends as soon as its condition holds,
 so a generous ceiling costs nothing when things work, and a loaded machine that runs the suite

@@ -21,7 +21,7 @@ import numpy as np
 from .forcing import _stage_forcing
 from .jit import cached_njit
 from .kinks import _kink_step
-from .layout import TANGENT_BLOCK
+from .layout import BLOCK_MV, BLOCK_ROW, BLOCK_STEPS, BLOCK_U, BLOCK_V, TANGENT_BLOCK
 from .maps import _affine, _flush, _tangent_map
 from .rhs import _lane_params, _modes, _slopes, branch
 from .rk4 import _axpy, _rk4, _rk4_tangent
@@ -156,13 +156,13 @@ def _advance_lane(state, model, schedule, outputs, lane):
     rec_phase = (k0 + 1) % rec_every
     n_reseed = reseed.shape[0]
     pend = (0, 0)
-    if tangent and block[0, lane] > 0.0:        # a block left open by the previous call
-        pend = (int(block[0, lane]), int(block[1, lane]))
-        u = (block[2, lane], block[3, lane], block[4, lane], block[5, lane], block[6, lane],
-             block[7, lane])
-        v = (block[8, lane], block[9, lane], block[10, lane], block[11, lane], block[12, lane],
-             block[13, lane])
-        mv = (block[14, lane], block[15, lane])
+    if tangent and block[BLOCK_STEPS, lane] > 0.0:     # a block left open by the last call
+        pend = (int(block[BLOCK_STEPS, lane]), int(block[BLOCK_ROW, lane]))
+        u = (block[BLOCK_U, lane], block[BLOCK_U + 1, lane], block[BLOCK_U + 2, lane],
+             block[BLOCK_U + 3, lane], block[BLOCK_U + 4, lane], block[BLOCK_U + 5, lane])
+        v = (block[BLOCK_V, lane], block[BLOCK_V + 1, lane], block[BLOCK_V + 2, lane],
+             block[BLOCK_V + 3, lane], block[BLOCK_V + 4, lane], block[BLOCK_V + 5, lane])
+        mv = (block[BLOCK_MV, lane], block[BLOCK_MV + 1, lane])
     for step in range(n_steps):
         if kp == 0 and n_reseed and step < n_reseed * n_per:
             j = step // n_per
@@ -201,12 +201,12 @@ def _advance_lane(state, model, schedule, outputs, lane):
                 rec[n_rec, d, lane] = y[d]
             n_rec += 1
     if tangent:                                 # keep an open block for the next call
-        block[0, lane], block[1, lane] = pend[0], pend[1]
+        block[BLOCK_STEPS, lane], block[BLOCK_ROW, lane] = pend[0], pend[1]
         if pend[0]:
             for d in range(6):
-                block[2 + d, lane] = u[d]
-                block[8 + d, lane] = v[d]
-            block[14, lane], block[15, lane] = mv[0], mv[1]
+                block[BLOCK_U + d, lane] = u[d]
+                block[BLOCK_V + d, lane] = v[d]
+            block[BLOCK_MV, lane], block[BLOCK_MV + 1, lane] = mv[0], mv[1]
             u, v, mv = _flush(lane_maps, pend, kp, u, v, mv)
     for d in range(6):
         Z[d, lane] = y[d]

@@ -23,8 +23,11 @@ TANGENT_BLOCK = 8
 when it divides the steps per period."""
 N_BLOCK_STATE = 16
 """Per-lane numbers of the tangent block in progress between calls (``batch.advance``'s
-``block``): its step count, its map row, then u, v (6 each) and mv (2) as they were at the
-block's start."""
+``block``, shape (16, lanes)): its step count, its map row, then u, v (6 each) and mv (2) as
+they were at the block's start; the rows are named below."""
+BLOCK_STEPS, BLOCK_ROW, BLOCK_U, BLOCK_V, BLOCK_MV = 0, 1, 2, 8, 14
+"""Rows of ``block``: the open block's step count (0: none open), its map row, and where its
+u (6), v (6) and mv (2) start."""
 MAX_CROSSINGS = 6
 """Most located dead-zone crossings in one step; further ones in the same step are stepped over."""
 TAB_G, TAB_COS, TAB_SIN = 0, 1, 2

@@ -22,9 +22,9 @@ rclpy = pytest.importorskip('rclpy')
 
 from rcl_interfaces.msg import ParameterType  # noqa: E402
 
+from gear_twin.core import step_stability  # noqa: E402
 from gear_twin.core.presets import preset  # noqa: E402
 from gear_twin.core.stepper import GearStepper, static_equilibrium  # noqa: E402
-from gear_twin.nodes import sim  # noqa: E402
 from gear_twin.testing.probe import killed_on_exit, TwinProbe, wait_for  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -62,7 +62,7 @@ def python_values(dump):
 def test_the_rk4_step_bound_separates_running_from_diverging(steps):
     """The seed model integrates at 1.02 x the lowest omega and diverges at 0.98 x."""
     base = preset('seed')
-    low = sim.min_omega(base, steps)
+    low = step_stability.min_omega(base, steps)
     assert 0 < low < base.omega
     for factor, diverges in ((1.02, False), (0.98, True)):
         model = base.with_changes(omega=low * factor)
@@ -73,12 +73,12 @@ def test_the_rk4_step_bound_separates_running_from_diverging(steps):
 
 def test_the_step_check_names_omega_and_the_lowest_value():
     with pytest.raises(ValueError) as info:
-        sim.check_step(preset('seed').with_changes(omega=0.01), 64)
+        step_stability.check_step(preset('seed').with_changes(omega=0.01), 64)
     text = str(info.value)
     assert '\n' not in text and 'omega' in text and 'steps_per_period' in text, text
-    low = sim.min_omega(preset('seed'), 64)
+    low = step_stability.min_omega(preset('seed'), 64)
     assert f'{math.ceil(low * 1e4) / 1e4:g}' in text, text
-    sim.check_step(preset('seed'), 64)
+    step_stability.check_step(preset('seed'), 64)
 
 
 def test_omega_below_the_step_bound_cannot_start():

@@ -441,7 +441,7 @@ class GearRecorder(Node):
                     break
                 if message is None:
                     break
-                sub.callback(message[0])
+                sub.callback(*message)          # (message, info), as the executor passes
                 taken += 1
         return taken
 

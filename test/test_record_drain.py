@@ -1,0 +1,50 @@
+"""At a stop the recorder writes what its subscriptions hold but its executor had not taken."""
+
+import os
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from rclpy.parameter import Parameter  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from gear_twin.core import streams  # noqa: E402
+from gear_twin.io.bag import decode_batch, read_log  # noqa: E402
+from gear_twin.nodes import common  # noqa: E402
+from gear_twin.nodes.record import GearRecorder  # noqa: E402
+from gear_twin.testing.probe import isolated_node, wait_for  # noqa: E402
+
+pytestmark = pytest.mark.ros
+DOMAIN_ID = 61 + os.getpid() % 40
+
+
+def test_batches_received_but_not_yet_taken_are_written_at_the_stop(tmp_path):
+    """The recorder never spins here: every acknowledged batch waits in its queue."""
+    bag = tmp_path / 'bag'
+    rclpy.init(domain_id=DOMAIN_ID)
+    try:
+        recorder = GearRecorder([Parameter('output', value=str(bag))])
+        with isolated_node(DOMAIN_ID, 'gear_twin_drain_test') as node:
+            pub = node.create_publisher(Float64MultiArray, '/gear/state', common.BATCH_QOS)
+
+            def subscribed():
+                recorder._discover()
+                return pub.get_subscription_count() > 0
+            wait_for(subscribed, 30, 'the recorder subscribing /gear/state')
+            sent = []
+            for k in range(5):
+                rows = np.full((4, len(streams.STATE)), float(k))
+                rows[:, streams.STATE['cycle']] = (4 * k + np.arange(4)) / 4
+                pub.publish(common.batch_message(streams.STATE.channels, rows))
+                sent.append(rows)
+            assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+            recorder.destroy_node()
+    finally:
+        rclpy.shutdown()
+    got, _ = read_log(bag)
+    states = [decode_batch(m.data)[1] for m in got if m.topic == '/gear/state']
+    assert len(states) == len(sent)
+    for rows, expected in zip(states, sent):
+        np.testing.assert_array_equal(rows, expected)

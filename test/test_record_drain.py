@@ -8,6 +8,7 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 from rclpy.parameter import Parameter  # noqa: E402
+from diagnostic_msgs.msg import KeyValue  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from gear_twin.core import streams  # noqa: E402
@@ -48,3 +49,45 @@ def test_batches_received_but_not_yet_taken_are_written_at_the_stop(tmp_path):
     assert len(states) == len(sent)
     for rows, expected in zip(states, sent):
         np.testing.assert_array_equal(rows, expected)
+
+
+class _LostEvent:
+    """What rclpy passes a message-lost callback (the fields the recorder reads)."""
+
+    total_count, total_count_change = 1, 1
+
+
+def test_dds_losses_count_where_no_continuity_is_followed(tmp_path):
+    """
+    A DDS message-lost event counts on a topic the recorder cannot check (/gear/lle), and not
+    on /gear/regime, whose statuses arrived without a gap in their sequence: DDS also reports
+    latched history replaced while a late subscriber joined.
+    """
+    rclpy.init(domain_id=DOMAIN_ID)
+    try:
+        recorder = GearRecorder([Parameter('output', value=str(tmp_path / 'bag'))])
+        with isolated_node(DOMAIN_ID, 'gear_twin_dds_lost_test') as node:
+            from diagnostic_msgs.msg import DiagnosticStatus
+            regime = node.create_publisher(DiagnosticStatus, '/gear/regime', common.REGIME_QOS)
+            lle = node.create_publisher(Float64MultiArray, '/gear/lle', common.BATCH_QOS)
+
+            def subscribed():
+                recorder._discover()
+                return regime.get_subscription_count() > 0 and lle.get_subscription_count() > 0
+            wait_for(subscribed, 30, 'the recorder subscribing /gear/regime and /gear/lle')
+            for k in (1, 2, 3):
+                regime.publish(DiagnosticStatus(values=[KeyValue(key='sequence', value=str(k))]))
+            lle.publish(common.batch_message(streams.LLE.channels, np.zeros((1, 4))))
+            executor = rclpy.executors.SingleThreadedExecutor(context=recorder.context)
+            executor.add_node(recorder)
+            wait_for(lambda: executor.spin_once(timeout_sec=0.1) or sum(
+                c.received for c in recorder.counts().values()) >= 4, 30, 'four messages')
+            for topic in ('/gear/regime', '/gear/lle'):
+                recorder._event_callbacks(topic).message_lost(_LostEvent())
+            counts = recorder.counts()
+            assert (counts['/gear/regime'].received, counts['/gear/regime'].lost) == (3, 0)
+            assert (counts['/gear/lle'].received, counts['/gear/lle'].lost) == (1, 1)
+            executor.remove_node(recorder)
+            recorder.destroy_node()
+    finally:
+        rclpy.shutdown()

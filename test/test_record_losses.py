@@ -65,6 +65,26 @@ def test_continuity_of_the_params_epoch_and_foreign_bytes():
     assert c.check(streams.STATE_TOPIC, '/x', b'\x00\x01\x00\x00garbage') == (0, 0)
 
 
+def test_continuity_of_the_regime_status_sequence():
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+    c = Continuity()
+    topic = streams.resolve(streams.REGIME_TOPIC)
+
+    def status(sequence):
+        values = [KeyValue(key='regime', value='periodic')]
+        if sequence is not None:
+            values.append(KeyValue(key='sequence', value=str(sequence)))
+        return serialization.serialize_message(DiagnosticStatus(values=values))
+    assert not c.follows(topic)
+    assert c.check(streams.REGIME_TOPIC, topic, status(None)) == (0, 0)
+    assert not c.follows(topic)                  # a foreign status: nothing known
+    # 7 then 8: the first received sets the start (history before it is not owed); 11: 9 and
+    # 10 lost; 1: a restarted monitor
+    assert [c.check(streams.REGIME_TOPIC, topic, status(k)) for k in (7, 8, 11, 1, 2)] == \
+        [(0, 0), (0, 0), (1, 2), (0, 0), (0, 0)]
+    assert c.follows(topic)
+
+
 class _FullDisk:
     """A binary stream that takes ``budget`` bytes, then raises ENOSPC as a full disk does."""
 

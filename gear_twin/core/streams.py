@@ -146,7 +146,9 @@ class RegimeStatus:
     in a transient: the first windows after a window reset or a parameter change),
     ``rejected_messages``, ``windows`` (analysed so far), ``windows_since_reset``,
     ``window_resets``, ``stream_start`` (section cycle where the tangent vectors last started),
-    ``publishers`` (publishers of the analysed batch topic), ``stream_breaks`` (window resets
+    ``publishers`` (publishers of the analysed batch topic), ``sequence`` (the status's number on
+    /gear/regime: 1, 2, ... from the node's start, so a gap says a status was lost; the
+    /diagnostics copy carries the last one published), ``stream_breaks`` (window resets
     because the received stream was not continuous), ``params_rejected`` (why the last
     /gear/params was rejected; absent once a valid one followed). Of the last window (absent before
     one): ``window_regime``, ``period``, ``lle``, ``lle2``, ``lle_mesh`` (per unit t),
@@ -165,6 +167,7 @@ class RegimeStatus:
     window_resets: Optional[int] = None
     stream_start: Optional[int] = None
     publishers: Optional[int] = None
+    sequence: Optional[int] = None
     stream_breaks: Optional[int] = None
     params_rejected: Optional[str] = None
     window_regime: Optional[str] = None
@@ -185,7 +188,7 @@ class RegimeStatus:
 
     ALWAYS = ('regime', 'mode', 'settling', 'rejected_messages', 'windows',
               'windows_since_reset', 'window_resets', 'stream_start', 'publishers',
-              'stream_breaks')
+              'sequence', 'stream_breaks')
     """The keys written even when their value is absent (as NONE_VALUE)."""
     EXACT = ('t_start', 't_end')
     """Floats written with every digit (``repr``); the others with 6 significant digits."""

@@ -41,7 +41,13 @@ history."""
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""Latest-value topics (/gear/params, /gear/regime): late subscribers get the last message."""
+"""/gear/params: a late subscriber gets the last message (a new one starts a new epoch)."""
+REGIME_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""/gear/regime: a late subscriber gets up to the last 10 statuses (its own depth decides: 1 =
+the latest), and a subscriber that falls behind a burst of statuses loses none of the last 10
+(with depth 1 the writer replaced a status not yet acknowledged, and DDS reported it lost)."""
 DIAGNOSTICS_QOS = QoSProfile(depth=10)
 
 LEVEL_NAMES = {DiagnosticStatus.OK: 'OK', DiagnosticStatus.WARN: 'WARN',

@@ -28,8 +28,9 @@ Outputs:
   exponents per unit of nondimensional time)
 - ``/gear/residual``: batch ``t,residual,residual_rel`` (one row per newly analysed period:
   max |z_pred - z| in units of b_c, and relative to the window's z5 range)
-- ``/gear/regime``: diagnostic_msgs/DiagnosticStatus, transient_local, one per window (at most
-  one per received batch: the latest window; at the physical time scale a batch completes many)
+- ``/gear/regime``: diagnostic_msgs/DiagnosticStatus, transient_local depth 10, one per window
+  (at most one per received batch: the latest window; at the physical time scale a batch
+  completes many)
 
 The windows one received batch completes go out in one message per topic.
 - ``/diagnostics``: ``<namespace>/gear_monitor: regime`` (the name on /gear/regime too) at 1 Hz
@@ -152,6 +153,7 @@ class GearMonitor(Node):
         self._started = time.monotonic()
         self._stale = False
         self._published_level = None
+        self._regime_sequence = 0
 
         if self._mode == 'twin':
             self.create_subscription(Float64MultiArray, streams.STATE_TOPIC, self._on_state,
@@ -166,7 +168,7 @@ class GearMonitor(Node):
         self._residual_pub = self.create_publisher(Float64MultiArray, streams.RESIDUAL_TOPIC,
                                                    common.BATCH_QOS)
         self._regime_pub = self.create_publisher(DiagnosticStatus, streams.REGIME_TOPIC,
-                                                 common.LATCHED_QOS)
+                                                 common.REGIME_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, streams.DIAGNOSTICS_TOPIC,
                                                common.DIAGNOSTICS_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -342,6 +344,7 @@ class GearMonitor(Node):
                 self._residual_pub.publish(common.batch_message(streams.RESIDUAL,
                                                                 np.concatenate(rows)))
         level, message = self._level()
+        self._regime_sequence += 1
         self._regime_pub.publish(common.status(self._status_name, level, message,
                                                self._values(), self._hardware_id))
 
@@ -369,6 +372,7 @@ class GearMonitor(Node):
             rejected_messages=sum(self._reject.counts.values()), windows=tracker.windows,
             windows_since_reset=tracker.windows_since_reset, window_resets=len(tracker.resets),
             stream_start=tracker.stream_start, publishers=self._source_publishers,
+            sequence=self._regime_sequence or None,
             stream_breaks=tracker.discontinuities, params_rejected=self._params_rejected)
         if self._last is not None:
             r = self._last.result

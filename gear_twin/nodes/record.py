@@ -35,8 +35,11 @@ recorder before it creates any file: one line, exit status 2.
 
 Loss: nothing is lost silently. Every batch stream with a ``cycle`` channel is checked for
 continuity topic by topic (``io.bag.losses.Continuity``: a batch must start one sample step
-after the last one ended), and /gear/params for its ``epoch``; DDS message-lost,
-incompatible-QoS and incompatible-type events are counted where the middleware reports them.
+after the last one ended), /gear/params for its ``epoch`` and /gear/regime for its status
+``sequence``; DDS message-lost, incompatible-QoS and incompatible-type events are counted where
+the middleware reports them. A topic whose continuity is followed counts what its continuity
+shows: DDS also reports, as lost, latched history that a publisher replaced while the recorder
+was joining (history a late subscriber is not owed); on the other topics DDS's count stands.
 A topic that several types share is recorded with the type its stream has
 (``streams.TOPIC_TYPES``): a foreign publisher of another type does not stop it.
 
@@ -293,7 +296,7 @@ class GearRecorder(Node):
 
     def _callback(self, topic, stream):
         writer, clock, counts = self._writer, self.get_clock(), self._counts[topic]
-        checked = stream in CONTINUITY_STREAMS or stream == streams.PARAMS_TOPIC
+        checked = stream in CONTINUITY_STREAMS + (streams.PARAMS_TOPIC, streams.REGIME_TOPIC)
         check = self._continuity.check
 
         def on_message(data, info):
@@ -369,13 +372,14 @@ class GearRecorder(Node):
         """
         Return {topic: TopicCounts}: lost = never received + received but not written.
 
-        Never received: the larger of what the stream's continuity and what DDS found (both
-        see the same losses where both look).
+        Never received: what the stream's continuity found where it is followed, else what
+        DDS reported (module docstring: DDS also counts history replaced while joining).
         """
         out = {}
         for topic, c in self._counts.items():
             unwritten = c.received - c.written if self._writer.error is not None else 0
-            missing = max(c.lost, self._dds_lost.get(topic, 0))
+            missing = c.lost if self._continuity.follows(topic) else max(
+                c.lost, self._dds_lost.get(topic, 0))
             out[topic] = TopicCounts(c.received, c.written, missing + unwritten, c.gaps, c.shed)
         return out
 

@@ -5,10 +5,11 @@ What a recording lacks: the stream continuity a recorder checks, and the counts 
 (``streams.BATCH_LAYOUTS``: state, poincare, displacement) topic by topic, from the serialized
 messages as they arrive: a batch whose first cycle does not follow the last one of the batch
 before it by one sample step is a *gap* (one or more lost batches, or a batch out of order), the
-same test an independent reader of the file makes. ``epoch`` (/gear/params) must not skip
-either. The recorder stores its counts in the recording (``COUNTS_KEY`` in the rosbag2
-metadata's ``custom_data``: every file's ``rosbag2`` metadata record and metadata.yaml);
-``recorder_counts`` reads them back and ``describe_counts`` says them in one line.
+same test an independent reader of the file makes. ``epoch`` (/gear/params) and the regime
+status's ``sequence`` (/gear/regime) must not skip either. The recorder stores its counts in
+the recording (``COUNTS_KEY`` in the rosbag2 metadata's ``custom_data``: every file's
+``rosbag2`` metadata record and metadata.yaml); ``recorder_counts`` reads them back and
+``describe_counts`` says them in one line.
 """
 
 from dataclasses import asdict, dataclass
@@ -26,6 +27,8 @@ from ..batch import read_batch
 CYCLE = 'cycle'
 """The forcing-cycle channel of the batch layouts (``streams.STATE`` ...)."""
 EPOCH = 'epoch'
+SEQUENCE = 'sequence'
+"""The regime status's number on /gear/regime (``streams.RegimeStatus.sequence``)."""
 """The parameter epoch: a field of /gear/params (and a channel where a layout has one)."""
 COUNTS_KEY = 'gear_twin.recorder'
 """The ``custom_data`` key of the recorder's counts (JSON)."""
@@ -81,16 +84,24 @@ class Continuity:
     def __init__(self):
         self._last = {}          # topic -> (last cycle, sample step in cycles or None)
         self._epochs = {}        # params topic -> last epoch
+        self._sequences = {}     # regime topic -> last status sequence
+
+    def follows(self, topic: str) -> bool:
+        """Return whether ``topic``'s continuity is known (a checkable message arrived)."""
+        return topic in self._last or topic in self._epochs or topic in self._sequences
 
     def check(self, stream: str, topic: str, data: bytes) -> tuple:
         """
         Return (gaps, lost messages) that the message ``data`` on ``topic`` reveals.
 
         ``stream``: the topic's stream name (``streams.stream_name``): a batch stream of
-        CONTINUITY_STREAMS, or streams.PARAMS_TOPIC (its epoch), else nothing is checked.
+        CONTINUITY_STREAMS, streams.PARAMS_TOPIC (its epoch) or streams.REGIME_TOPIC (the
+        status's sequence), else nothing is checked.
         """
         if stream == streams.PARAMS_TOPIC:
             return self._params(topic, data)
+        if stream == streams.REGIME_TOPIC:
+            return self._regime(topic, data)
         if stream not in CONTINUITY_STREAMS:
             return 0, 0
         try:
@@ -140,6 +151,20 @@ class Continuity:
         if before is None or epoch in (before, before + 1):
             return 0, 0
         return 1, max(0, epoch - before - 1)
+
+    def _regime(self, topic, data):
+        if len(data) > MAX_PARAMS_BYTES:
+            return 0, 0
+        try:
+            status = _store().deserialize_cdr(data, streams.TOPIC_TYPES[streams.REGIME_TOPIC])
+            sequence = int(next(kv.value for kv in status.values if kv.key == SEQUENCE))
+        except Exception:   # noqa: B902 - foreign bytes or no sequence: nothing to check
+            return 0, 0
+        before = self._sequences.get(topic)
+        self._sequences[topic] = sequence
+        if before is None or sequence <= before + 1:
+            return 0, 0                        # continuous, repeated, or a restarted monitor
+        return 1, sequence - before - 1
 
 
 def counts_text(topics: Dict[str, TopicCounts], error: Optional[str] = None) -> str:

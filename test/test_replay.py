@@ -112,6 +112,17 @@ def test_replay_of_a_log_written_by_another_tool_with_remapped_topics(tmp_path):
     assert json.loads(proc.stdout) == original
 
 
+@pytest.mark.skipif(not os.path.isdir(BAG), reason='sample log missing')
+@pytest.mark.parametrize('command', ['replay', 'play'])
+@pytest.mark.parametrize('rule', ['/plant/state', '/plant/state:=', ':=/gear/state'])
+def test_a_bad_remapping_is_one_line_naming_it(command, rule):
+    """Both the re-analysis and the player read FROM:=TO with the same rule."""
+    proc = subprocess.run([GEAR_TWIN, command, BAG, '--remap', rule], capture_output=True,
+                          text=True, timeout=120, env=dict(os.environ, PYTHONPATH=ROOT))
+    assert proc.returncode == 2 and 'Traceback' not in proc.stderr, proc.stderr
+    assert f'FROM:=TO, got {rule!r}' in proc.stderr, proc.stderr
+
+
 @pytest.mark.ros
 @pytest.mark.skipif(not os.path.isdir(BAG), reason='sample log missing')
 def test_publish_replays_the_topics_with_clock():

@@ -16,6 +16,7 @@ import math
 import os
 import sys
 
+from ..core import streams
 from ..core.calibration import HYPOTHESES, SPACES
 from ..core.presets import PRESET_NAMES, preset
 from ..core.stepper import DEFAULT_STEPS_PER_PERIOD
@@ -473,12 +474,7 @@ def run_reproduce(args):
 def run_replay(args):
     from ..io.bag.losses import describe_counts, recorder_counts
     from ..offline.reanalyse import format_table, replay, write_outputs
-    remap = {}
-    for item in args.remap:
-        if ':=' not in item:
-            raise ValueError(f'--remap takes FROM:=TO, got {item!r}')
-        src, dst = item.split(':=', 1)
-        remap[src] = dst
+    remap = dict(map(streams.remap_rule, args.remap))
     try:
         result = replay(args.log, args.window_periods, args.hop_periods,
                         args.hysteresis_windows, remap=remap)

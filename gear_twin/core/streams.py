@@ -387,6 +387,21 @@ def parse_params(text: str, mode: str = 'twin') -> dict[str, Any]:
     return info
 
 
+def remap_rule(text: str) -> tuple[str, str]:
+    """
+    Parse one topic remapping ``FROM:=TO`` (the ROS command-line form) into ``(FROM, TO)``.
+
+    Raises ValueError naming the text when either side is empty or ``:=`` is missing.
+
+    >>> remap_rule('/plant/state:=/gear/state')
+    ('/plant/state', '/gear/state')
+    """
+    src, sep, dst = text.partition(':=')
+    if not sep or not src or not dst:
+        raise ValueError(f'a remapping takes FROM:=TO, got {text!r}')
+    return src, dst
+
+
 def resolve(name: str, namespace: str = '/') -> str:
     """
     Return the absolute topic of ``name`` in ``namespace`` (absolute names stay as they are).

@@ -102,11 +102,11 @@ class GearPlayer(Node):
 
 
 def _remap_rule(text):
-    """Parse one ``--remap FROM:=TO`` rule into ``(FROM, TO)``."""
-    src, sep, dst = text.partition(':=')
-    if not sep or not src or not dst:
-        raise argparse.ArgumentTypeError(f'takes FROM:=TO, got {text!r}')
-    return src, dst
+    """``streams.remap_rule`` for argparse (its message, not argparse's generic one)."""
+    try:
+        return streams.remap_rule(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def parser(prog: str = 'play') -> argparse.ArgumentParser:

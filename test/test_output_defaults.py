@@ -14,7 +14,8 @@ def _ignored_folders():
     return {line.strip().rstrip('/') for line in lines if line.strip().endswith('/')}
 
 
-@pytest.mark.parametrize('argv, option', [(['calibrate'], 'results'), (['reproduce'], 'out')])
+@pytest.mark.parametrize('argv, option', [(['calibrate'], 'results'), (['reproduce'], 'out'),
+                                          (['map'], 'out')])
 def test_default_output_is_in_an_ignored_folder(argv, option):
     default = pathlib.PurePosixPath(getattr(build_parser().parse_args(argv), option))
     assert not default.is_absolute()

@@ -95,6 +95,10 @@ def _sweep_parser(sub):
     _add_study_options(sw)
 
 
+MAP_OUT = os.path.join('out', 'map')
+"""Where ``gear-twin map`` writes without ``--out``."""
+
+
 def _map_parser(sub):
     mp = sub.add_parser('map', help='2-D regime map over (omega, backlash) on a dask cluster')
     mp.add_argument('--omega', type=_finite, nargs=2, default=(2.2, 3.1), metavar=('LO', 'HI'))
@@ -115,6 +119,7 @@ def _map_parser(sub):
     mp.add_argument('--no-progress', action='store_true', help='no progress bar')
     _add_distributed_options(mp, default_local=True)
     _add_study_options(mp)
+    mp.set_defaults(out=MAP_OUT)
 
 
 def _calibrate_parser(sub):
@@ -357,7 +362,7 @@ def run_map(args):
     finally:
         if bar:
             bar.close()
-    out = _out_dir(args) or '.'
+    out = _out_dir(args)
     summary = regime_map.write_map(out, rmap, STUDIES, project)
     if args.json:
         print(json.dumps(summary))

@@ -8,9 +8,15 @@ import sys
 import pytest
 
 PACKAGE = pathlib.Path(__file__).resolve().parent.parent / 'gear_twin'
-LAYERS = {'core': 0, 'io': 1, 'offline': 2, 'nodes': 2, 'testing': 3, 'cli': 4, 'demo': 4}
+LAYERS = {'core': 0, 'io': 1, 'asset': 1, 'offline': 2, 'nodes': 2, 'testing': 3, 'cli': 4,
+          'demo': 4}
 """Layer of each subpackage (and top-level module): a module may import its own subpackage
-and the layers below; ``offline`` and ``nodes`` sit side by side and import neither."""
+and the layers below; ``io`` and ``asset``, ``offline`` and ``nodes`` sit side by side and
+import neither."""
+ASSET_MAY_IMPORT = ('gear_twin.core.params', 'gear_twin.core.geometry', 'gear_twin.core.streams')
+"""The asset emulator's only imports from the core: not the twin's kernel (core.integrate,
+core.stepper) nor anything built on it, so a test of the twin against the asset compares two
+independent integrations."""
 ROS = ('rclpy', 'std_msgs', 'diagnostic_msgs', 'rcl_interfaces', 'rosgraph_msgs', 'std_srvs',
        'sensor_msgs', 'ament_index_python', 'launch', 'launch_ros')
 MODULES = sorted(PACKAGE.rglob('*.py'))
@@ -91,6 +97,15 @@ def test_core_imports_no_ros(path):
 def test_io_offline_and_cli_import_no_ros_at_module_level(path):
     for name, at_top in _imports(path):
         assert not (at_top and name.startswith(ROS)), f'{path} imports {name} at module level'
+
+
+@pytest.mark.parametrize('path', [p for p in MODULES if _room(_module_name(p)) == 'asset'],
+                         ids=lambda p: p.name)
+def test_the_asset_shares_no_code_with_the_twins_kernel(path):
+    for name, _ in _imports(path):
+        assert not name.startswith(ROS), f'{path.name} imports {name}'
+        if _room(name) not in (None, 'asset'):
+            assert name in ASSET_MAY_IMPORT, f'{path.name} imports {name}'
 
 
 def test_the_import_graph_has_no_circle():

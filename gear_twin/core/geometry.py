@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Optional, Sequence, Union
 
 if TYPE_CHECKING:
     import numpy as np
-    from numpy.typing import NDArray
+    from numpy.typing import ArrayLike, NDArray
 
     from .params import GearParams
 
@@ -151,6 +151,26 @@ class Scales:
         """Return nondimensional omega of a mesh frequency ``f_hz`` (Hz)."""
         return 2.0 * math.pi * f_hz / self.omega_n_rad_s
 
+    def nondimensional_time(self, time_s: Value) -> Value:
+        """Return nondimensional t = omega_n tau of physical time ``time_s`` (s)."""
+        return time_s * self.omega_n_rad_s
+
+    def nondimensional_displacement(self, y_m: Value) -> Value:
+        """Return z = y / b_c of a displacement ``y_m`` (m)."""
+        return y_m / self.b_c_m
+
+    def acceleration_m_s2(self, ddz: Value) -> Value:
+        """Return the acceleration ddz b_c omega_n^2 (m/s^2) of a nondimensional d^2z/dt^2."""
+        return ddz * self.b_c_m * self.omega_n_rad_s ** 2
+
+    def nondimensional_acceleration(self, a_m_s2: Value) -> Value:
+        """Return d^2z/dt^2 = a / (b_c omega_n^2) of an acceleration ``a_m_s2`` (m/s^2)."""
+        return a_m_s2 / (self.b_c_m * self.omega_n_rad_s ** 2)
+
+    def nondimensional_force(self, force_n: Value) -> Value:
+        """Return f = F / (m_c b_c omega_n^2) of a force ``force_n`` (N)."""
+        return force_n / (self.m_c_kg * self.b_c_m * self.omega_n_rad_s ** 2)
+
     def stiffness_n_m(self, k: Value, mass_kg: float) -> Value:
         """Return the stiffness k m omega_n^2 (N/m) of k relative to the mass ``mass_kg``."""
         return k * mass_kg * self.omega_n_rad_s ** 2
@@ -226,3 +246,106 @@ def nondimensional_constants(design: GearPairDesign, scales: Scales, mesh_stiffn
         'f_m': mean_force_n / (mc * scales.b_c_m * w2),
         'backlash': backlash_m / scales.b_c_m,
     }
+
+
+# -- The driving shaft and the measured channels of an asset (``streams`` asset interface) --------
+
+def omega_from_shaft_speed(shaft_speed_rad_s: Value, design: GearPairDesign,
+                           scales: Scales) -> Value:
+    """
+    Return nondimensional omega of the driving shaft's speed ``shaft_speed_rad_s`` (rad/s).
+
+    omega = teeth_1 Omega / omega_n: the mesh frequency (rad/s) is the driving gear's tooth
+    count times its shaft speed, and omega is the mesh frequency over omega_n.
+    """
+    return design.teeth_1 * shaft_speed_rad_s / scales.omega_n_rad_s
+
+
+def shaft_speed_from_omega(omega: Value, design: GearPairDesign, scales: Scales) -> Value:
+    """Return the driving shaft's speed Omega = omega omega_n / teeth_1 (rad/s) of ``omega``."""
+    return omega * scales.omega_n_rad_s / design.teeth_1
+
+
+def forcing_phase_from_shaft_angle(shaft_angle_rad: Value, design: GearPairDesign) -> Value:
+    """
+    Return the forcing (mesh) phase teeth_1 theta (rad) of the driving shaft's angle (rad).
+
+    One revolution of the driving shaft is teeth_1 mesh periods; the phase is 0 where the
+    shaft angle is 0 (the asset's convention: the tachometer's mark, ``streams.ASSET_TACH_TOPIC``,
+    sits where a mesh period starts). With a varying speed the phase is the integral of omega
+    over nondimensional time, not omega t.
+    """
+    return design.teeth_1 * shaft_angle_rad
+
+
+def shaft_angle_from_forcing_phase(phase: Value, design: GearPairDesign) -> Value:
+    """Return the driving shaft's angle phase / teeth_1 (rad) of a forcing phase (rad)."""
+    return phase / design.teeth_1
+
+
+def mean_force_from_torque(torque_n_m: Value, design: GearPairDesign, scales: Scales) -> Value:
+    """
+    Return nondimensional f_m of the load torque ``torque_n_m`` on the driving shaft (N m).
+
+    The mesh force along the line of action is F = T / r_b1 (the driving gear's base radius,
+    m); f_m = F / (m_c b_c omega_n^2).
+    """
+    return scales.nondimensional_force(torque_n_m / design.base_radius_1_m)
+
+
+def torque_from_mean_force(f_m: Value, design: GearPairDesign, scales: Scales) -> Value:
+    """Return the driving shaft's torque T = f_m m_c b_c omega_n^2 r_b1 (N m) of ``f_m``."""
+    return scales.force_n(f_m) * design.base_radius_1_m
+
+
+MEASURED_CHANNELS = ('bearing_accel_1_m_s2', 'bearing_accel_2_m_s2', 'transmission_error_m')
+"""The asset's measured vibration channels, in the column order of ``measured_channels``:
+
+- ``bearing_accel_1_m_s2``, ``bearing_accel_2_m_s2``: the accelerations of gear 1 and gear 2 on
+  their bearings along the model's transverse direction (the line of action), y_gi'' =
+  b_c omega_n^2 d^2 z_i / dt^2 with z_i = z1, z3, i.e. dz2/dt and dz4/dt scaled (m/s^2);
+- ``transmission_error_m``: the transmission error from two shaft encoders along the line of
+  action, r_b1 theta_1 - r_b2 theta_2 less its rigid-body part, = p + e(t) = b_c (z5 + epsilon
+  cos(phase)) (m): the encoders see the mesh deflection p and the static transmission error e
+  (the tooth profile) together.
+"""
+
+
+def measured_channels(z: ArrayLike, dz: ArrayLike, phase: ArrayLike, epsilon: float,
+                      scales: Scales) -> NDArray[np.float64]:
+    """
+    Return the noise-free measured channels (n, 3) of states ``z`` (physical units).
+
+    The one definition of what an asset measures (``MEASURED_CHANNELS`` gives the columns and
+    their meaning), for the asset emulator and for a state observer's prediction alike.
+
+    Parameters
+    ----------
+    z : array_like, shape (n, 6)
+        Nondimensional states z1..z6.
+    dz : array_like, shape (n, 6)
+        Their time derivatives dz/dt (nondimensional, per unit t = omega_n tau) from the model's
+        right-hand side at (z, phase): the caller's model supplies them (the emulator its own,
+        a twin its kernel); only dz[:, 1] and dz[:, 3] (the gears' accelerations) are read.
+    phase : array_like, shape (n,)
+        The forcing phase (rad; omega t at constant speed) of each state.
+    epsilon : float
+        The static transmission error amplitude (``GearParams.epsilon``, in b_c).
+    scales : Scales
+        omega_n and b_c.
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        Bearing acceleration of gear 1 and gear 2 (m/s^2), transmission error (m).
+
+    """
+    import numpy as np
+    z = np.asarray(z, dtype=float).reshape(-1, 6)
+    dz = np.asarray(dz, dtype=float).reshape(-1, 6)
+    phase = np.asarray(phase, dtype=float).reshape(-1)
+    out = np.empty((z.shape[0], len(MEASURED_CHANNELS)))
+    out[:, 0] = scales.acceleration_m_s2(dz[:, 1])
+    out[:, 1] = scales.acceleration_m_s2(dz[:, 3])
+    out[:, 2] = scales.displacement_m(z[:, 4] + epsilon * np.cos(phase))
+    return out

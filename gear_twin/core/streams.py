@@ -23,6 +23,7 @@ from typing import Any, Iterator, Mapping, Optional, Sequence
 
 import numpy as np
 
+from .geometry import MEASURED_CHANNELS
 from .params import STATE_NAMES, GearParams
 
 STATE_TOPIC = 'gear/state'
@@ -43,6 +44,8 @@ SIM_TASK = 'simulation'
 """The sim's diagnostic task: status name ``<node>: simulation``."""
 REGIME_TASK = 'regime'
 """The monitor's diagnostic task: status name ``<node>: regime`` (on /gear/regime too)."""
+STABILITY_TASK = 'stability'
+"""The monitor's early-warning task: ``<node>: stability`` (``core.floquet``)."""
 
 
 @dataclass(frozen=True)
@@ -130,6 +133,66 @@ TOPIC_TYPES = {**{t: BATCH_TYPE for t in BATCH_LAYOUTS},
                DIAGNOSTICS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
                CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock'}
 """The message type each topic carries: readers skip a recorded topic of another type."""
+
+
+# -- The asset interface: what a rig (or ``gear_twin.asset``'s emulator) publishes ------------
+#
+# Physical units only; the twin converts with ``geometry`` (omega_from_shaft_speed,
+# mean_force_from_torque, measured_channels). Times: ``time_s`` is the asset's time in s since
+# its start (simulated s for the emulator; ``time_origin`` on ASSET_INFO_TOPIC is the ROS time
+# of time_s = 0); header stamps are time_origin + time_s of the sample (the asset's clock: at
+# time_scale 1 the ROS clock).
+
+ASSET_PREFIX = 'asset/'
+"""Every asset topic lives under ``<namespace>/asset/`` (the twin's namespace)."""
+ASSET_JOINT_STATE_TOPIC = 'asset/joint_states'
+"""sensor_msgs/JointState of the driving shaft (joint ``ASSET_JOINT``): position = shaft angle
+(rad, unwrapped, 0 at the tachometer's mark), velocity = shaft speed (rad/s, > 0), effort = load
+torque on the driving shaft (N m); the form ros2_control's joint_state_broadcaster and encoder
+drivers publish."""
+ASSET_VIBRATION_TOPIC = 'asset/vibration'
+"""Batches (``ASSET_VIBRATION``): the measured channels, one row per sample at the asset's
+sample rate (``sample_rate_hz`` on ASSET_INFO_TOPIC), each row with its own time."""
+ASSET_IMU_TOPICS = ('asset/bearing_1/imu', 'asset/bearing_2/imu')
+"""Per-sample sensor_msgs/Imu of the accelerometers on bearing 1 and 2 (one driver, one topic
+each): linear_acceleration.x = the transverse acceleration (``ASSET_IMU_CHANNELS``, m/s^2,
+gravity removed), y = z = 0; no orientation or angular velocity (their covariance[0] = -1);
+linear_acceleration_covariance[0] = the noise variance (m^2/s^4)."""
+ASSET_IMU_CHANNELS = dict(zip(ASSET_IMU_TOPICS, MEASURED_CHANNELS[:2]))
+"""Imu topic -> the vibration channel its linear_acceleration.x carries."""
+ASSET_TACH_TOPIC = 'asset/tach'
+"""sensor_msgs/TimeReference, one per revolution of the driving shaft: ``time_ref`` = the time
+the shaft angle passed 2 pi k (time_origin + time_s), ``source`` = ``ASSET_JOINT``; the type GPS
+drivers publish pulse-per-second times in."""
+ASSET_TRUE_STATE_TOPIC = 'asset/true_state'
+"""Batches (``ASSET_TRUE_STATE``): the emulator's true state, for tests only (no rig has it)."""
+ASSET_INFO_TOPIC = 'asset/info'
+"""std_msgs/String JSON, transient_local: the asset's data sheet (``sample_rate_hz``,
+``channels``, ``units``, ``noise_std`` per channel, ``joint``, ``teeth_1``, ``teeth_2``,
+``time_scale``, ``time_origin`` = [sec, nanosec] of time_s = 0)."""
+ASSET_JOINT = 'shaft_1'
+"""The JointState name of the driving shaft (gear 1's)."""
+ASSET_TASK = 'emulation'
+"""The asset emulator's diagnostic task: status name ``<node>: emulation``."""
+
+ASSET_VIBRATION = Layout(('time_s',) + MEASURED_CHANNELS, ('s', 'm/s^2', 'm/s^2', 'm'))
+"""/asset/vibration: the asset's time and the measured channels (``geometry.MEASURED_CHANNELS``
+defines each: which quantity, which scale)."""
+ASSET_TRUE_STATE = Layout(('time_s', 't') + STATE_NAMES + ('omega', 'phase', 'backlash', 'f_m'),
+                          ('s', '1') + ('1',) * 6 + ('1', 'rad', '1', '1'))
+"""/asset/true_state, at the vibration samples: the asset's time (s), t = omega_n time_s, the
+true z1..z6 (b_c, per unit t), omega, the forcing phase (rad, unwrapped: the integral of omega
+over t), the hidden backlash b / b_c and the mean force f_m, all nondimensional."""
+
+ASSET_BATCH_LAYOUTS = {ASSET_VIBRATION_TOPIC: ASSET_VIBRATION,
+                       ASSET_TRUE_STATE_TOPIC: ASSET_TRUE_STATE}
+"""Asset batch topic -> layout."""
+ASSET_TOPIC_TYPES = {**{t: BATCH_TYPE for t in ASSET_BATCH_LAYOUTS},
+                     **{t: 'sensor_msgs/msg/Imu' for t in ASSET_IMU_TOPICS},
+                     ASSET_JOINT_STATE_TOPIC: 'sensor_msgs/msg/JointState',
+                     ASSET_TACH_TOPIC: 'sensor_msgs/msg/TimeReference',
+                     ASSET_INFO_TOPIC: 'std_msgs/msg/String'}
+"""The message type of each asset topic (kept apart from ``TOPIC_TYPES``, the twin's own)."""
 
 
 NONE_VALUE = 'none'

@@ -215,3 +215,31 @@ def test_the_viewer_node_skips_an_oversized_batch_unread(tmp_path):
             assert sum(node._reject.counts.values()) == 1
         finally:
             node.destroy_node()
+
+
+class _Published:
+    """Stands in for a publisher: keeps what is published."""
+
+    def __init__(self):
+        self.messages = []
+
+    def publish(self, msg):
+        self.messages.append(msg)
+
+
+@pytest.mark.parametrize('omega, level, message', [
+    (2.731, DiagnosticStatus.WARN, 'approaching period doubling (mu = -0.9'),
+    (3.0, DiagnosticStatus.OK, 'period-1 orbit stable')])
+def test_the_stability_status_warns_before_the_period_doubling(monitor, omega, level, message):
+    """omega 2.731: period-1, 0.0035 above the seed's flip (test_floquet); 3.0: far from it."""
+    node = monitor()
+    node._diag_pub = _Published()
+    p = preset().with_changes(omega=omega)
+    deliver_params(node, params_text(p))
+    deliver_state(node, stream_rows(p, 200, transient=3000))   # one batch: its last window
+    name = 'gear_monitor: stability'
+    statuses = [s for arr in node._diag_pub.messages for s in arr.status if s.name == name]
+    assert statuses and statuses[-1].level == level, statuses[-1:]
+    assert statuses[-1].message.startswith(message)
+    values = {kv.key: kv.value for kv in statuses[-1].values}
+    assert values['period'] == '1' and float(values['flip_distance']) > 0

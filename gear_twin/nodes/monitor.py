@@ -46,6 +46,12 @@ The windows one received batch completes go out in one message per topic.
   publishes the analysed topic (two twins on one domain without namespaces interleave their
   streams, and no window completes).
 
+Twin mode also publishes ``<namespace>/gear_monitor: stability`` on /diagnostics: the Floquet
+multipliers of the latest periodic window's orbit (``core.floquet``, at most once per second):
+OK, WARN "approaching period doubling" (fold, torus) with the multiplier as a value, while a
+real multiplier lies within ``bifurcation_distance`` of -1 (+1), STALE while no periodic orbit
+is read.
+
 Every received message is validated: a malformed /gear/params or batch is logged (each kind at
 most once per 5 s, with a count) and skipped; batches go through ``core.ingest.StreamIngest``,
 the offline re-analysis's ingest too: rows holding NaN or inf are dropped (the window resets
@@ -67,6 +73,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from ..core import streams
 from ..core.analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD
+from ..core.floquet import DEFAULT_WARN_DISTANCE, stability_reading
 from ..core.presets import preset
 from ..core.ingest import StreamIngest
 from ..core.stepper import GearStepper
@@ -77,6 +84,10 @@ LEVELS = {'periodic': DiagnosticStatus.OK, 'quasi-periodic': DiagnosticStatus.WA
           'intermittent': DiagnosticStatus.WARN, 'chaotic': DiagnosticStatus.ERROR}
 NODE_NAME = 'gear_monitor'
 STATUS_NAME = streams.status_name(NODE_NAME, streams.REGIME_TASK)
+STABILITY_INTERVAL_S = 1.0
+"""Wall-clock s between two Floquet analyses of the latest periodic window (a few ms each)."""
+STABILITY_LEVELS = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN,
+                    'stale': DiagnosticStatus.STALE}
 """The regime status of a monitor under its default name, in the root namespace."""
 
 
@@ -86,6 +97,8 @@ class GearMonitor(Node):
         super().__init__(NODE_NAME, parameter_overrides=list(overrides))
         self._status_name = streams.status_name(self.get_fully_qualified_name(),
                                                 streams.REGIME_TASK)
+        self._stability_name = streams.status_name(self.get_fully_qualified_name(),
+                                                   streams.STABILITY_TASK)
         d = common.descriptor
         self.declare_parameter('mode', 'twin', d(
             "'twin': exponents from the model along /gear/state; 'data': from z5 of "
@@ -118,6 +131,10 @@ class GearMonitor(Node):
             "periodic is a WARN 'settling after parameter change', not its own level (a "
             'periodic alert ends the settling at once)', integer_range=(0, 10 ** 7),
             read_only=True))
+        self.declare_parameter('bifurcation_distance', DEFAULT_WARN_DISTANCE, d(
+            "the stability status warns 'approaching period doubling' (fold) when a Floquet "
+            'multiplier of the periodic orbit lies within this distance of -1 (+1)',
+            (1e-6, 2.0)))
         self.declare_parameter('hardware_id', 'gear_twin', d(
             'hardware_id of the /diagnostics and /gear/regime status', read_only=True))
         g = self.get_parameter
@@ -129,6 +146,9 @@ class GearMonitor(Node):
         self._hardware_id = g('hardware_id').value
         self._max_batch_bytes = g('max_batch_bytes').value
         self._stale_timeout = g('stale_timeout').value
+        self._bifurcation_distance = g('bifurcation_distance').value
+        self._stability = None             # the StabilityReading of the latest periodic look
+        self._stability_at = -np.inf       # monotonic time of that look
         self._reject = common.RateLimitedLog(self.get_logger())
         self._reset_log = common.RateLimitedLog(self.get_logger(), interval_s=1.0)
         self._tracker = WindowTracker(g('window_periods').value, g('hop_periods').value,
@@ -187,6 +207,7 @@ class GearMonitor(Node):
 
     def _on_parameters_set(self, parameters):
         self._stale_timeout = self.get_parameter('stale_timeout').value
+        self._bifurcation_distance = self.get_parameter('bifurcation_distance').value
 
     # -- input ---------------------------------------------------------------------------
     def _log_resets(self, logged=''):
@@ -285,8 +306,30 @@ class GearMonitor(Node):
             self._last = events[-1]
             self._settle()
             self._publish_windows(events)
-            if self._level()[0] != self._published_level:
+            changed = self._check_stability()
+            if changed or self._level()[0] != self._published_level:
                 self._publish_diagnostics()     # at once on every change of level
+
+    def _check_stability(self):
+        """
+        Read the Floquet multipliers of the latest window's orbit (twin mode, at most once per
+        STABILITY_INTERVAL_S); return whether the stability level changed.
+        """
+        now = time.monotonic()
+        tracker, last = self._tracker, self._last
+        if self._mode != 'twin' or tracker.params is None or \
+                now - self._stability_at < STABILITY_INTERVAL_S:
+            return False
+        self._stability_at = now
+        z = last.rows[last.section[-1], streams.STATE['z1']:streams.STATE['z6'] + 1] \
+            if len(last.section) else None
+        before = self._stability.level if self._stability is not None else None
+        self._stability = stability_reading(
+            tracker.params, tracker.steps_per_period, last.result.regime, last.result.period,
+            z if z is not None else np.full(6, np.nan), self._bifurcation_distance)
+        if self._stability.level == 'warn' and before != 'warn':
+            self.get_logger().warning(f'{self._stability_name}: {self._stability.message}')
+        return self._stability.level != before
 
     def _settle(self):
         """End the settling after a parameter change once the windows since allow it."""
@@ -309,6 +352,7 @@ class GearMonitor(Node):
             self._tracker.reset(f'no {self._source} for {timeout:g} s: stale',
                                 clear_alert=True)
             self._change_cycle = None
+            self._stability = None
             self._log_resets()
             self.get_logger().warning(f'no {self._source} for {timeout:g} s: STALE')
             self._publish_diagnostics()
@@ -425,6 +469,13 @@ class GearMonitor(Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [common.status(self._status_name, level, message, self._values(),
                                     self._hardware_id)]
+        if self._mode == 'twin':
+            reading = self._stability
+            arr.status.append(common.status(
+                self._stability_name, STABILITY_LEVELS[reading.level] if reading
+                else DiagnosticStatus.STALE, reading.message if reading
+                else 'no window analysed yet', reading.values if reading else {},
+                self._hardware_id))
         self._published_level = level
         self._diag_pub.publish(arr)
 

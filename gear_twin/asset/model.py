@@ -137,12 +137,8 @@ class Segment:
 
 @nb.njit(cache=True)
 def _dead(x, b):
-    """Dead zone: x - b above b, x + b below -b, 0 between."""
-    if x > b:
-        return x - b
-    if x < -b:
-        return x + b
-    return 0.0
+    """Dead zone of half width b >= 0: x - b above b, x + b below -b, 0 between."""
+    return max(x - b, 0.0) + min(x + b, 0.0)
 
 
 @nb.njit(cache=True)
@@ -302,7 +298,7 @@ class KinkedFlow:
             while j < len(pieces) - 1 and pieces[j][1] < time:
                 j += 1
             if not pieces or time > pieces[j][1] or time < pieces[j][0]:
-                if pieces and abs(time - self.t) <= 1e-12 * max(1.0, abs(time)):
+                if abs(time - self.t) <= 1e-12 * max(1.0, abs(time)):
                     out[i] = self.y
                     continue
                 raise ValueError(f'time {time:.12g} outside the integrated steps')

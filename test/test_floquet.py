@@ -24,8 +24,12 @@ def settled(omega, periods=3000):
 
 @pytest.mark.parametrize('omega', FLIP_BRACKET + (3.0,))
 def test_multipliers_match_the_monodromy_of_an_independent_dop853_integration(omega):
-    """The exponents ln|mu| / T and the orbit against DOP853 with located kinks (central
-    differences of its own Poincare map, Newton on its own fixed point)."""
+    """
+    Compare the exponents ln|mu| / T and the orbit with DOP853's, kinks located.
+
+    The reference takes central differences of its own Poincare map, Newton on its own fixed
+    point.
+    """
     p, z = settled(omega)
     result = floquet(p, z, 1, STEPS)
     assert result.converged
@@ -53,8 +57,12 @@ def continuation(omegas):
 
 
 def test_a_ramp_towards_the_flip_warns_while_the_orbit_is_still_stable():
-    """Down the period-1 branch in steps of 1e-4: the first warning comes while every
-    multiplier is inside the unit circle, and names the period doubling."""
+    """
+    Walk down the period-1 branch in steps of 1e-4.
+
+    The first warning comes while every multiplier is inside the unit circle, and names the
+    period doubling.
+    """
     p = preset()
     warned = flipped = None
     for omega, result in continuation(np.arange(2.80, 2.725, -1e-4)):

@@ -95,6 +95,29 @@ def _sweep_parser(sub):
     _add_study_options(sw)
 
 
+ENVELOPE_OUT = os.path.join('out', 'envelope')
+"""Where ``gear-twin envelope`` writes without ``--out``."""
+
+
+def _envelope_parser(sub):
+    ep = sub.add_parser('envelope', help='shaft-speed bands to avoid at one backlash and load: '
+                                         'chaos, intermittency, tori, coexisting attractors')
+    ep.add_argument('--backlash', type=_finite, default=None,
+                    help="half backlash b (units of b_c; default: the preset's)")
+    ep.add_argument('--load-torque-n-m', type=_finite, default=None,
+                    help="driving-shaft load torque, N m (sets f_m; default: the preset's f_m)")
+    ep.add_argument('--omega', type=_finite, nargs=2, default=(2.2, 3.1), metavar=('LO', 'HI'))
+    ep.add_argument('--points', type=int, default=901, help='omega cells')
+    ep.add_argument('--ics', type=int, default=4, metavar='N',
+                    help='initial conditions per cell (seeded): coexisting attractors, basins')
+    ep.add_argument('--seed', type=int, default=0, help='seed of the initial conditions')
+    ep.add_argument('--chunk', type=int, default=64, help='cells per dask task')
+    ep.add_argument('--no-progress', action='store_true', help='no progress bar')
+    _add_distributed_options(ep, default_local=True)
+    _add_study_options(ep)
+    ep.set_defaults(out=ENVELOPE_OUT)
+
+
 MAP_OUT = os.path.join('out', 'map')
 """Where ``gear-twin map`` writes without ``--out``."""
 
@@ -206,7 +229,7 @@ def build_parser():
     parser = _Parser(prog='gear-twin', description='the twin of a spur-gear pair: the source\'s '
                      'study, calibration, replay of recordings, and the ROS executables')
     sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
-    for add in (_point_parser, _sweep_parser, _map_parser, _calibrate_parser,
+    for add in (_point_parser, _sweep_parser, _map_parser, _envelope_parser, _calibrate_parser,
                 _reproduce_parser, _replay_parser, _reindex_parser):
         add(sub)
     for name, (_, text) in EXECUTABLES.items():
@@ -375,6 +398,39 @@ def run_map(args):
     return 0
 
 
+def run_envelope(args):
+    import numpy as np
+    from ..core.geometry import mean_force_from_torque, seed_design, seed_scales
+    from ..offline.envelope import compute_envelope, format_table, write_envelope
+    base = preset(args.preset).with_changes(bearing_clearances=bool(args.bearing_clearances))
+    if args.backlash is not None:
+        base = base.with_changes(backlash=args.backlash)
+    if args.load_torque_n_m is not None:
+        design = seed_design()
+        base = base.with_changes(f_m=float(mean_force_from_torque(
+            args.load_torque_n_m, design, seed_scales(design, base.k33))))
+    sweep_values('omega', *args.omega, 2)
+    if args.points < 2 or args.ics < 1 or args.chunk < 1:
+        raise ValueError('--points must be >= 2, --ics and --chunk >= 1')
+    omegas = np.linspace(*args.omega, args.points)
+    bar = _progress(args, omegas.size, 'cell', 'envelope')
+    try:
+        envelope = compute_envelope(base, omegas, _settings(args), ics=args.ics, seed=args.seed,
+                                    scheduler=args.scheduler, workers=args.workers,
+                                    chunk=args.chunk, progress=bar.update if bar else None)
+    finally:
+        if bar:
+            bar.close()
+    write_envelope(_out_dir(args), envelope)
+    if args.json:
+        print(json.dumps({'backlash': envelope.backlash, 'f_m': envelope.f_m,
+                          'bands': [vars(b) for b in envelope.bands]}))
+    else:
+        print(format_table(envelope))
+        print(f'written to {args.out}/envelope.{{csv,json,png}}')
+    return 0
+
+
 def run_calibrate(args):
     from ..core.calibration import Robustness, search_space
     from ..offline import campaign
@@ -522,7 +578,8 @@ def run_reindex(args):
     return 0
 
 
-HANDLERS = {'point': run_point, 'sweep': run_sweep, 'map': run_map, 'calibrate': run_calibrate,
+HANDLERS = {'point': run_point, 'sweep': run_sweep, 'map': run_map, 'envelope': run_envelope,
+            'calibrate': run_calibrate,
             'reproduce': run_reproduce, 'replay': run_replay, 'reindex': run_reindex}
 
 

@@ -312,8 +312,9 @@ class GearMonitor(Node):
 
     def _check_stability(self):
         """
-        Read the Floquet multipliers of the latest window's orbit (twin mode, at most once per
-        STABILITY_INTERVAL_S); return whether the stability level changed.
+        Read the Floquet multipliers of the latest window's orbit; return whether the level moved.
+
+        Twin mode only, at most once per STABILITY_INTERVAL_S.
         """
         now = time.monotonic()
         tracker, last = self._tracker, self._last

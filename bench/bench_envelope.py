@@ -1,0 +1,62 @@
+"""
+The operating envelope of the seed preset against the 901-point sweep and the 2-D regime map.
+
+Run: ./run python bench/bench_envelope.py [--workers W]
+The envelope (``gear-twin envelope``: 901 omega cells over 2.2-3.1 at b = 1, 4 starts each) is
+compared cell by cell with the default 901-point sweep (``gear-twin sweep omega 2.2 3.1``, one
+fresh start per point) and with the row b ~ 1 of the stored 200 x 200 map
+(docs/results/regime_map_200x200_4ics, 4 starts per cell): the fraction of omegas where the
+labels agree (``offline.envelope.agreement``: periodic agrees with safe and with coexisting
+attractors). Prints one goal line each; the target, 0.95, allows the cells where chaotic
+transients and coexisting attractors make single-start and four-start readings differ.
+"""
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from gear_twin.core.presets import preset
+from gear_twin.core.study import StudySettings
+from gear_twin.offline.envelope import agreement, compute_envelope, format_table, \
+    read_map_row_kinds
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MAP = os.path.join(ROOT, 'docs', 'results', 'regime_map_200x200_4ics', 'regime_map.npz')
+TARGET = 0.95
+
+
+def goal(name, value, target):
+    print(f'goal {name}: {value:.3f} (target >= {target}): '
+          f'{"met" if value >= target else "not met"}')
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    ap.add_argument('--workers', type=int, default=2)
+    args = ap.parse_args()
+    base = preset('seed')
+    omegas = np.linspace(2.2, 3.1, 901)
+    start = time.perf_counter()
+    envelope = compute_envelope(base, omegas, StudySettings(), ics=4, workers=args.workers)
+    wall = time.perf_counter() - start
+    print(format_table(envelope))
+    print(f'envelope: {wall:.1f} s on {args.workers} workers')
+    with tempfile.TemporaryDirectory() as out:
+        subprocess.run([sys.executable, '-m', 'gear_twin.cli', 'sweep', 'omega', '2.2', '3.1',
+                        '--no-progress', '--out', out], check=True, stdout=subprocess.DEVNULL)
+        with np.load(os.path.join(out, 'sweep_omega.npz')) as sweep:
+            sweep_omegas, sweep_regimes = sweep['parameter'], [str(r) for r in sweep['regime']]
+    goal('envelope_agrees_with_the_901_point_sweep',
+         agreement(envelope, sweep_omegas, sweep_regimes), TARGET)
+    map_omegas, map_regimes = read_map_row_kinds(MAP, base.backlash)
+    goal('envelope_agrees_with_the_2d_map_row',
+         agreement(envelope, map_omegas, map_regimes), TARGET)
+
+
+if __name__ == '__main__':
+    main()

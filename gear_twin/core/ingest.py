@@ -28,6 +28,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from . import streams
 from .window import CYCLE_TOL, WindowEvent, WindowTracker
 
 RECENT_BATCHES = 16
@@ -138,59 +139,115 @@ class StreamIngest:
         runs of plain batches (finite, not repeated, valid parameters in every row, continuous
         within themselves) go to the tracker together, cut where two of them do not join (there
         ``tracker.add`` resets as it would between them); any other batch goes through ``add``.
+        The tests that make a batch plain run on all the batches at once (``_plain_batches``).
         """
         out = Ingested()
-        run = []                       # (rows after from_cycle, the rows the tracker keeps)
-        for rows in batches:
-            rows = np.asarray(rows, dtype=float).reshape(-1, len(self.layout))
-            plain = self._plain(rows, from_cycle)
-            if plain is None:
-                self._feed_run(run, out)
-                run = []
-                self.merge(out, self.add(rows, from_cycle))
+        batches = [np.asarray(rows, dtype=float).reshape(-1, len(self.layout))
+                   for rows in batches]
+        plain, joins = self._plain_batches(batches, from_cycle)
+        run, size = [], 0              # the current run's rows after from_cycle, their count
+        for i, rows in enumerate(batches):
+            # a plain batch is remembered for the repeat test (as ``add`` remembers every batch
+            # it does not find repeated) and counted; a repeated one is left to add, which
+            # counts it
+            if plain[i] is not None and not self._repeated(rows):
+                self.counts.batches += 1
+                self.counts.rows += rows.shape[0]
+                if run and (not joins[i] or size + plain[i].shape[0] > BLOCK_ROWS):
+                    self.merge(out, self._block(run))
+                    run, size = [], 0
+                run.append(plain[i])
+                size += plain[i].shape[0]
             else:
-                run.append(plain)
-        self._feed_run(run, out)
+                if run:
+                    self.merge(out, self._block(run))
+                    run, size = [], 0
+                self.merge(out, self.add(rows, from_cycle))
+        if run:
+            self.merge(out, self._block(run))
         return out
 
-    def _plain(self, rows, from_cycle):
+    def _plain_batches(self, batches, from_cycle):
         """
-        Return (fed, kept) if ``add`` would hand ``rows`` to the tracker whole, else None.
+        Return (fed or None per batch, joins per batch): which batches ``add`` hands whole.
 
-        ``fed``: the rows after ``from_cycle`` (what ``add`` feeds); ``kept``: those the tracker
-        keeps (from its since_cycle). A plain batch is remembered for the repeat test (as ``add``
-        remembers every batch it does not find repeated) and counted.
+        ``fed``: the batch's rows after ``from_cycle`` (what ``add`` feeds), None when ``add``
+        would not feed the batch whole: no parameters yet, no rows, a non-finite one, no row
+        the tracker keeps (from its since_cycle), a break among those or a row whose parameters
+        the model rejects. ``joins[i]``: the rows batch i - 1 keeps continue into those batch i
+        keeps (``tracker.broken``). The repeat test is left to the caller (it is sequential).
+        Computed on the batches' concatenation, column by column: the same elementwise tests
+        as batch by batch.
         """
-        tracker, cycle = self.tracker, self.layout['cycle']
-        if tracker.params is None or not rows.shape[0] or not np.isfinite(rows).all():
-            return None
-        fed = rows if from_cycle is None else rows[rows[:, cycle] >= from_cycle - CYCLE_TOL]
-        kept = fed[fed[:, cycle] >= tracker.since_cycle - CYCLE_TOL]
-        if not kept.shape[0] or tracker.breaks(kept).size or not tracker.rows_valid(kept):
-            return None
-        if self._repeated(rows):       # left to add, which counts it
-            return None
-        self.counts.batches += 1
-        self.counts.rows += rows.shape[0]
-        return fed, kept
+        n = len(batches)
+        tracker, layout = self.tracker, self.layout
+        if tracker.params is None or not n:
+            return [None] * n, np.zeros(n, bool)
+        sizes = np.array([b.shape[0] for b in batches])
+        bounds = np.concatenate([[0], np.cumsum(sizes)])
+        rows = np.concatenate(batches) if n > 1 else batches[0]
+        cycles = rows[:, layout['cycle']]
+        fed = None if from_cycle is None else cycles >= from_cycle - CYCLE_TOL
+        keep = cycles >= tracker.since_cycle - CYCLE_TOL
+        if fed is not None:
+            keep &= fed
 
-    def _feed_run(self, run, out):
-        """Feed a run of plain batches ((fed, kept) pairs) in blocks cut where they do not join."""
-        start, size = 0, 0
-        for i, (fed, kept) in enumerate(run):
-            joins = i == start or not self.tracker.breaks(
-                np.concatenate([run[i - 1][1][-1:], kept[:1]])).size
-            if i > start and (not joins or size + fed.shape[0] > BLOCK_ROWS):
-                self.merge(out, self._block(run[start:i]))
-                start, size = i, 0
-            size += fed.shape[0]
-        if start < len(run):
-            self.merge(out, self._block(run[start:]))
+        def per_batch(count):
+            """Return the per-batch sums of a per-row 0/1 array."""
+            c = np.concatenate([[0], np.cumsum(count)])
+            return c[bounds[1:]] - c[bounds[:-1]]
+
+        non_finite = per_batch(~np.isfinite(rows).all(axis=1))
+        kept = np.flatnonzero(keep)                   # batch i keeps rows[kept[ka[i]:kb[i]]]
+        k_bounds = np.concatenate([[0], np.cumsum(per_batch(keep))])
+        ka, kb = k_bounds[:-1], k_bounds[1:]
+        brk = tracker.broken(cycles[kept], rows[kept, layout['t']])
+        b_cum = np.concatenate([[0], np.cumsum(brk)])
+        inner = b_cum[np.maximum(kb - 1, ka)] - b_cum[ka]  # breaks between a batch's own rows
+        candidate = (sizes > 0) & (non_finite == 0) & (kb > ka) & (inner == 0)
+        joins = np.zeros(n, bool)
+        later = np.flatnonzero((ka[1:] > 0) & (kb[1:] > ka[1:])) + 1
+        joins[later] = ~brk[ka[later] - 1]
+        if candidate.any():
+            candidate &= self._batches_valid(rows, kept, ka, kb, candidate)
+        out = [None] * n
+        for i in np.flatnonzero(candidate):
+            a, b = bounds[i], bounds[i + 1]
+            out[i] = rows[a:b] if fed is None else rows[a:b][fed[a:b]]
+        return out, joins
+
+    def _batches_valid(self, rows, kept, ka, kb, candidate):
+        """
+        Return, per batch, whether the model accepts the parameters of every row it keeps.
+
+        ``tracker.rows_valid`` on each candidate batch's kept rows ``rows[kept[ka:kb]]`` (the
+        others: False), through the runs of equal parameters of all the candidates at once.
+        """
+        tracker = self.tracker
+        valid = np.zeros(ka.size, bool)
+        if tracker.mode != 'twin':
+            valid[candidate] = True
+            return valid
+        which = np.flatnonzero(candidate)
+        at = kept[np.repeat(candidate, kb - ka)]
+        keys = np.stack([rows[at, streams.STATE['omega']], rows[at, streams.STATE['backlash']]],
+                        axis=1)
+        row_ok = np.ones(at.size, bool)
+        cuts = np.concatenate([[0], np.flatnonzero(np.any(keys[1:] != keys[:-1], axis=1)) + 1,
+                               [at.size]])
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            if not tracker.rows_valid(rows[at[a]:at[a] + 1]):
+                row_ok[a:b] = False
+        bad = np.concatenate([[0], np.cumsum(~row_ok)])
+        lengths = kb[which] - ka[which]
+        ends = np.cumsum(lengths)
+        valid[which] = bad[ends] == bad[ends - lengths]
+        return valid
 
     def _block(self, run):
-        """Feed one block of plain batches that join; return its Ingested."""
+        """Feed one block of plain batches that join (their rows after from_cycle)."""
         out = Ingested()
-        rows = run[0][0] if len(run) == 1 else np.concatenate([fed for fed, _ in run])
+        rows = run[0] if len(run) == 1 else np.concatenate(run)
         out.events = self._feed(rows, out)
         return out
 

@@ -228,7 +228,8 @@ class WindowResult:
 def analyse_window(params: Union[GearParams, Sequence[GearParams]], steps_per_period: int,
                    states: ArrayLike, cycles: ArrayLike, period_rtol: float = DEFAULT_PERIOD_RTOL,
                    max_period: int = MAX_PERIOD, stepper: Optional[GearStepper] = None,
-                   exponents: Optional[WindowExponents] = None) -> WindowResult:
+                   exponents: Optional[WindowExponents] = None,
+                   section: Optional[NDArray[np.intp]] = None) -> WindowResult:
     """
     Classify a window of received samples: exponents along it, Poincare period, 0-1 test.
 
@@ -248,6 +249,8 @@ def analyse_window(params: Union[GearParams, Sequence[GearParams]], steps_per_pe
         The window's exponents when the caller has them (a stream's carried tangent vectors,
         ``WindowTracker``); else they are computed by ``window_exponents`` with vectors
         started afresh.
+    section : ndarray of intp, optional
+        ``section_indices(cycles)`` when the caller has them (the tracker does).
 
     Returns
     -------
@@ -261,7 +264,7 @@ def analyse_window(params: Union[GearParams, Sequence[GearParams]], steps_per_pe
 
     """
     states = np.asarray(states, dtype=float)
-    idx = section_indices(cycles)
+    idx = section_indices(cycles) if section is None else section
     if idx.size < MIN_WINDOW_PERIODS + 1:
         raise ValueError(f'a window needs {MIN_WINDOW_PERIODS + 1} section samples, '
                          f'got {idx.size}')
@@ -499,9 +502,12 @@ class WindowTracker:
 
         Continuous: a cycle step of 1 / samples_per_period and an increasing time (``add``).
         """
-        dc, dt = np.diff(rows[:, self._cycle]), np.diff(rows[:, self.layout['t']])
-        return np.flatnonzero((np.abs(dc - 1.0 / self.samples_per_period) > CYCLE_TOL)
-                              | ~(dt > 0))
+        return np.flatnonzero(self.broken(rows[:, self._cycle], rows[:, self.layout['t']]))
+
+    def broken(self, cycles: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Return (n - 1,) bool: where rows with ``cycles`` and times ``t`` (n,) break."""
+        dc, dt = np.diff(cycles), np.diff(t)
+        return (np.abs(dc - 1.0 / self.samples_per_period) > CYCLE_TOL) | ~(dt > 0)
 
     def rows_valid(self, rows: NDArray[np.float64]) -> bool:
         """
@@ -547,8 +553,9 @@ class WindowTracker:
         events = []
         sec = section_indices(self._rows[:, self._cycle])
         cycles = np.round(self._rows[sec, self._cycle])
+        due = self._due_windows(cycles)
         while self._rows[-1, self._cycle] >= self._next_due() - CYCLE_TOL:
-            event = self._next_window(sec, cycles)
+            event = self._next_window(sec, cycles, due)
             if event is None:
                 break
             events.append(event)
@@ -615,26 +622,38 @@ class WindowTracker:
             return first
         return self._last_end + self.hop_periods
 
-    def _next_window(self, sec, cycles):
+    def _due_windows(self, cycles):
         """
-        Analyse the earliest due window, if any.
+        Return (indices, their cycles): the section samples that may end a window, in order.
 
-        ``sec``: the indices of the held rows on the section, ``cycles`` their forcing cycles.
-        Windows end on a fixed grid of forcing cycles, since_cycle + W + j hop (j = 0, 1, ...),
-        whatever the first sample received: two receivers of the same stream (the monitor and a
-        recorder that subscribed later) analyse the same windows.
+        ``cycles``: the forcing cycles of the held section samples (increasing). Windows end on
+        a fixed grid of forcing cycles, since_cycle + W + j hop (j = 0, 1, ...), whatever the
+        first sample received: two receivers of the same stream (the monitor and a recorder
+        that subscribed later) analyse the same windows. A window needs W samples before its
+        end.
+        """
+        W = self.window_periods
+        first = np.ceil(self.since_cycle - CYCLE_TOL) + W
+        on_grid = (cycles >= first) & (np.mod(cycles - first, self.hop_periods) == 0)
+        due = np.flatnonzero(on_grid & (np.arange(cycles.size) >= W))
+        return due, cycles[due]
+
+    def _next_window(self, sec, cycles, due):
+        """
+        Analyse the earliest due window after the last one, if any.
+
+        ``sec``: the indices of the held rows on the section, ``cycles`` their forcing cycles,
+        ``due``: ``_due_windows(cycles)``.
         """
         W = self.window_periods
         if sec.size < W + 1:
             return None
-        first = np.ceil(self.since_cycle - CYCLE_TOL) + W
-        on_grid = (cycles >= first) & (np.mod(cycles - first, self.hop_periods) == 0)
-        due = np.flatnonzero(on_grid & (np.arange(sec.size) >= W)
-                             & (cycles > (self._last_end if self._last_end is not None
-                                          else -np.inf)))
-        if due.size == 0:
+        # the first due end after the last window's (the due cycles increase)
+        j = 0 if self._last_end is None else int(np.searchsorted(due[1], self._last_end,
+                                                                 side='right'))
+        if j >= due[0].size:
             return None
-        end = due[0]
+        end = due[0][j]
         window = self._rows[sec[end - W]:sec[end] + 1]
         self._last_end = float(cycles[end])
         if self.mode == 'twin':
@@ -645,7 +664,8 @@ class WindowTracker:
             self._forget_periods(int(cycles[end]) + self.hop_periods - W)  # later windows'
             result = analyse_window(self._params_at(self._rows[sec[end - W + 1]]),
                                     self.steps_per_period, z, window[:, self._cycle],
-                                    self.period_rtol, self.max_period, exponents=exps)
+                                    self.period_rtol, self.max_period, exponents=exps,
+                                    section=sec[end - W:end + 1] - sec[end - W])
         else:
             result = analyse_series(window[:, streams.SERIES['z5']], window[:, self._cycle],
                                     self.samples_per_period,

@@ -85,16 +85,31 @@ def _params_announcement(text):
             info.get('epoch'), info['since_cycle']), omega_n
 
 
-def _live_stream_starts(path, regime_topic, remap):
+def _live_stream_starts(path, regime_topic, params_topic, remap):
     """
     Return {epoch: section cycle} where the live monitor's tangent vectors started, per epoch.
 
     Read from the recorded regime statuses (``stream_start``; none in logs of other systems).
     A window's exponent depends on the stream before it (the vectors are carried along), so the
     replay starts its stream where the monitor started to repeat the monitor's windows exactly.
+    Only the first status of an epoch counts: once every parameter announcement of the log
+    (as many as its summary counts) has been read and each announced epoch has its start, the
+    rest of the log is not read.
     """
     starts = {}
-    for msg in LogReader(path, topics={regime_topic}, remap=remap):
+    reader = LogReader(path, topics={regime_topic, params_topic}, remap=remap)
+    announcements = (reader.message_counts() or {}).get(params_topic)
+    epochs, seen = set(), 0
+    for msg in reader:
+        if msg.topic == params_topic:
+            seen += 1
+            try:
+                epoch = _params_announcement(decode_message(msg).data)[0][3]
+            except (ValueError, KeyError, TypeError, AttributeError, ArithmeticError):
+                epoch = None
+            if epoch is not None:
+                epochs.add(epoch)
+            continue
         try:
             status = streams.RegimeStatus.from_message(decode_message(msg))
         except (ValueError, KeyError, TypeError, AttributeError):
@@ -102,6 +117,8 @@ def _live_stream_starts(path, regime_topic, remap):
         if status.epoch is not None and status.stream_start is not None \
                 and math.isfinite(status.stream_start):
             starts.setdefault(status.epoch, float(status.stream_start))
+        if announcements is not None and seen >= announcements and epochs <= starts.keys():
+            break
     return starts
 
 
@@ -145,7 +162,7 @@ def replay(path: str, window_periods: int = 64, hop_periods: int = 16,
     tracker = WindowTracker(window_periods, hop_periods, hysteresis_windows)
     ingest = StreamIngest(tracker, state_topic)
     counts = ingest.counts
-    live_starts = _live_stream_starts(path, regime_topic, remap)
+    live_starts = _live_stream_starts(path, regime_topic, params_topic, remap)
     omega_n = None
     events, live = [], {}
     first_log = last_log = None

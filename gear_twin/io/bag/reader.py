@@ -23,9 +23,9 @@ import struct
 from typing import Dict, Iterable, Iterator, List, NamedTuple, Optional, Tuple, Union
 
 from mcap.data_stream import ReadDataStream
-from mcap.reader import SeekingReader
+from mcap.reader import _chunks_matching_topics, SeekingReader
 from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
-from mcap.stream_reader import breakup_chunk, StreamReader
+from mcap.stream_reader import breakup_chunk, get_chunk_data_stream, StreamReader
 import yaml
 
 from .writer import PROFILE, STORAGE_IDENTIFIER
@@ -33,6 +33,10 @@ from .writer import PROFILE, STORAGE_IDENTIFIER
 _YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
 """libyaml's safe loader where PyYAML has it (much faster on a long metadata.yaml)."""
 _CHUNK_OPCODE = 0x06
+_MESSAGE_OPCODE, _SCHEMA_OPCODE, _CHANNEL_OPCODE = 0x05, 0x03, 0x04
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')
+"""A message record's opcode, length, channel id, sequence, log and publish time."""
+_RECORD_HEAD = struct.Struct('<BQ')
 _CHUNK_FIXED_BYTES = 8 + 8 + 8 + 4 + 4 + 8
 """A chunk record's fixed fields: start, end time, uncompressed size, CRC, two length prefixes."""
 _COMPRESSIONS = (b'', b'zstd', b'lz4')
@@ -339,9 +343,7 @@ class _File:
         last, at_last = None, 0
         try:
             with open(self.path, 'rb') as f:
-                reader = SeekingReader(f, validate_crcs=True, record_size_limit=self.size)
-                for schema, channel, m in reader.iter_messages(topics=topics,
-                                                               log_time_order=True):
+                for schema, channel, m in _iter_indexed(f, self.summary, topics):
                     at_last = at_last + 1 if m.log_time == last else 1
                     last = m.log_time
                     yield schema, channel, m
@@ -357,6 +359,71 @@ class _File:
                 continue
             last = None
             yield schema, channel, m
+
+
+def _iter_indexed(f, summary, topics):
+    """
+    Yield (schema, channel, Message) of ``topics`` (None: all) in log-time order, CRCs checked.
+
+    The messages and the order of mcap's ``SeekingReader.iter_messages(topics,
+    log_time_order=True)`` (mcap 1.6: a heap of chunk index entries and messages by log time,
+    then chunk offset, then position in the chunk), and the same exceptions for a chunk mcap
+    cannot read; faster: a chunk is split with ``struct`` where mcap builds a record object
+    per message of every topic, and the heap holds plain tuples. A chunk with schema or
+    channel records (the first, usually) is split by mcap's ``breakup_chunk``.
+    """
+    wanted = None if topics is None else set(topics)
+    heap = []
+    for ci in _chunks_matching_topics(summary, wanted, None, None):
+        heap.append((ci.message_start_time, ci.chunk_start_offset, -1, ci))
+    heapq.heapify(heap)
+    while heap:
+        log_time, offset, index, item = heapq.heappop(heap)
+        if index >= 0:
+            yield item
+            continue
+        f.seek(offset + 1 + 8)
+        chunk = Chunk.read(ReadDataStream(f))
+        for k, record in enumerate(_chunk_records(chunk)):
+            if not isinstance(record, Message):
+                continue
+            channel = summary.channels[record.channel_id]
+            if wanted is not None and channel.topic not in wanted:
+                continue
+            schema = None if channel.schema_id == 0 else summary.schemas[channel.schema_id]
+            heapq.heappush(heap, (record.log_time, offset, k, (schema, channel, record)))
+
+
+def _chunk_records(chunk):
+    """
+    Return the records of a chunk as mcap's ``breakup_chunk(chunk, validate_crc=True)`` does.
+
+    A chunk of message records (and records mcap skips) is split here: the same Message
+    records, in order; one holding a schema or channel record, or ending inside a record, goes
+    to ``breakup_chunk`` (which parses them, or raises as it raises).
+    """
+    stream, length = get_chunk_data_stream(chunk, validate_crc=True)   # CRC checked
+    data = stream.read(length) if length else b''
+    if len(data) != length:
+        return breakup_chunk(chunk, validate_crc=True)
+    out = []
+    pos = 0
+    head, size = _MESSAGE_HEAD, _MESSAGE_HEAD.size
+    while pos < length:
+        if pos + 9 > length:
+            return breakup_chunk(chunk, validate_crc=True)
+        opcode, record_length = _RECORD_HEAD.unpack_from(data, pos)
+        end = pos + 9 + record_length
+        if end > length or opcode in (_SCHEMA_OPCODE, _CHANNEL_OPCODE) or (
+                opcode == _MESSAGE_OPCODE and record_length < size - 9):
+            return breakup_chunk(chunk, validate_crc=True)
+        if opcode == _MESSAGE_OPCODE:
+            _, _, channel_id, sequence, log_time, publish_time = head.unpack_from(data, pos)
+            out.append(Message(channel_id=channel_id, log_time=log_time,
+                               data=data[pos + size:end], publish_time=publish_time,
+                               sequence=sequence))
+        pos = end
+    return out
 
 
 def _check_index(f, summary):
@@ -531,6 +598,25 @@ class LogReader:
         for state in self._files:
             for ch in state.channels.values():
                 out[self._name(ch.topic)] = state.schemas.get(ch.schema_id)
+        return out
+
+    def message_counts(self) -> Optional[Dict[str, int]]:
+        """
+        Return {topic (after remapping): messages} from the files' summary statistics.
+
+        None when a file has no usable summary with statistics (a scanned file) or lost a
+        chunk: then only reading tells how many messages there are.
+        """
+        out = {}
+        for state in self._files:
+            stats = state.summary.statistics if state.summary is not None else None
+            if stats is None or state.bad_offsets:
+                return None
+            for cid, n in stats.channel_message_counts.items():
+                ch = state.channels.get(cid)
+                if ch is not None:
+                    topic = self._name(ch.topic)
+                    out[topic] = out.get(topic, 0) + n
         return out
 
     def __iter__(self) -> Iterator[RawMessage]:

@@ -194,6 +194,28 @@ ASSET_TOPIC_TYPES = {**{t: BATCH_TYPE for t in ASSET_BATCH_LAYOUTS},
                      ASSET_INFO_TOPIC: 'std_msgs/msg/String'}
 """The message type of each asset topic (kept apart from ``TOPIC_TYPES``, the twin's own)."""
 
+# -- The observer: the twin of an asset (``core.asset_observer``, ``nodes.observer``) ---------
+
+OBSERVER_TOPIC = 'gear/observer'
+"""Batches (``OBSERVER``): one row per vibration sample the observer took. The estimate itself
+also goes out as the twin's own /gear/state (on the regular phase grid) and /gear/params, so
+the monitor analyses an observed asset as it does the sim."""
+OBSERVER_TASK = 'observer'
+"""The observer's diagnostic task: status name ``<node>: observer``."""
+OBSERVER = Layout(
+    ('t', 'cycle') + STATE_NAMES + ('backlash',)
+    + tuple(f'var_{n}' for n in STATE_NAMES + ('backlash',))
+    + tuple(f'innovation_{c}' for c in MEASURED_CHANNELS)
+    + ('nis', 'nis_sum', 'nis_dof', 'p_value'),
+    ('1', 'cycle') + ('1',) * 7 + ('1',) * 7 + ('1',) * len(MEASURED_CHANNELS)
+    + ('1', '1', '1', '1'))
+"""/gear/observer, all nondimensional: t and the forcing cycle of the sample, the estimate
+z1..z6 and b after the update (b_c, per unit t), its covariance diagonal (var_*), the
+innovation of each measured channel (measured minus predicted, over b_c omega_n^2 for the
+accelerations and b_c for the transmission error; NaN for a channel not read or not usable),
+the sample's normalised innovation squared, the windowed NIS sum with its degrees of freedom
+and the chi-square probability of a sum at least that large (the model-mismatch test)."""
+
 
 NONE_VALUE = 'none'
 """How an absent value is written in a status's key-value pairs."""

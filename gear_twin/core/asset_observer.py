@@ -1,0 +1,176 @@
+"""
+The twin of a measured asset, ROS-free: the operating-point follower and the observer together.
+
+``AssetObserver`` takes what a rig publishes (``streams`` asset interface, physical units): the
+driving shaft's joint states, tachometer pulses and vibration batches, and returns per
+vibration batch the rows the observer node publishes: the estimate on the twin's regular phase
+grid as ``streams.STATE`` rows (/gear/state, what the monitor analyses in twin mode), one
+``streams.OBSERVER`` row per sample (estimate, covariance diagonal, innovations, NIS), and the
+batch's worst level with its reason. The conversions to the model's units are ``geometry``'s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Optional, Sequence
+
+import numpy as np
+
+from . import geometry, streams
+from .geometry import GearPairDesign, MEASURED_CHANNELS, Scales
+from .observer import ERROR, GearObserver, N_EST, ObserverConfig, OK, WARN
+from .operating_point import FollowerConfig, OperatingPointFollower
+from .params import GearParams
+
+LEVEL_ORDER = {OK: 0, WARN: 1, ERROR: 2}
+
+
+def to_model_units(scales: Scales) -> np.ndarray:
+    """Return the factors (3,) from ``MEASURED_CHANNELS``' units to nondimensional values."""
+    accel = 1.0 / (scales.b_c_m * scales.omega_n_rad_s ** 2)
+    return np.array([accel, accel, 1.0 / scales.b_c_m])
+
+
+@dataclass
+class BatchResult:
+    """
+    What one vibration batch gave.
+
+    state_rows (k, len(STATE)): the estimate on the regular grid; observer_rows
+    (n, len(OBSERVER)): one row per sample taken; level, reason: the worst of the batch's
+    samples (OK, WARN, ERROR) and its reason; restarts: restarts in the batch (each with a new
+    epoch); rejected: samples not used (no operating point yet, or the observer refused them).
+    """
+
+    state_rows: np.ndarray
+    observer_rows: np.ndarray
+    level: str
+    reason: str
+    restarts: int
+    rejected: int
+
+
+class AssetObserver:
+    """
+    Follow an asset's operating point and estimate its state from its measured channels.
+
+    ``params``: the twin's model (its backlash the prior); ``channels``: which of
+    ``MEASURED_CHANNELS`` to read; ``noise_std``: their noise standard deviations in their own
+    units (m/s^2, m); ``design``, ``scales``: the pair and the scales (default the seed's for
+    ``params.k33``). ``config_changes`` go to ``ObserverConfig``.
+    """
+
+    def __init__(self, params: GearParams, channels: Sequence[str], noise_std: Sequence[float],
+                 design: Optional[GearPairDesign] = None, scales: Optional[Scales] = None,
+                 follower: Optional[FollowerConfig] = None, **config_changes) -> None:
+        self.design = design or geometry.seed_design()
+        self.scales = scales or geometry.seed_scales(self.design, params.k33)
+        self.channels = tuple(channels)
+        unknown = [c for c in self.channels if c not in MEASURED_CHANNELS]
+        if unknown:
+            raise ValueError(f'unknown channel(s) {", ".join(unknown)} (known: '
+                             f'{", ".join(MEASURED_CHANNELS)})')
+        self._index = [MEASURED_CHANNELS.index(c) for c in self.channels]
+        self._factor = to_model_units(self.scales)[self._index]
+        noise = np.asarray(noise_std, dtype=float) * self._factor
+        self.config = ObserverConfig(channels=self.channels, noise_std=tuple(noise),
+                                     **config_changes)
+        self.follower = OperatingPointFollower(self.design, self.scales, follower)
+        self.params = params
+        self.observer = None
+        self.epoch = 0
+        self.since_cycle = math.nan
+        self._t = math.nan
+        self._cycle = math.nan
+
+    # -- the operating point -------------------------------------------------------------
+    def joint_state(self, time_s: float, position_rad: Optional[float],
+                    velocity_rad_s: Optional[float], effort_n_m: Optional[float]) -> str:
+        """Take the driving shaft's state (``streams.ASSET_JOINT_STATE_TOPIC``); '' or why not."""
+        return self.follower.add_joint_state(time_s, position_rad, velocity_rad_s, effort_n_m)
+
+    def tach(self, time_s: float) -> str:
+        """Take a tachometer pulse (the shaft passed 2 pi k at ``time_s``); '' or why not."""
+        return self.follower.add_tach(time_s)
+
+    # -- the vibration -------------------------------------------------------------------
+    def vibration(self, names: Sequence[str], rows: np.ndarray) -> BatchResult:
+        """
+        Take one vibration batch: ``rows`` (n, c) laid out as ``names`` (time_s and channels).
+
+        ValueError if the batch lacks a channel this observer reads or ``time_s``.
+        """
+        names = list(names)
+        missing = [c for c in ('time_s',) + self.channels if c not in names]
+        if missing:
+            raise ValueError(f'vibration batch lacks {", ".join(missing)} (has '
+                             f'{", ".join(names)})')
+        rows = np.asarray(rows, dtype=float)
+        times = rows[:, names.index('time_s')]
+        Y = rows[:, [names.index(c) for c in self.channels]] * self._factor
+        grid, estimates = [], []
+        level, reason, restarts, rejected = OK, '', 0, 0
+        for time_s, y in zip(times, Y):
+            omega = self.follower.omega(float(time_s)) if math.isfinite(time_s) else math.nan
+            cycle = self.follower.cycle(float(time_s)) if math.isfinite(time_s) else math.nan
+            if not (math.isfinite(omega) and omega > 0 and self.follower.phase_locked):
+                rejected += 1
+                why = 'no operating point: waiting for the shaft angle and speed' \
+                    if not self.follower.started or not self.follower.phase_locked \
+                    else f'operating point omega = {omega:g}'
+                if LEVEL_ORDER[ERROR] > LEVEL_ORDER[level]:
+                    level, reason = ERROR, why
+                continue
+            if self.observer is None:
+                self.observer = GearObserver(self.params.with_changes(omega=float(omega)),
+                                             self.config)
+                self._start(cycle, omega)
+            f_m = self.follower.f_m
+            if f_m is not None and f_m != self.observer.params.f_m:
+                try:
+                    self.observer.set_params(self.observer.params.with_changes(f_m=f_m))
+                except ValueError:
+                    pass                    # a torque outside the model's range: keep f_m
+            u = self.observer.update(cycle, y, omega)
+            if u.restarted:
+                restarts += 1
+                self.epoch += 1
+                self._start(u.cycle, omega)
+            if u.reason.startswith('rejected'):
+                rejected += 1
+            for c, z in zip(u.grid_cycles, u.grid_states):
+                self._t += (c - self._cycle) * 2.0 * math.pi / omega
+                self._cycle = c
+                grid.append(np.concatenate([[self._t], z, [c, omega, u.estimate[N_EST - 1]]]))
+            t_now = self._t + (u.cycle - self._cycle) * 2.0 * math.pi / omega
+            innovation = np.full(len(MEASURED_CHANNELS), np.nan)
+            innovation[self._index] = u.innovation
+            estimates.append(np.concatenate([[t_now, u.cycle], u.estimate, u.cov_diag,
+                                             innovation,
+                                             [u.nis, u.nis_sum, u.nis_dof, u.p_value]]))
+            worse = LEVEL_ORDER[u.level] > LEVEL_ORDER[level]
+            if worse or (u.level == level and u.reason and not reason):
+                level, reason = u.level, u.reason
+        return BatchResult(np.array(grid).reshape(-1, len(streams.STATE)),
+                           np.array(estimates).reshape(-1, len(streams.OBSERVER)),
+                           level, reason, restarts, rejected)
+
+    def _start(self, cycle: float, omega: float) -> None:
+        """Begin an epoch at ``cycle``: the grid's time restarts there (t continues)."""
+        self.since_cycle = float(cycle)
+        if not math.isfinite(self._t):
+            self._t = 0.0
+        self._cycle = math.floor(cycle * self.config.samples_per_period) \
+            / self.config.samples_per_period
+
+    def current_params(self) -> Optional[GearParams]:
+        """Return the model with the estimated backlash and the followed omega and f_m."""
+        if self.observer is None:
+            return None
+        o = self.observer
+        b = float(o.x[N_EST - 1])
+        try:
+            return o.params.with_changes(omega=float(o.omega), backlash=b)
+        except ValueError:
+            return o.params

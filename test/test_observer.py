@@ -1,0 +1,158 @@
+"""The state observer and the operating-point follower against the independent asset emulator."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gear_twin.asset.emulator import AssetEmulator, Profile
+from gear_twin.core import geometry
+from gear_twin.core.observer import B_INDEX, ERROR, GearObserver, ObserverConfig, OK
+from gear_twin.core.operating_point import OperatingPointFollower
+from gear_twin.core.params import Z5
+from gear_twin.core.presets import preset
+from gear_twin.core.stepper import GearStepper
+from gear_twin.offline.tracking import track
+
+TE = ('transmission_error_m',)
+
+
+@pytest.mark.parametrize('omega', [2.3, 2.52])
+def test_transmission_error_alone_tracks_the_asset_with_the_backlash_off(omega):
+    asset = preset('seed').with_changes(omega=omega)
+    twin = asset.with_changes(backlash=1.05 * asset.backlash)
+    run = track(asset, twin, TE, periods=150)
+    # A consistent filter's mean squared error is its mean variance: the bound of 3 standard
+    # deviations leaves room for the errors' correlation over a 50-period window.
+    assert run.z5_rms(100) <= 3.0 * run.z5_std(100)
+    assert run.z5_rms(100) <= 0.03
+    b_sd = math.sqrt(run.run.cov_diag[-1, B_INDEX])
+    assert abs(run.run.estimate[-1, B_INDEX] - run.backlash[-1]) <= 4.0 * b_sd
+    assert not [r for r in run.run.reason if r.startswith('model mismatch')]
+
+
+def _asset_samples(periods=40, omega=2.3):
+    """Return (twin params, observer config, cycles, model-unit TE samples, true z5)."""
+    params = preset('seed').with_changes(omega=omega)
+    scales = geometry.seed_scales()
+    emu = AssetEmulator(params, snr_db=30.0, warmup_periods=300)
+    data = emu.run(periods * 2 * math.pi / (omega * scales.omega_n_rad_s))
+    te = data.channels[:, 2] / scales.b_c_m
+    config = ObserverConfig(channels=TE, noise_std=(emu.noise_std[2] / scales.b_c_m,),
+                            saturation=(5.0,))
+    return params, config, data.phase / (2 * math.pi), te, data.state[:, Z5]
+
+
+def test_bad_input_is_rejected_or_restarts_with_a_reason_never_raises():
+    params, config, cycles, te, _ = _asset_samples()
+    obs = GearObserver(params, config)
+    for c, y in zip(cycles[:200], te[:200]):
+        obs.update(c, [y], params.omega)
+    last = cycles[199]
+    cases = [
+        ((last + 0.05, [math.nan], params.omega), ERROR, 'no usable channel'),
+        ((last + 0.10, [9.0], params.omega), ERROR, 'saturated'),
+        ((last + 0.02, [te[200]], params.omega), ERROR, 'not after the last'),
+        ((last + 0.15, [te[201]], 0.0), ERROR, 'speed zero'),
+        ((last + 0.15, [te[201]], -2.3), ERROR, 'speed zero'),
+        ((math.nan, [te[201]], params.omega), ERROR, 'phase not finite'),
+        ((last + 0.15, [1.0, 2.0], params.omega), ERROR, '2 channels'),
+        ((last + 0.15, 'x', params.omega), ERROR, 'not numbers'),
+        ((last + 10.0, [te[201]], params.omega), ERROR, 'gap of'),
+        ((last - 10.0, [te[201]], params.omega), ERROR, 'time went back'),
+    ]
+    for args, level, words in cases:
+        u = obs.update(*args)
+        assert u.level == level and words in u.reason, (args, u.level, u.reason)
+        assert np.all(np.isfinite(u.estimate))
+    assert obs.restarts == 2
+    assert 'went back' in obs.restart_reason
+
+
+def test_a_diverged_estimate_restarts_with_its_reason():
+    params, config, cycles, te, _ = _asset_samples(10)
+    obs = GearObserver(params, config)
+    obs.update(cycles[0], [te[0]], params.omega)
+    obs.x[Z5] = math.inf
+    u = obs.update(cycles[1], [te[1]], params.omega)
+    assert u.restarted and u.level == ERROR and u.reason.startswith('diverged')
+    assert np.all(np.isfinite(obs.estimate))
+    u = obs.update(cycles[2], [te[2]], params.omega)
+    assert u.level == OK
+
+
+def test_the_regular_grid_holds_every_grid_point_once_in_order():
+    params, config, cycles, te, _ = _asset_samples(10)
+    obs = GearObserver(params, config)
+    grid = []
+    for c, y in zip(cycles, te):
+        grid.extend(obs.update(c, [y], params.omega).grid_cycles)
+    step = 1.0 / config.samples_per_period
+    assert np.allclose(np.diff(grid), step)
+    assert grid[-1] <= cycles[-1] + 0.5 / config.steps_per_period
+
+
+def test_the_prediction_jacobian_is_the_product_of_the_step_maps_inside_one_branch():
+    """In the dead zone the model is affine: the lanes' Jacobian is the branch's maps' product."""
+    params = preset('seed').with_changes(omega=2.3)
+    obs = GearObserver(params, ObserverConfig(channels=TE, noise_std=(0.01,)))
+    z = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])                # free flight: |z5| < b
+    obs.x[:6] = z
+    obs.step_index, obs.P = 0, np.eye(7)
+    obs._omega = params.omega
+    obs._predict(params.omega, 8)
+    F = obs.P[:6, :6] - obs._process_noise(8 * 2 * math.pi / (2.3 * 128))[:6, :6]
+    stepper = GearStepper(params, 128)
+    M = np.eye(6)
+    for k in range(8):
+        M = stepper.maps[0, 1, k, :36].reshape(6, 6) @ M        # branch index 1: the dead zone
+    np.testing.assert_allclose(F, M @ M.T, atol=1e-6)
+
+
+def test_config_errors_name_the_setting():
+    with pytest.raises(ValueError, match='channels'):
+        ObserverConfig(channels=('accel',), noise_std=(1.0,))
+    with pytest.raises(ValueError, match='noise_std'):
+        ObserverConfig(channels=TE, noise_std=(0.0,))
+    with pytest.raises(ValueError, match='samples_per_period'):
+        ObserverConfig(channels=TE, noise_std=(1.0,), samples_per_period=12)
+    with pytest.raises(ValueError, match='method'):
+        ObserverConfig(channels=TE, noise_std=(1.0,), method='pf')
+
+
+def test_the_follower_tracks_a_speed_ramp_and_locks_the_phase_to_the_shaft():
+    params = preset('seed').with_changes(omega=2.6)
+    scales = geometry.seed_scales()
+    period_s = 2 * math.pi / (2.6 * scales.omega_n_rad_s)
+    emu = AssetEmulator(params, profile=Profile.ramp(2.6, 2.4, 400 * period_s), warmup_periods=0,
+                        sample_rate_hz=20000.0)
+    data = emu.run(450 * period_s)
+    follower = OperatingPointFollower()
+    omega, phase = [], []
+    for i in range(0, data.time_s.size, 10):       # joint states at a tenth of the rate
+        t = float(data.time_s[i])
+        assert follower.add_joint_state(t, data.shaft_angle_rad[i], data.shaft_speed_rad_s[i],
+                                        data.load_torque_n_m[i]) == ''
+        for j in range(i, min(i + 10, data.time_s.size)):   # read between the updates
+            omega.append(follower.omega(float(data.time_s[j])))
+            phase.append(follower.phase(float(data.time_s[j])))
+    omega, phase = np.array(omega), np.array(phase)
+    n = omega.size
+    assert np.max(np.abs(omega[20:] / data.omega[:n][20:] - 1)) < 1e-3
+    assert np.max(np.abs(phase[20:] - data.phase[:n][20:])) < 2 * math.pi * 1e-3
+    assert follower.f_m == pytest.approx(params.f_m, rel=1e-6)
+
+
+def test_the_follower_rejects_bad_measurements_with_reasons():
+    f = OperatingPointFollower()
+    assert 'positive speed' in f.add_joint_state(0.0, 0.0, None)
+    assert 'not positive' in f.add_joint_state(0.0, 0.0, 0.0)
+    assert 'before a speed' in f.add_tach(0.0)
+    assert f.add_joint_state(0.001, 0.6, 600.0) == ''
+    assert 'went back' in f.add_joint_state(0.0, 0.0, 600.0)
+    assert 'not a finite' in f.add_joint_state(math.nan, 0.0, 600.0)
+    assert 'not a number' in f.add_joint_state(0.002, 'x', 600.0)
+    assert 'not positive' in f.add_joint_state(0.002, 1.2, -1.0)
+    assert f.omega(0.002) > 0
+    f.add_joint_state(5.0, 3000.0, 600.0)                  # after a gap: restarted
+    assert f.restarts == 1 and f.shaft(5.0)[0] == pytest.approx(3000.0)

@@ -28,6 +28,7 @@ if TYPE_CHECKING:
 
 EXECUTABLES = {
     'sim': ('gear_twin.nodes.sim', 'run the simulation node (ros2 run gear_twin sim)'),
+    'observer': ('gear_twin.nodes.observer', 'the state observer (ros2 run gear_twin observer)'),
     'monitor': ('gear_twin.nodes.monitor',
                 'run the regime monitor node (ros2 run gear_twin monitor)'),
     'record': ('gear_twin.nodes.record',

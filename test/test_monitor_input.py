@@ -243,3 +243,25 @@ def test_the_stability_status_warns_before_the_period_doubling(monitor, omega, l
     assert statuses[-1].message.startswith(message)
     values = {kv.key: kv.value for kv in statuses[-1].values}
     assert values['period'] == '1' and float(values['flip_distance']) > 0
+
+
+def test_the_stability_status_names_the_nearest_band_of_an_envelope(monitor, tmp_path):
+    from gear_twin.core.envelope import Band, Envelope, rpm
+    from gear_twin.core.geometry import seed_design, seed_scales
+    from gear_twin.offline.envelope import write_envelope
+    design = seed_design()
+    low, high = rpm([2.2, 2.57], design, seed_scales(design))
+    band = Band('chaotic', 2.2, 2.57, float(low), float(high), 38, (('chaotic', 1.0),))
+    write_envelope(str(tmp_path), Envelope(1.0, 0.01, np.linspace(2.2, 3.1, 91),
+                                           ('chaotic',) * 38 + ('safe',) * 53, (band,), 2))
+    node = monitor(envelope_file=str(tmp_path / 'envelope.json'))
+    p = preset().with_changes(omega=3.0)
+    deliver_params(node, params_text(p))
+    deliver_state(node, stream_rows(p, 200, transient=3000))
+    values = node._stability.values
+    assert values['nearest_band'] == f'chaotic {low:.1f}-{high:.1f} rpm'
+    assert np.isclose(float(values['band_distance_omega']), 3.0 - 2.57)
+    assert np.isclose(float(values['band_distance_rpm']), (3.0 - 2.57) * low / 2.2, rtol=1e-5)
+    (tmp_path / 'broken.json').write_text('{"bands": 3}')
+    with pytest.raises(ValueError, match='broken.json: not an envelope.json'):
+        monitor(envelope_file=str(tmp_path / 'broken.json'))

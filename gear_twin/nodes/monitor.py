@@ -73,6 +73,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from ..core import streams
 from ..core.analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD
+from ..core.envelope import read_envelope
 from ..core.floquet import DEFAULT_WARN_DISTANCE, stability_reading
 from ..core.presets import preset
 from ..core.ingest import StreamIngest
@@ -135,6 +136,9 @@ class GearMonitor(Node):
             "the stability status warns 'approaching period doubling' (fold) when a Floquet "
             'multiplier of the periodic orbit lies within this distance of -1 (+1)',
             (1e-6, 2.0)))
+        self.declare_parameter('envelope_file', '', d(
+            "an envelope.json of 'gear-twin envelope' for this twin: the stability status "
+            "names the band to avoid nearest the operating point ('' = none)", read_only=True))
         self.declare_parameter('hardware_id', 'gear_twin', d(
             'hardware_id of the /diagnostics and /gear/regime status', read_only=True))
         g = self.get_parameter
@@ -147,6 +151,8 @@ class GearMonitor(Node):
         self._max_batch_bytes = g('max_batch_bytes').value
         self._stale_timeout = g('stale_timeout').value
         self._bifurcation_distance = g('bifurcation_distance').value
+        envelope_file = g('envelope_file').value
+        self._envelope = read_envelope(envelope_file) if envelope_file else None
         self._stability = None             # the StabilityReading of the latest periodic look
         self._stability_at = -np.inf       # monotonic time of that look
         self._reject = common.RateLimitedLog(self.get_logger())
@@ -328,6 +334,8 @@ class GearMonitor(Node):
         self._stability = stability_reading(
             tracker.params, tracker.steps_per_period, last.result.regime, last.result.period,
             z if z is not None else np.full(6, np.nan), self._bifurcation_distance)
+        if self._envelope is not None:
+            self._stability.values.update(self._nearest_band(tracker.params.omega))
         if self._stability.level == 'warn' and before != 'warn':
             self.get_logger().warning(f'{self._stability_name}: {self._stability.message}')
         return self._stability.level != before
@@ -463,6 +471,17 @@ class GearMonitor(Node):
     def _every_second(self):
         self._check_publishers()
         self._publish_diagnostics()
+
+    def _nearest_band(self, omega):
+        """Return the status values naming the envelope's band nearest ``omega``."""
+        found = self._envelope.nearest(omega)
+        if found is None:
+            return {'nearest_band': 'none'}
+        band, distance = found
+        rpm_per_omega = band.rpm_low / band.omega_low      # rpm is proportional to omega
+        return {'nearest_band': f'{band.kind} {band.rpm_low:.1f}-{band.rpm_high:.1f} rpm',
+                'band_distance_omega': f'{distance:.6g}',
+                'band_distance_rpm': f'{distance * rpm_per_omega:.6g}'}
 
     def _publish_diagnostics(self):
         level, message = self._level()

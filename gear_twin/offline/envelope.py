@@ -18,7 +18,8 @@ nondimensional omega and in driving-shaft speed (rpm, ``core.geometry.shaft_spee
 of a design and its scales: Omega = omega omega_n / teeth_1). A band's edges are its first and
 last cell; the true edge lies within one grid step outside. ``distances_to_chaos`` reads a 2-D
 map for the distance from an operating point to the nearest chaotic cell along omega (rpm) and
-along the backlash (um).
+along the backlash (um). The bands as data (``Band``, ``Envelope``, ``read_envelope``) live in
+``core.envelope``, where a node reads them.
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ from typing import TYPE_CHECKING, Optional, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..core.geometry import seed_design, seed_scales, shaft_speed_from_omega
+from ..core.envelope import Band, COEXISTING, Envelope, KINDS, rpm, SAFE, UNDECIDED
+from ..core.geometry import seed_design, seed_scales
 from ..core.regime import REGIMES
 from .regime_map import compute_map
 
@@ -43,60 +45,7 @@ if TYPE_CHECKING:
     from ..core.study import StudySettings
     from .regime_map import RegimeMap
 
-SAFE, UNDECIDED, COEXISTING = 'safe', 'undecided', 'coexisting attractors'
-KINDS = ('chaotic', 'intermittent', 'quasi-periodic', UNDECIDED, COEXISTING, SAFE)
-"""Cell kinds, in the order of precedence (module docstring)."""
 CHAOTIC = REGIMES.index('chaotic')
-
-
-def rpm(omega: ArrayLike, design: GearPairDesign, scales: Scales) -> NDArray[np.float64]:
-    """Return the driving shaft's speed (rpm) of nondimensional omega."""
-    return 60.0 / (2 * math.pi) * np.asarray(shaft_speed_from_omega(
-        np.asarray(omega, float), design, scales))
-
-
-@dataclass(frozen=True)
-class Band:
-    """A run of adjacent omega cells of one kind to avoid."""
-
-    kind: str
-    omega_low: float           # first cell (nondimensional)
-    omega_high: float          # last cell
-    rpm_low: float             # driving shaft, rev/min
-    rpm_high: float
-    cells: int
-    attractors: tuple[tuple[str, float], ...]   # (label, basin fraction) of its widest cell
-
-    def contains(self, omega: float) -> bool:
-        """Return whether ``omega`` lies between the band's first and last cell."""
-        return self.omega_low <= omega <= self.omega_high
-
-
-@dataclass(frozen=True)
-class Envelope:
-    """The bands of one backlash and load, and the kind of every cell (``cell_kinds``)."""
-
-    backlash: float                       # half backlash, b_c
-    f_m: float                            # mean mesh force, nondimensional
-    omegas: NDArray[np.float64]           # (n,) the cells
-    cell_kinds: tuple[str, ...]           # (n,) KINDS
-    bands: tuple[Band, ...]
-    ics: int
-
-    def nearest(self, omega: float) -> Optional[tuple[Band, float]]:
-        """
-        Return (band, distance in omega) of the band nearest ``omega`` (0 inside one), or None.
-
-        The distance is to the band's nearer edge cell, positive above it and negative below.
-        """
-        best = None
-        for band in self.bands:
-            if band.contains(omega):
-                return band, 0.0
-            d = omega - band.omega_high if omega > band.omega_high else omega - band.omega_low
-            if best is None or abs(d) < abs(best[1]):
-                best = band, d
-        return best
 
 
 def _label(code, period):

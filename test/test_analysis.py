@@ -81,7 +81,9 @@ def test_classifier_rule():
     assert classify(_ind(lle=0.1, zero_one=0.95)).regime == 'chaotic'
     assert classify(_ind(lle=0.02, laminar_fraction=0.6, mean_laminar_run=12)).regime == \
         'intermittent'
-    assert classify(_ind(lle=0.0005, lle2=-0.01, zero_one=0.05)).regime == 'quasi-periodic'
+    torus = dict(lle_stderr=1e-4, lle2_stderr=1e-4, line_fraction=0.99, rotation=0.382)
+    assert classify(_ind(lle=0.0005, lle2=-0.01, zero_one=0.05, **torus)).regime == \
+        'quasi-periodic'
     weak = classify(_ind(lle=-0.01))
     assert weak.regime == 'periodic' and weak.period is None and weak.confidence < 0.5
     assert classify(_ind(lle=float('nan'))).confidence == 0.0
@@ -110,25 +112,55 @@ def test_settle_test_on_synthetic_sections():
 
 def test_zero_rule_reads_the_uncertainty_between_the_floquet_marks():
     """
-    Zero band = 3 standard errors, clipped to [0.1 zeta11, zeta11] = [0.001, 0.01].
+    Chaos: lambda_1 beyond 3 standard errors, clipped to [0.1 zeta11, zeta11] = [0.001, 0.01].
 
-    A well-resolved 0.002 is positive, the same value with a 0.001 standard error is zero; a
-    0.05 +- 0.03 (a short chaotic record) is positive, not a torus; without a standard error the
-    fixed 0.003 band applies; a periodic orbit's -0.01 is never zero.
+    A well-resolved 0.002 is positive; a 0.05 +- 0.03 (a short chaotic record) is positive;
+    without a standard error the fixed 0.003 band applies; a periodic orbit's -0.01 is never
+    zero. A torus needs more than an exponent inside that band: the uncapped band resolved from
+    the bearing decay, K regular and a discrete section spectrum (else undecided, period None).
     """
+    shown = dict(zero_one=0.02, line_fraction=0.99, rotation=0.382)
     assert classify(_ind(lle=0.002, lle_stderr=1e-5, lle2_stderr=1e-5)).regime == 'chaotic'
-    assert classify(_ind(lle=0.002, lle_stderr=1e-3, lle2_stderr=1e-5)).regime == \
-        'quasi-periodic'
-    assert classify(_ind(lle=0.0005, lle_stderr=1e-5, lle2_stderr=1e-5)).regime == \
+    assert classify(_ind(lle=0.0005, lle_stderr=1e-4, lle2_stderr=1e-5, **shown)).regime == \
         'quasi-periodic'
     assert classify(_ind(lle=0.05, lle_stderr=0.03, lle2_stderr=1e-4)).regime == 'chaotic'
-    assert classify(_ind(lle=0.002)).regime == 'quasi-periodic'          # 0.003 band
     assert classify(_ind(lle=0.004)).regime == 'chaotic'
     slow = classify(_ind(lle=-0.01, lle2=-0.0101, lle_stderr=1e-5, lle2_stderr=1e-5))
     assert slow.regime == 'periodic' and slow.period is None
-    torus_like = _ind(lle=0.0, lle2=-0.0005, lle_stderr=1e-5, lle2_stderr=1e-5)
+    torus_like = _ind(lle=0.0, lle2=-0.0005, lle_stderr=1e-5, lle2_stderr=1e-5, **shown)
     assert classify(torus_like).regime != 'quasi-periodic'   # two zero exponents: not a torus
     assert _ind(lle_stderr=1.0).zero_bands()[0] == pytest.approx(0.01)
+
+
+@pytest.mark.parametrize('missing', [
+    dict(lle=-0.0071, lle_stderr=0.0076),           # uncertainty reaching the bearing decay
+    dict(lle_stderr=float('nan')),                  # no standard error
+    dict(zero_one=0.9),                             # the 0-1 test says chaos
+    dict(zero_one=float('nan')),                    # no 0-1 test (short record)
+    dict(line_fraction=0.5),                        # broadband section spectrum
+])
+def test_a_torus_needs_positive_evidence(missing):
+    """An exponent near zero alone is undecided (periodic, period None, confidence 0.3)."""
+    shown = dict(lle=0.0005, lle2=-0.01, lle_stderr=1e-4, lle2_stderr=1e-4, zero_one=0.02,
+                 line_fraction=0.99, rotation=0.382)
+    assert classify(_ind(**shown)).regime == 'quasi-periodic'
+    shown.update(missing)
+    reg = classify(_ind(**shown))
+    assert (reg.regime, reg.period, reg.confidence) == ('periodic', None, 0.3)
+    assert 'torus not shown' in reg.reason
+
+
+def test_line_fraction_tells_a_torus_section_from_chaos():
+    """A quasi-periodic section (two incommensurate frequencies) is discrete, chaos broadband."""
+    from gear_twin.core.analysis import line_fraction
+    j = np.arange(2000)
+    rho = 0.5 * (np.sqrt(5) - 1)
+    torus = np.cos(2 * np.pi * rho * j) + 0.3 * np.cos(4 * np.pi * rho * j + 1.0)
+    frac, freq = line_fraction(torus)
+    assert frac > 0.95 and freq == pytest.approx(1 - rho, abs=2e-3)
+    chaos = _logistic(4.0, 2000)
+    assert line_fraction(chaos)[0] < 0.5
+    assert np.isnan(line_fraction(torus[:40])[0])
 
 
 def test_rosenstein_on_the_henon_map():

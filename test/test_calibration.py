@@ -7,7 +7,7 @@ from gear_twin.offline import campaign, regime_map
 from gear_twin.core import calibration
 from gear_twin.core.presets import preset
 from gear_twin.core.published import BACKLASH_STUDY, FREQUENCY_STUDY, STUDIES, agreement, label
-from gear_twin.core.study import PointResult, StudySettings, analyse_points
+from gear_twin.core.study import PointResult, StudySettings, analyse_points, settled_attractor
 
 TINY = StudySettings(transient_periods=20, record_periods=20, steps_per_period=64)
 
@@ -106,7 +106,12 @@ def test_regime_map_on_a_local_cluster_matches_in_process(tmp_path):
     assert rmap.codes.shape == rmap.periods.shape == rmap.lle.shape == (2, 3)
     direct = analyse_points([preset().with_changes(omega=w, backlash=b)
                              for b in backlashes for w in omegas], TINY)
-    assert np.allclose(rmap.lle.ravel(), [r.lle for r in direct])
+    # A cell whose start did not settle in TINY's budget has no attractor (no regime, NaN).
+    attractor = np.array([settled_attractor(r) for r in direct])
+    assert np.allclose(rmap.lle.ravel()[attractor],
+                       [r.lle for r in direct if settled_attractor(r)])
+    assert np.isnan(rmap.lle.ravel()[~attractor]).all()
+    assert (rmap.n_attractors.ravel() == attractor).all()
     regime_map.figure(omegas, backlashes, rmap.codes, rmap.periods, str(tmp_path / 'map.png'),
                       STUDIES)
     assert (tmp_path / 'map.png').stat().st_size > 5000

@@ -1,5 +1,6 @@
 """The regime map's starts per cell, contact regime and task timings (offline.regime_map)."""
 
+from dataclasses import replace
 import json
 import os
 import subprocess
@@ -43,21 +44,32 @@ def test_contact_fractions_and_regimes_of_constructed_histories():
 
 
 def test_map_contact_fractions_match_the_history(tmp_path):
-    """On a 3 x 2 grid (2 starts per cell, on a LocalCluster) the map repeats a direct run."""
+    """
+    On a 3 x 2 grid (2 starts per cell, on a LocalCluster) the map repeats a direct run.
+
+    With a settling budget the starts settle in (TINY's 20 periods leave every start unsettled,
+    and an unsettled start is no attractor: a cell without one has no regime, code -1).
+    """
     omegas, backlashes = np.array([2.3, 2.7, 3.0]), np.array([0.05, 1.0])
-    m = regime_map.compute_map(preset(), omegas, backlashes, TINY, workers=1, chunk=2, ics=2)
+    settings = replace(TINY, transient_periods=1500, continuation_periods=1000)
+    m = regime_map.compute_map(preset(), omegas, backlashes, settings, workers=1, chunk=2,
+                               ics=2)
     assert m.codes.shape == m.n_attractors.shape == (2, 3)
     assert m.attractor_contact.shape == (2, 3, 2, 3)
     params = [preset().with_changes(omega=w, backlash=b) for b in backlashes for w in omegas]
-    direct = analyse_attractors(params, 2, TINY)
+    direct = analyse_attractors(params, 2, settings)
+    assert sum(len(atts) for atts in direct) >= 6
     for k, (p, atts) in enumerate(zip(params, direct)):
         i, j = divmod(k, omegas.size)
         assert m.n_attractors[i, j] == len(atts)
+        if not atts:
+            assert m.codes[i, j] == -1
+            continue
         assert m.codes[i, j] == REGIMES.index(atts[0].regime)
         assert m.lle[i, j] == atts[0].lle
         for slot, a in enumerate(atts):
             z5 = a.example.history[:, 4]
-            assert z5.size == TINY.record_periods * TINY.samples_per_period
+            assert z5.size == settings.record_periods * settings.samples_per_period
             expected = (np.mean(z5 > p.backlash), np.mean(np.abs(z5) <= p.backlash),
                         np.mean(z5 < -p.backlash))
             assert np.allclose(m.attractor_contact[i, j, slot], expected)

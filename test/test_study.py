@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from gear_twin.core.presets import preset
-from gear_twin.core.study import StudySettings, analyse_attractors, analyse_points, sweep
+from gear_twin.core.study import (StudySettings, analyse_attractors, analyse_points,
+                                  initial_conditions, sweep)
 from gear_twin.testing.rrd import assert_valid_rrd
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -107,13 +108,22 @@ def test_settling_and_two_coexisting_attractors():
 
     Both are attractors by an independent check: their Floquet exponents (DOP853 monodromy
     matrix of one and of three periods) are all negative. Each start settled by the settle test
-    (period found) well before the maximum; the basin fractions add up to 1. Measured: period-1
-    9/12, period-3 2/12 (and a chaotic transient from 1 start that looks settled after 1000).
+    (period found) well before the maximum; the basin fractions add up to 1. The long-run truth
+    (every start continued 20 000 periods, docs/results/label_truth) is period-1 10/12 and
+    period-3 2/12: four starts pass a chaotic transient of 1300-1800 periods that the settle
+    test takes for an attractor; it ends while the exponents are measured, and the record
+    starts again on the period-1 orbit, so no start reads a mixed exponent.
     """
     import reference_model
     p = preset().with_changes(omega=2.74)
     (atts,) = analyse_attractors([p], 12)
     assert sum(a.basin_fraction for a in atts) == pytest.approx(1.0)
+    assert not atts.unsettled
+    assert sorted((a.period, len(a.starts)) for a in atts) == [(1, 10), (3, 2)]
+    p1 = [r for r in analyse_points([p] * 12, state=initial_conditions(p, 12)) if r.period == 1]
+    ended = [r for r in p1 if r.transient_ended]
+    assert ended and all('transient (ended after' in r.reason for r in ended)
+    assert max(r.lle for r in p1) - min(r.lle for r in p1) < 1e-4
     periodic = {a.period: a for a in atts if a.regime == 'periodic' and a.period}
     assert {1, 3} <= set(periodic)
     assert atts[0].period == 1 and atts[0].basin_fraction >= 0.5   # the main branch
@@ -126,6 +136,17 @@ def test_settling_and_two_coexisting_attractors():
     # The default single start (the static equilibrium) is start 0 of the search.
     (alone,) = analyse_points([p])
     assert alone.period == next(a.period for a in atts if 0 in a.starts)
+
+
+def test_unsettled_starts_are_reported_not_grouped():
+    """A budget shorter than some starts' transients: those are unsettled, not attractors."""
+    p = preset().with_changes(omega=2.74)
+    (atts,) = analyse_attractors([p], 12, StudySettings(transient_periods=300))
+    assert atts.unsettled and atts.starts == 12
+    assert all(why.startswith('unsettled after 300 periods') for _, why in atts.unsettled)
+    assert all(a.period is not None for a in atts)
+    assert sum(a.basin_fraction for a in atts) + len(atts.unsettled) / 12 == pytest.approx(1.0)
+    assert atts.summary()['unsettled'] == len(atts.unsettled)
 
 
 def test_an_unsettled_point_is_reported_as_such():
@@ -172,6 +193,7 @@ def test_point_ics_reports_every_attractor_with_its_basin():
     assert all({'basin_fraction', 'regime', 'period', 'lle', 'lle_stderr'} <= set(a)
                for a in atts)
     assert (out['regime'], out['period']) == (atts[0]['regime'], atts[0]['period'])
+    assert out['starts'] == 12 and out['unsettled'] == len(out['unsettled_starts'])
 
 
 def test_sweep_ics_writes_every_branch(tmp_path):

@@ -276,7 +276,9 @@ def run_point(args):
     attractors = None
     if args.ics > 1:
         (attractors,) = analyse_attractors([params], args.ics, settings)
-        res = attractors[0].example
+        res = attractors[0].example if attractors else None
+        if res is None:
+            (res,) = analyse_points([params], settings)
     else:
         (res,) = analyse_points([params], settings)
     out = _out_dir(args)
@@ -287,8 +289,9 @@ def run_point(args):
     if args.json:
         out = {k: summary[k] for k in ('omega', 'backlash', 'regime', 'period', 'lle',
                                        'lle_stderr', 'lle2', 'lle2_stderr', 'settled')}
-        if attractors:
+        if attractors is not None:
             out['attractors'] = [a.summary() for a in attractors]
+            out.update(attractors.summary())
         print(json.dumps(out))
     else:
         print(f'omega = {res.omega:g}, backlash = {res.backlash:g}: {res.regime}'
@@ -299,6 +302,10 @@ def run_point(args):
             print(f'  attractor: basin {a.basin_fraction:.2f}, {a.regime}'
                   f'{f" (period {a.period})" if a.period else ""}, '
                   f'lambda1 = {a.lle:.5f} +- {a.lle_stderr:.1g}')
+        for i, why in (attractors.unsettled if attractors is not None else []):
+            print(f'  unsettled: start {i}: {why}')
+        if attractors is not None:
+            print(f'  {len(attractors.unsettled)} of {attractors.starts} starts unsettled')
     return 0
 
 
@@ -317,7 +324,10 @@ def run_sweep(args):
             params = [base.with_changes(**{args.parameter: float(v)}) for v in values]
             found = analyse_attractors(params, args.ics, settings,
                                        progress=bar.update if bar else None)
-            results = [atts[0].example for atts in found]
+            # A point whose every start stayed unsettled shows start 0's result.
+            firsts = analyse_points([p for p, atts in zip(params, found) if not atts],
+                                    settings) if not all(found) else []
+            results = [atts[0].example if atts else firsts.pop(0) for atts in found]
             branches = [[a.example for a in atts[1:]] for atts in found]
         elif args.scheduler or args.workers:
             if args.mode != 'fresh':
@@ -347,6 +357,7 @@ def run_sweep(args):
         if branches is not None:
             for row, atts in zip(rows, found):
                 row['attractors'] = [a.summary() for a in atts]
+                row.update(atts.summary())
         print(json.dumps(rows))
     else:
         for v, r in zip(values, results):

@@ -339,15 +339,12 @@ def zero_one_test(phi: ArrayLike, n_c: int = 100, seed: int = 0) -> float:
     if np.ptp(phi) == 0.0:
         return 0.0
     c = np.random.default_rng(seed).uniform(np.pi / 5, 4 * np.pi / 5, n_c)
-    j = np.arange(1, N + 1)
-    arg = np.outer(c, j)
-    p = np.cumsum(phi * np.cos(arg), axis=1)
-    q = np.cumsum(phi * np.sin(arg), axis=1)
+    # exp(i c j) for j = 1 .. N as running products of exp(i c) (rounding ~N eps, 1e-13 here).
+    z = np.cumsum(phi * np.cumprod(np.repeat(np.exp(1j * c)[:, None], N, axis=1), axis=1),
+                  axis=1)
     n_cut = max(N // 10, 3)
     ns = np.arange(1, n_cut + 1)
-    M = np.empty((n_c, n_cut))
-    for i, n in enumerate(ns):
-        M[:, i] = np.mean((p[:, n:] - p[:, :-n]) ** 2 + (q[:, n:] - q[:, :-n]) ** 2, axis=1)
+    M = _shift_square_sums(z, n_cut) / (N - ns)
     oscill = phi.mean() ** 2 * (1 - np.cos(np.outer(c, ns))) / (1 - np.cos(c))[:, None]
     D = M - oscill
     nc = ns - ns.mean()
@@ -355,6 +352,25 @@ def zero_one_test(phi: ArrayLike, n_c: int = 100, seed: int = 0) -> float:
     denom = np.sqrt((nc ** 2).sum() * (Dc ** 2).sum(axis=1))
     K = np.where(denom > 0, (Dc * nc).sum(axis=1) / np.where(denom > 0, denom, 1.0), 0.0)
     return float(np.median(K))
+
+
+def _shift_square_sums(z, n_cut):
+    """
+    Return sum_j |z[:, j + n] - z[:, j]|^2 over j < N - n, for n = 1 .. n_cut, shape (m, n_cut).
+
+    z complex (p + i q of the 0-1 test). From running sums of |z|^2 and the lagged products
+    (one FFT per row): the direct sums cost n_cut passes over the rows and dominated the test.
+    """
+    m, N = z.shape
+    size = 1 << int(2 * N - 1).bit_length()
+    f = np.fft.fft(z, size, axis=1)
+    lagged = np.fft.ifft(f * np.conj(f), axis=1)[:, 1:n_cut + 1].real   # Re sum z_{j+n} z_j*
+    sq = np.concatenate([np.zeros((m, 1)), np.cumsum(z.real ** 2 + z.imag ** 2, axis=1)],
+                        axis=1)
+    ns = np.arange(1, n_cut + 1)
+    head = sq[:, N - ns]                      # sum_{j < N - n} |z_j|^2
+    tail = sq[:, N:N + 1] - sq[:, ns]         # sum_{j >= n} |z_j|^2
+    return head + tail - 2.0 * lagged
 
 
 SETTLE_DRIFT = 0.1
@@ -507,3 +523,50 @@ def settle_test(section: ArrayLike, scale: float, chunk: int, stationary_span: i
     if drift <= SETTLE_DRIFT:
         return True, f'non-periodic and stationary over {x.shape[0]} periods'
     return False, f'drifting ({drift:.2g} of the range)'
+
+
+def line_fraction(x: ArrayLike, lines: int = 16) -> tuple[float, float]:
+    """
+    Return how much of a series' spectrum lies in its strongest lines, and the strongest one.
+
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+        A series sampled once per forcing period (e.g. Poincare z5, in b_c), n >= 64.
+    lines : int, optional
+        How many of the strongest spectral lines are counted (each with its two neighbouring
+        bins: the Hann window spreads a line over three).
+
+    Returns
+    -------
+    fraction : float
+        Power in the ``lines`` strongest peaks (and their neighbours) / all power, mean
+        removed: near 1 for a discrete spectrum (a periodic or quasi-periodic series, the
+        section of a torus: lines at k rho mod 1), well below for a broadband (chaotic) one.
+        NaN for fewer than 64 or non-finite samples; 1 for a constant series.
+    frequency : float
+        The strongest line's frequency in cycles per forcing period, in [0, 0.5] (a torus'
+        rotation number rho, or 1 - rho).
+
+    References
+    ----------
+    The spectral signature of quasi-periodic motion (discrete lines at combinations of two
+    incommensurate frequencies): T. S. Parker, L. O. Chua, Practical Numerical Algorithms for
+    Chaotic Systems (1989), ch. 6; ``spectrum`` for the window.
+
+    """
+    x = np.asarray(x, dtype=float)
+    if x.size < 64 or not np.all(np.isfinite(x)):
+        return float('nan'), float('nan')
+    freq, amp = spectrum(x, 1.0)
+    power = amp ** 2
+    total = power[1:].sum()
+    if not total > 0:
+        return 1.0, 0.0
+    peaks = np.flatnonzero((power[1:-1] >= power[:-2]) & (power[1:-1] >= power[2:])) + 1
+    top = peaks[np.argsort(power[peaks])[::-1][:lines]]
+    keep = np.zeros(power.size, bool)
+    for k in top:
+        keep[max(k - 1, 1):k + 2] = True
+    best = top[0] if top.size else 1
+    return float(power[keep].sum() / total), float(freq[best])

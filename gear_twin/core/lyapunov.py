@@ -184,3 +184,70 @@ def rosenstein_lle(x: ArrayLike, dt: float, emb_dim: int = 6, lag: int = 1, min_
     if good.sum() < 2:
         return float('nan')
     return float(np.polyfit(np.arange(fit_len)[good] * dt, mean_log[good], 1)[0])
+
+
+MIN_SEQUENCE_SAMPLES = 80
+"""Fewest intervals for ``initial_sequence_exponents``' standard error (else NaN)."""
+
+
+def initial_sequence_exponents(log_growth: ArrayLike, interval: float) -> BlockEstimate:
+    """
+    Return exponents of per-interval log growths with a standard error from their correlation.
+
+    The standard error is sqrt(sigma^2 / n), sigma^2 = gamma_0 + 2 sum_k gamma_k the asymptotic
+    variance of the per-interval exponent, summed by Geyer's initial monotone sequence: the
+    autocovariances gamma_k of the series are added in pairs Gamma_m = gamma_2m + gamma_2m+1
+    while the pairs stay positive, each pair capped by the one before. This is the batch-means
+    error at the block length the data's own correlation time calls for (the plateau of the
+    blocking curve), without choosing a block length by hand.
+
+    Parameters
+    ----------
+    log_growth : array_like, shape (n, m) or (n,)
+        The log norm growth of m tangent vectors over each of n consecutive renormalisation
+        intervals (after the tangent transient).
+    interval : float
+        The interval's duration, in the system's time unit (the exponents are per that unit).
+
+    Returns
+    -------
+    BlockEstimate
+        exponents sum(growth) / (n interval), shape (m,); stderr, shape (m,), NaN with fewer
+        than MIN_SEQUENCE_SAMPLES intervals or non-finite growths; n_blocks the number of
+        independent-equivalent samples n gamma_0 / sigma^2 of lambda_1 (0 when unknown).
+
+    References
+    ----------
+    C. J. Geyer, Statist. Sci. 7 (1992) 473-483 (initial positive and monotone sequence
+    estimators); H. Flyvbjerg, H. G. Petersen, J. Chem. Phys. 91 (1989) 461 (the blocking
+    plateau they estimate). Hand-written (a dozen lines of numpy): no package of the
+    environment provides it.
+
+    """
+    g = np.asarray(log_growth, dtype=float)
+    if g.ndim == 1:
+        g = g[:, None]
+    n, m = g.shape
+    exps = g.sum(axis=0) / (n * interval) if n else np.full(m, np.nan)
+    stderr = np.full(m, np.nan)
+    effective = 0
+    if n < MIN_SEQUENCE_SAMPLES or not np.all(np.isfinite(g)):
+        return BlockEstimate(exps, stderr, effective)
+    x = g / interval
+    x = x - x.mean(axis=0)
+    size = 1 << int(2 * n - 1).bit_length()
+    f = np.fft.rfft(x, size, axis=0)
+    acov = np.fft.irfft(f * np.conj(f), size, axis=0)[:n] / n          # (n, m), biased
+    for c in range(m):
+        g0 = acov[0, c]
+        if not g0 > 0:
+            stderr[c] = 0.0
+            continue
+        pairs = acov[:n - n % 2, c].reshape(-1, 2).sum(axis=1)
+        stop = np.flatnonzero(pairs <= 0)
+        pairs = np.minimum.accumulate(pairs[:stop[0] if stop.size else pairs.size])
+        var = max(-g0 + 2.0 * pairs.sum(), g0 / n)
+        stderr[c] = math.sqrt(var / n)
+        if c == 0:
+            effective = int(n * g0 / var)
+    return BlockEstimate(exps, stderr, effective)

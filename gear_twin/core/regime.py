@@ -11,10 +11,13 @@ The rule (exponents per unit of nondimensional time):
      runs last >= MIN_LAMINAR_RUN periods on average -> intermittent (chaotic bursts between
      near-periodic stretches);
    - else -> chaotic.
-3. else |lambda_1| <= band_1 and lambda_2 < -band_2 (or not measured) ->
-   quasi-periodic (a torus: one zero exponent, the rest negative).
-4. else (lambda_1 < 0 but no period <= 32: a long transient or a longer period) -> periodic with
-   period None and low confidence.
+3. else lambda_1 >= -band_1 and lambda_2 < -band_2 (or not measured), and the torus is shown
+   (``torus_evidence``): lambda_1 zero to a resolution that excludes the bearing decay
+   (TORUS_RESOLUTION), the 0-1 test regular (K <= TORUS_MAX_K) and the section's spectrum
+   discrete (``analysis.line_fraction`` >= TORUS_LINE_FRACTION) -> quasi-periodic (a torus: one
+   zero exponent, the rest negative).
+4. else (no period <= 32, no positive exponent, no torus shown: a long transient, a longer
+   period or a record too short) -> periodic with period None and low confidence (undecided).
 
 The zero rule. An exponent counts as zero when it lies within its zero band,
 band_i = clip(ZERO_SIGMAS * stderr_i, zero_floor, bearing decay rate): three block-statistics
@@ -29,6 +32,11 @@ record reads 0.07 +- 0.03) is not called a torus for that; the classifier reads 
 against the bearing decay then, and the confidence reports the weak significance. Without a
 standard error (too short a record for MIN_BLOCKS blocks) the band is LLE_ZERO_BAND (0.003).
 A time-series estimate passes its own fixed band.
+The cap keeps a short chaotic record chaotic; it must not make a torus: every periodic orbit
+of the seed has lambda_1 near -zeta11, so an exponent whose uncertainty reaches that far
+(-0.0071 +- 0.0076) cannot tell a torus from a periodic orbit. Rule 3 therefore reads the
+uncapped band max(ZERO_SIGMAS stderr_1, zero_floor) and asks it to be at most TORUS_RESOLUTION
+of the decay rate, and asks for the section's own evidence besides.
 The 0-1 test K (~0 regular, ~1 chaotic; computed from >= ZERO_ONE_MIN_SAMPLES section samples,
 else unknown) and the margins of lambda_1 from the band set the confidence; where K contradicts
 the exponent, confidence drops.
@@ -46,7 +54,7 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from .params import GearParams
 
-from .analysis import (LAMINAR_MAX_PERIOD, LAMINAR_RTOL, section_summary,
+from .analysis import (LAMINAR_MAX_PERIOD, LAMINAR_RTOL, line_fraction, section_summary,
                        zero_one_test)
 
 REGIMES = ('periodic', 'quasi-periodic', 'chaotic', 'intermittent')
@@ -63,6 +71,14 @@ ZERO_SIGMAS = 3.0
 ZERO_FLOOR_FRACTION = 0.1
 """The zero band's floor as a fraction of the bearing modes' decay rate min(zeta11, zeta22)."""
 MIN_LAMINAR_RUN = 4.0
+ZERO_ONE_MAX_SAMPLES = 1000
+"""The 0-1 test reads at most the last this many section samples (its cost grows as n^2)."""
+TORUS_RESOLUTION = 0.5
+"""A torus needs lambda_1's uncapped zero band within this fraction of the bearing decay."""
+TORUS_MAX_K = 0.5
+"""A torus needs the 0-1 test's K at most this (regular motion; chaos reads ~1)."""
+TORUS_LINE_FRACTION = 0.9
+"""A torus needs this fraction of the section spectrum's power in its strongest lines."""
 
 
 @dataclass(frozen=True)
@@ -78,6 +94,28 @@ class Indicators:
     lle_stderr: float = float('nan')    # block-statistics standard errors (NaN: unknown)
     lle2_stderr: float = float('nan')
     zero_floor: float = ZERO_FLOOR_FRACTION * 0.01
+    line_fraction: float = float('nan')   # ``analysis.line_fraction`` of section z5 (NaN: none)
+    rotation: float = float('nan')        # its strongest line, cycles per forcing period
+
+    def torus_evidence(self) -> tuple[bool, str]:
+        """Return (whether a torus is shown, one line on what is missing or what shows it)."""
+        decay = self.zero_floor / ZERO_FLOOR_FRACTION
+        band = max(ZERO_SIGMAS * self.lle_stderr, self.zero_floor) \
+            if math.isfinite(self.lle_stderr) else float('nan')
+        missing = []
+        if not band <= TORUS_RESOLUTION * decay:
+            missing.append(f'lambda1 not resolved from the bearing decay -{decay:.2g} '
+                           f'(zero band {band:.2g})')
+        elif abs(self.lle) > band:
+            missing.append(f'lambda1 = {self.lle:.3g} outside its zero band {band:.2g}')
+        if not self.zero_one <= TORUS_MAX_K:
+            missing.append(f'0-1 test K = {self.zero_one:.2f}')
+        if not self.line_fraction >= TORUS_LINE_FRACTION:
+            missing.append(f'section spectrum {self.line_fraction:.0%} in lines')
+        if missing:
+            return False, 'torus not shown: ' + ', '.join(missing)
+        return True, (f'section spectrum {self.line_fraction:.0%} in lines (rotation '
+                      f'{self.rotation:.4g}), K = {self.zero_one:.2f}, zero band {band:.2g}')
 
     def zero_bands(self) -> tuple[float, float]:
         """Return (band_1, band_2): the zero bands of lambda_1 and lambda_2 (module docstring)."""
@@ -168,14 +206,17 @@ def classify(ind: Indicators, zero_band: Optional[float] = None) -> Regime:
                           f'near-periodic stretches (mean run {ind.mean_laminar_run:.1f} periods)')
         return Regime('chaotic', None, conf,
                       f'lambda1 = {ind.lle:.4g}{pm} > {band:.2g}, K = {ind.zero_one:.2f}')
+    shown, why = ind.torus_evidence()
     if ind.lle >= -band and not ind.lle2 >= -band2:
-        conf = round(0.5 + 0.5 * _agreement(ind.zero_one, False), 3)
-        return Regime('quasi-periodic', None, conf,
-                      f'lambda1 = {ind.lle:.4g}{pm} ~ 0 (band {band:.2g}), '
-                      f'lambda2 = {ind.lle2:.4g} < 0, '
-                      'no period <= 32')
+        if shown:
+            conf = round(0.5 + 0.5 * _agreement(ind.zero_one, False), 3)
+            return Regime('quasi-periodic', None, conf,
+                          f'lambda1 = {ind.lle:.4g}{pm} ~ 0, lambda2 = {ind.lle2:.4g} < 0, '
+                          f'no period <= 32, {why}')
+        return Regime('periodic', None, 0.3,
+                      f'undecided: lambda1 = {ind.lle:.4g}{pm}, no period <= 32, {why}')
     return Regime('periodic', None, 0.3,
-                  f'lambda1 = {ind.lle:.4g}{pm} < 0 but no period <= 32 '
+                  f'undecided: lambda1 = {ind.lle:.4g}{pm} < 0 but no period <= 32 '
                   '(long transient or period > 32)')
 
 
@@ -207,8 +248,10 @@ def indicators_from_section(section_z5z6: NDArray[np.float64], scale: float, lle
     -------
     Indicators
         For ``classify``: the period (or None), K of the 0-1 test on z5 (0 on a periodic
-        section, NaN below ZERO_ONE_MIN_SAMPLES samples), the laminar fraction and mean laminar
-        run (``analysis.laminar_mask``).
+        section, NaN below ZERO_ONE_MIN_SAMPLES samples; from the last ZERO_ONE_MAX_SAMPLES),
+        the section spectrum's line fraction and strongest line (``analysis.line_fraction``,
+        non-periodic sections of ZERO_ONE_MIN_SAMPLES or more), the laminar fraction and mean
+        laminar run (``analysis.laminar_mask``).
 
     References
     ----------
@@ -221,13 +264,15 @@ def indicators_from_section(section_z5z6: NDArray[np.float64], scale: float, lle
         x, period_rtol * unit if math.isfinite(scale) else float('nan'), int(max_period),
         LAMINAR_RTOL * unit, LAMINAR_MAX_PERIOD)
     period = int(period) or None
+    lines = rotation = float('nan')
     if period is not None:
         k = 0.0
     elif section_z5z6.shape[0] >= ZERO_ONE_MIN_SAMPLES:
-        k = zero_one_test(section_z5z6[:, 0])
+        k = zero_one_test(section_z5z6[-ZERO_ONE_MAX_SAMPLES:, 0])
+        lines, rotation = line_fraction(section_z5z6[:, 0])
     else:
         k = float('nan')
     return Indicators(period=period, lle=float(lle), lle2=float(lle2), zero_one=k,
                       laminar_fraction=float(fraction), mean_laminar_run=float(mean_run),
                       lle_stderr=float(lle_stderr), lle2_stderr=float(lle2_stderr),
-                      zero_floor=float(floor))
+                      zero_floor=float(floor), line_fraction=lines, rotation=rotation)

@@ -9,14 +9,15 @@ classifier. Exponents are per unit of nondimensional time t = omega_n tau.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Optional, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .analysis import DEFAULT_PERIOD_RTOL, MAX_PERIOD, detect_periods, settle_test
-from .lyapunov import MIN_BLOCKS
+from .analysis import (DEFAULT_PERIOD_RTOL, MAX_PERIOD, detect_period, detect_periods,
+                       settle_test)
+from .lyapunov import initial_sequence_exponents
 from .params import FIELD_INFO, STUDY_PARAMETERS, Z5, Z6
 from .regime import ZERO_SIGMAS, classify, indicators_from_section, zero_floor
 from .stepper import DEFAULT_STEPS_PER_PERIOD, GearStepper, static_equilibrium
@@ -51,10 +52,14 @@ class StudySettings:
     initial state). Then
     ``tangent_transient_periods`` with the tangent vectors renormalised every period but not
     counted (they align with the leading directions first), then ``record_periods`` recorded
-    (section, history, z5 maxima, exponents). Exponents keep accumulating (growth only) while
-    the standard error of lambda_1 exceeds ``lle_rel_stderr`` |lambda_1| (and a third of the
-    zero band's floor), up to ``max_record_periods`` in all (None: exactly ``record_periods``).
-    Standard errors from blocks of ``block_periods`` (``lyapunov.block_exponents``).
+    (section, history, z5 maxima, exponents). The span measured (exponents, Poincare section,
+    0-1 test: one span for all three) goes on while the standard error of lambda_1 exceeds
+    ``lle_rel_stderr`` |lambda_1| (and a third of the zero band's floor), up to
+    ``max_record_periods`` in all (None: exactly ``record_periods``). A settled lane whose span
+    is not periodic is followed on until ``continuation_periods`` periods were measured
+    (0: off): a chaotic transient that ends meanwhile is found and dropped, and the record
+    starts again on the orbit it ended on (``_measure_events``). Standard errors from the
+    growths' own correlation (``lyapunov.initial_sequence_exponents``).
     """
 
     transient_periods: int = 3000
@@ -69,16 +74,16 @@ class StudySettings:
     tangent_transient_periods: int = 100
     max_record_periods: Optional[int] = None
     lle_rel_stderr: float = 0.01
-    block_periods: int = 20
+    continuation_periods: int = 5000
 
     def __post_init__(self):
         for name in ('transient_periods', 'record_periods', 'steps_per_period',
                      'samples_per_period', 'max_period', 'max_peaks_per_period',
-                     'min_transient_periods', 'tangent_transient_periods', 'block_periods',
-                     'stationary_periods'):
+                     'min_transient_periods', 'tangent_transient_periods',
+                     'stationary_periods', 'continuation_periods'):
             value = getattr(self, name)
             zero_ok = name in ('transient_periods', 'min_transient_periods',
-                               'tangent_transient_periods')
+                               'tangent_transient_periods', 'continuation_periods')
             if int(value) != value or value < (0 if zero_ok else 1):
                 raise ValueError(f'{name} must be a positive integer, got {value!r}')
         if self.steps_per_period % self.samples_per_period:
@@ -115,17 +120,20 @@ class PointResult:
     zero_one: float
     confidence: float
     reason: str
-    section: NDArray[np.float64] = field(repr=False)    # (record_periods, 6) Poincare samples
-    peaks: NDArray[np.float64] = field(repr=False)      # local maxima of z5
+    section: NDArray[np.float64] = field(repr=False)    # (record_periods, 6) last Poincare
+    #                                                     samples of the span measured
+    peaks: NDArray[np.float64] = field(repr=False)      # local maxima of z5 (record)
     history: NDArray[np.float64] = field(repr=False)    # (record_periods * spp, 6)
     final_state: NDArray[np.float64] = field(repr=False)    # (6,)
-    local_lle: NDArray[np.float64] = field(repr=False)  # per-period lambda_1 (record)
+    local_lle: NDArray[np.float64] = field(repr=False)  # per-period lambda_1 (whole span)
     lle_stderr: float = float('nan')             # block-statistics standard errors
     lle2_stderr: float = float('nan')
     settled: Optional[bool] = None               # True / False; None: no settling asked for
     settle_periods: int = 0                      # periods to settle (or the maximum)
     exponent_periods: int = 0                    # periods the exponents average over
-    z5_range: float = float('nan')               # z5 extent over the record
+    z5_range: float = float('nan')               # z5 extent over the span measured
+    transient_ended: Optional[int] = None        # periods from the start to the end of a
+    #                                              transient seen while measuring (else None)
 
     def summary(self) -> dict[str, Any]:
         """Return the point in the project's JSON vocabulary."""
@@ -152,37 +160,41 @@ class _Lane:
         self.buffer = []                  # settling: recent (z5, z6) section chunks
         self.settled, self.settle_periods = (None, 0)
         self.settle_reason = ''
-        self.history, self.growth = [], []
-        self.block_sums, self.pending, self.pending_n = [], np.zeros(3), 0
-        self.total, self.total_n = np.zeros(3), 0
+        self.history, self.growth, self.section = [], [], []
+        self.total_n, self.growth_sum = 0, np.zeros(3)
+        self.span_periodic = True         # False once the span is known not to repeat
+        self.discarded = []               # (periods, lambda_1) of spans that ended periodic
         self.result = None
 
+    def restart(self):
+        """Drop the span measured so far (it ended on a periodic orbit): record afresh."""
+        self.history, self.growth, self.section = [], [], []
+        self.total_n, self.growth_sum = 0, np.zeros(3)
+        self.span_periodic = True
 
-def _estimate(lane, interval, block_periods):
-    """Return (exponents (3,), stderr (3,)) from a lane's growth so far."""
-    exps = lane.total / (lane.total_n * interval) if lane.total_n else np.full(3, np.nan)
-    blocks = np.array(lane.block_sums) / (block_periods * interval)
-    if blocks.shape[0] < MIN_BLOCKS:
-        return exps, np.full(3, np.nan)
-    return exps, blocks.std(axis=0, ddof=1) / np.sqrt(blocks.shape[0])
+    def tail(self, n):
+        """Return the last (up to) n section samples of the span, (n, 6)."""
+        parts, have = [], 0
+        for chunk in reversed(self.section):
+            parts.append(chunk)
+            have += chunk.shape[0]
+            if have >= n:
+                break
+        return np.concatenate(parts[::-1])[-n:] if parts else np.empty((0, 6))
 
 
-def _add_growth(lane, g, block_periods):
-    """Count per-period log growths g (n, 3) in the totals and complete blocks."""
-    lane.total += g.sum(axis=0)
-    lane.total_n += g.shape[0]
-    fill = min(block_periods - lane.pending_n, g.shape[0])
-    lane.pending += g[:fill].sum(axis=0)
-    lane.pending_n += fill
-    rest = g[fill:]
-    if lane.pending_n == block_periods:
-        lane.block_sums.append(lane.pending.copy())
-        full = rest.shape[0] // block_periods
-        if full:
-            lane.block_sums.extend(rest[:full * block_periods].reshape(
-                full, block_periods, -1).sum(axis=1))
-        rest = rest[full * block_periods:]
-        lane.pending, lane.pending_n = rest.sum(axis=0), rest.shape[0]
+def _estimate(lane, interval):
+    """
+    Return (exponents (3,), stderr (3,)) of a lane's span (``initial_sequence_exponents``).
+
+    The standard error of lambda_1 and lambda_2 only (lambda_mesh's is not reported: NaN).
+    """
+    if not lane.growth:
+        return np.full(3, np.nan), np.full(3, np.nan)
+    g = np.concatenate(lane.growth)
+    est = initial_sequence_exponents(g[:, :2], interval)
+    exps = g.sum(axis=0) / (g.shape[0] * interval)
+    return exps, np.append(est.stderr, np.nan)
 
 
 def analyse_points(params_list: Iterable[GearParams], settings: StudySettings = StudySettings(),
@@ -334,12 +346,13 @@ def _collect(g, s, periods_t, floors):
             continue
         if lane.phase == SETTLE:
             lane.buffer.append(section[:, SECTION_Z5Z6, c].copy())
-        elif lane.phase == RECORD:
-            lane.history.append(g.res.records[:, :, c].copy())
+        elif lane.phase in (RECORD, EXTEND):
+            if lane.phase == RECORD:
+                lane.history.append(g.res.records[:, :, c].copy())
+            lane.section.append(section[:, :, c].copy())
             lane.growth.append(g.res.log_growth[:, :, c].copy())
-            _add_growth(lane, g.res.log_growth[:, :, c], s.block_periods)
-        elif lane.phase == EXTEND:
-            _add_growth(lane, g.res.log_growth[:, :, c], s.block_periods)
+            lane.total_n += g.res.log_growth.shape[0]
+            lane.growth_sum += g.res.log_growth[:, :, c].sum(axis=0)
         if g.diverged[c]:
             lane.phase = DONE
             lane.result = _result(g.stepper, s, lane, c, g.peaks, g.z5_range,
@@ -373,34 +386,76 @@ def _settle_events(g, s, now):
     return moving
 
 
+def _start_record(g, c, lane, s, now):
+    """Begin (or begin again) a lane's record: fresh peaks and z5 extent."""
+    lane.phase = RECORD
+    lane.next_event = now + s.record_periods
+    g.peaks[1][c] = 0
+    g.peaks[0][:, c] = np.nan
+    g.z5_range[:, c] = (np.inf, -np.inf)
+
+
 def _measure_events(g, s, now, periods_t, floors):
-    """Advance the tangent-transient, record and extension phases of a group's lanes."""
+    """
+    Advance the tangent-transient, record and extension phases of a group's lanes.
+
+    At the end of the record and every SETTLE_CHUNK periods of the extension the whole span
+    is read: exponents and their standard errors (``_estimate``), the span's Poincare period,
+    and for a settled lane with a non-periodic span the period of its last SETTLE_CHUNK
+    periods. A span whose end repeats while the span does not is a transient that ended: it
+    is dropped (kept in ``discarded``) and the record starts again, so the exponents, period
+    and 0-1 test read one span. A non-periodic span of a settled lane is followed until
+    ``continuation_periods`` periods were measured (transients included); every lane until
+    its lambda_1 standard error is small enough or ``max_record_periods``.
+    """
     max_rec = s.max_record_periods or s.record_periods
     for c, lane in enumerate(g.live):
         i = lane.index
         if lane.phase in (SETTLE, DONE) or now < lane.next_event:
             continue
         if lane.phase == TANGENT:
-            lane.phase = RECORD
-            lane.next_event = now + s.record_periods
-            g.peaks[1][c] = 0
-            g.peaks[0][:, c] = np.nan
-            g.z5_range[:, c] = (np.inf, -np.inf)
+            _start_record(g, c, lane, s, now)
             continue
         if lane.phase == RECORD:
             lane.record_range = g.z5_range[:, c].copy()
             lane.n_peaks = min(int(g.peaks[1][c]), g.capacity)
             lane.peaks = g.peaks[0][:lane.n_peaks, c].copy()
-        exps, err = _estimate(lane, periods_t[i], s.block_periods)
+        follow = s.continuation_periods if lane.settle_max else 0
+        limit = max_rec
+        if follow:
+            scale = float(g.z5_range[1, c] - g.z5_range[0, c])
+            span_period = None
+            if lane.span_periodic:
+                span = np.concatenate(lane.section)[:, SECTION_Z5Z6]
+                span_period = detect_period(span, scale, s.period_rtol, s.max_period)
+                lane.span_periodic = span_period is not None
+            ended = detect_period(lane.tail(SETTLE_CHUNK)[:, SECTION_Z5Z6], scale,
+                                  s.period_rtol, s.max_period)
+            measured = sum(n for n, _ in lane.discarded) + lane.total_n
+            if (ended and lane.total_n > SETTLE_CHUNK and measured < follow
+                    and (span_period is None or ended < span_period)):
+                # The span ends on an orbit it did not start on: a transient ended inside
+                # it (or a spiral onto a lower period looked like a higher one).
+                lane.discarded.append((lane.total_n, float(lane.growth_sum[0] / (
+                    lane.total_n * periods_t[i]))))
+                lane.restart()
+                _start_record(g, c, lane, s, now)
+                continue
+            if span_period is None:
+                limit = max(max_rec, follow - measured + lane.total_n)
+                if lane.total_n < limit:
+                    lane.phase = EXTEND
+                    lane.next_event = now + min(SETTLE_CHUNK, limit - lane.total_n)
+                    continue
+        exps, err = _estimate(lane, periods_t[i])
         target = max(s.lle_rel_stderr * abs(exps[0]), floors[i] / ZERO_SIGMAS)
-        if lane.total_n < max_rec and not err[0] <= target:
+        if lane.total_n < limit and not err[0] <= target:
             lane.phase = EXTEND
-            lane.next_event = now + min(s.block_periods - lane.pending_n,
-                                        max_rec - lane.total_n)
+            lane.next_event = now + min(SETTLE_CHUNK, limit - lane.total_n)
         else:
             lane.phase = DONE
             lane.result = _result(g.stepper, s, lane, c, g.peaks, g.z5_range, periods_t[i],
-                                  floors[i])
+                                  floors[i], estimate=(exps, err))
 
 
 def _scale(z5_range, samples):
@@ -451,36 +506,51 @@ def _settle_check(lane, z5_range, s, final, period):
     return settle_test(samples, scale, SETTLE_CHUNK, span, s.period_rtol, s.max_period)
 
 
-def _result(stepper, s, lane, i, peaks, z5_range, interval, floor, diverged=False):
+def _result(stepper, s, lane, i, peaks, z5_range, interval, floor, diverged=False,
+            estimate=None):
     """Classify a finished lane (column ``i`` of the stepper) and return its PointResult."""
     p = stepper.lane_params[i]
     spp = s.samples_per_period
     history = np.concatenate(lane.history) if lane.history else np.full((0, 6), np.nan)
     growth = np.concatenate(lane.growth) if lane.growth else np.full((0, 3), np.nan)
-    section = history[spp - 1::spp]
-    exps, err = _estimate(lane, interval, s.block_periods)
-    rng = getattr(lane, 'record_range', z5_range[:, i])
-    scale = float(rng[1] - rng[0])
+    span = np.concatenate(lane.section) if lane.section else np.full((0, 6), np.nan)
+    exps, err = estimate if estimate is not None else _estimate(lane, interval)
+    scale = float(z5_range[1, i] - z5_range[0, i])
     if diverged or not np.all(np.isfinite(exps)):
         exps, err = np.full(3, np.nan), np.full(3, np.nan)
-    ind = indicators_from_section(section[:, SECTION_Z5Z6], scale, exps[0], exps[1], s.period_rtol,
+    ind = indicators_from_section(span[:, SECTION_Z5Z6], scale, exps[0], exps[1], s.period_rtol,
                                   s.max_period, err[0], err[1], floor)
     reg = classify(ind)
-    confidence, reason = reg.confidence, reg.reason
+    regime, confidence, reason = reg.regime, reg.confidence, reg.reason
+    if regime == 'periodic' and reg.period is None:
+        regime = 'undecided'
+    ended = None
+    if lane.discarded:
+        ended = lane.settle_periods + s.tangent_transient_periods + sum(
+            n for n, _ in lane.discarded)
+        kind = 'chaotic transient' if max(x for _, x in lane.discarded) > floor else \
+            'transient'
+        reason = f'{kind} (ended after {ended} periods); ' + reason
+    if (regime in ('chaotic', 'intermittent') and lane.settle_max and s.continuation_periods
+            and not diverged):
+        watched = lane.settle_periods + s.tangent_transient_periods + sum(
+            n for n, _ in lane.discarded) + lane.total_n
+        reason += f'; chaotic over {watched} periods, transient not excluded'
     if diverged:
         reason = 'diverged: ' + reason
     elif lane.settled is False:
         confidence = min(confidence, 0.3)
         reason = f'unsettled after {lane.settle_periods} periods ({lane.settle_reason}); ' + reason
     return PointResult(
-        omega=p.omega, backlash=p.backlash, regime=reg.regime, period=reg.period,
+        omega=p.omega, backlash=p.backlash, regime=regime, period=reg.period,
         lle=float(exps[0]), lle2=float(exps[1]), lle_mesh=float(exps[2]),
         zero_one=float(ind.zero_one), confidence=confidence, reason=reason,
-        section=section, peaks=getattr(lane, 'peaks', np.empty(0)), history=history,
-        final_state=stepper.Z[:, i].copy(), local_lle=growth[:, 0] / interval,
+        section=span[-s.record_periods:], peaks=getattr(lane, 'peaks', np.empty(0)),
+        history=history[:s.record_periods * spp], final_state=stepper.Z[:, i].copy(),
+        local_lle=growth[:, 0] / interval,
         lle_stderr=float(err[0]), lle2_stderr=float(err[1]), settled=lane.settled,
         settle_periods=int(lane.settle_periods), exponent_periods=int(lane.total_n),
-        z5_range=scale)
+        z5_range=scale, transient_ended=ended)
 
 
 ATTRACTOR_RTOL = 1e-2
@@ -572,10 +642,44 @@ def same_attractor(a: PointResult, b: PointResult) -> bool:
     return bool(np.all(drift <= 0.2))
 
 
-def group_attractors(results: Sequence[PointResult]) -> list[Attractor]:
-    """Group the PointResults of one point's starts into Attractors, largest basin first."""
-    groups = []
+class AttractorList(list):
+    """
+    The Attractors of one point, largest basin first, and the starts that did not settle.
+
+    A list of Attractor (as before); ``unsettled``: (start index, why) of each start that
+    reached no attractor within its budget (unsettled by the settle test, or no label: an
+    'undecided' result); they are counted in no basin. ``starts``: how many starts in all.
+    """
+
+    def __init__(self, attractors=(), unsettled=(), starts=0):
+        super().__init__(attractors)
+        self.unsettled = list(unsettled)
+        self.starts = int(starts)
+
+    def summary(self) -> dict[str, Any]:
+        """Return the unsettled starts in the project's JSON vocabulary."""
+        return {'starts': self.starts, 'unsettled': len(self.unsettled),
+                'unsettled_starts': [{'start': i, 'why': why} for i, why in self.unsettled]}
+
+
+def settled_attractor(result: PointResult) -> bool:
+    """Return whether a start's result is an attractor to group (settled and labelled)."""
+    return result.settled is not False and result.regime != 'undecided' and \
+        np.isfinite(result.lle)
+
+
+def group_attractors(results: Sequence[PointResult]) -> AttractorList:
+    """
+    Group the PointResults of one point's starts into Attractors, largest basin first.
+
+    Only settled, labelled starts (``settled_attractor``) are grouped; the others are listed in
+    ``AttractorList.unsettled`` with their reason. Basin fractions are of all starts.
+    """
+    groups, unsettled = [], []
     for i, r in enumerate(results):
+        if not settled_attractor(r):
+            unsettled.append((i, r.reason))
+            continue
         for g in groups:
             if same_attractor(results[g[0]], r):
                 g.append(i)
@@ -587,13 +691,13 @@ def group_attractors(results: Sequence[PointResult]) -> list[Attractor]:
         ex = results[g[0]]
         out.append(Attractor(len(g) / len(results), ex.regime, ex.period, ex.lle,
                              ex.lle_stderr, ex.settled, g, ex))
-    return out
+    return AttractorList(out, unsettled, len(results))
 
 
 def analyse_attractors(params_list: Iterable[GearParams], n_ics: int,
                        settings: StudySettings = StudySettings(), seed: int = 0,
                        progress: Optional[Callable[[int], object]] = None
-                       ) -> list[list[Attractor]]:
+                       ) -> list[AttractorList]:
     """
     Find the attractors of each point from ``n_ics`` initial conditions (``initial_conditions``).
 
@@ -614,8 +718,9 @@ def analyse_attractors(params_list: Iterable[GearParams], n_ics: int,
 
     Returns
     -------
-    list of list of Attractor
-        Per point, its Attractors with their basin fractions, largest first.
+    list of AttractorList
+        Per point, its Attractors with their basin fractions (of all starts), largest first,
+        and its unsettled starts (``AttractorList.unsettled``).
 
     """
     params_list = list(params_list)
@@ -667,6 +772,85 @@ def sweep_values(name: str, start: float, stop: float, points: int) -> NDArray[n
     return np.linspace(start, stop, int(points))
 
 
+SUSPECT_NEIGHBOURS = 3
+"""A non-periodic label with a periodic label this many sweep points away is suspect."""
+SUSPECT_CONTINUATION = 20_000
+"""Suspect points are followed this many periods in all (``continue_suspects``)."""
+NON_PERIODIC = ('chaotic', 'intermittent', 'quasi-periodic', 'undecided')
+
+
+def suspects(results: Sequence[PointResult]) -> list[int]:
+    """
+    Return the indices of a sweep's suspect points: non-periodic next to periodic.
+
+    A chaotic (intermittent, quasi-periodic, undecided) point with a periodic point within
+    SUSPECT_NEIGHBOURS places of the sweep (in its order): where the sweep's chaotic labels
+    lie among periodic ones, most of them are chaotic transients of a few thousand periods
+    (measured against 20 000-period continuations, docs/numerics.md).
+    """
+    periodic = np.array([r.regime == 'periodic' for r in results])
+    out = []
+    for i, r in enumerate(results):
+        lo, hi = max(i - SUSPECT_NEIGHBOURS, 0), i + SUSPECT_NEIGHBOURS + 1
+        if r.regime in NON_PERIODIC and periodic[lo:hi].any():
+            out.append(i)
+    return out
+
+
+def transient_confidence(watched: int, neighbour_transients: Sequence[int]) -> float:
+    """
+    Return the confidence of a chaotic label watched ``watched`` periods without ending.
+
+    Chaotic transients end at a constant rate (their lifetimes are exponential: C. Grebogi,
+    E. Ott, J. A. Yorke, Physica D 7 (1983) 181); the mean lifetime tau near the point is read
+    from its periodic neighbours' transients (periods until they settled, at least
+    SETTLE_CHUNK). With even odds before watching, a transient would still be running after
+    ``watched`` periods with probability exp(-watched / tau), so the label is an attractor
+    with probability 1 / (1 + exp(-watched / tau)). No neighbour transients: 1 (no cap).
+    """
+    if not len(neighbour_transients):
+        return 1.0
+    tau = max(float(np.mean(neighbour_transients)), SETTLE_CHUNK)
+    return 1.0 / (1.0 + float(np.exp(-watched / tau)))
+
+
+def continue_suspects(params: Sequence[GearParams], results: list[PointResult],
+                      settings: StudySettings,
+                      progress: Optional[Callable[[int], object]] = None) -> list[PointResult]:
+    """
+    Follow a fresh sweep's suspect points (``suspects``) to SUSPECT_CONTINUATION periods.
+
+    Each suspect is analysed again from its start with ``continuation_periods`` =
+    SUSPECT_CONTINUATION (its trajectory is the same, bit for bit, only followed longer): a
+    transient that ends meanwhile gives the orbit it ends on ("chaotic transient (ended after
+    N periods)"); one that does not keeps its label, "chaotic over N periods, transient not
+    excluded", with ``transient_confidence`` from its neighbours' transients. Nothing is done
+    when ``continuation_periods`` is 0 or already that long.
+    """
+    if not settings.continuation_periods or settings.transient_periods == 0 or \
+            settings.continuation_periods >= SUSPECT_CONTINUATION:
+        return results
+    picks = suspects(results)
+    if not picks:
+        return results
+    longer = replace(settings, continuation_periods=SUSPECT_CONTINUATION)
+    again = analyse_points([params[i] for i in picks], longer, progress=progress)
+    results = list(results)
+    for i, r in zip(picks, again):
+        results[i] = r
+    for i in picks:
+        r = results[i]
+        if r.regime not in ('chaotic', 'intermittent'):
+            continue
+        lo, hi = max(i - SUSPECT_NEIGHBOURS, 0), i + SUSPECT_NEIGHBOURS + 1
+        ends = [q.transient_ended or q.settle_periods for q in results[lo:hi]
+                if q.regime == 'periodic' and q.period]
+        watched = (r.transient_ended or r.settle_periods + settings.tangent_transient_periods) \
+            + r.exponent_periods
+        r.confidence = round(min(r.confidence, transient_confidence(watched, ends)), 3)
+    return results
+
+
 def sweep(base: GearParams, name: str, values: ArrayLike,
           settings: StudySettings = StudySettings(), mode: str = 'fresh',
           progress: Optional[Callable[[int], object]] = None) -> list[PointResult]:
@@ -684,7 +868,8 @@ def sweep(base: GearParams, name: str, values: ArrayLike,
     settings : StudySettings, optional
         As in ``analyse_points``.
     mode : {'fresh', 'up', 'down'}, optional
-        'fresh': every point from the static equilibrium, all points as one parallel batch.
+        'fresh': every point from the static equilibrium, all points as one parallel batch,
+        then the suspect points followed longer (``continue_suspects``).
         'up' / 'down': continuation, each point starts from the previous point's final state
         (the equilibrium again after a non-finite one), in increasing / decreasing order.
     progress : callable, optional
@@ -700,7 +885,8 @@ def sweep(base: GearParams, name: str, values: ArrayLike,
         raise ValueError(f'unknown sweep mode {mode!r} (known: {", ".join(SWEEP_MODES)})')
     params = [base.with_changes(**{name: float(v)}) for v in values]
     if mode == 'fresh':
-        return analyse_points(params, settings, progress=progress)
+        return continue_suspects(params, analyse_points(params, settings, progress=progress),
+                                 settings, progress)
     order = np.argsort(values)
     if mode == 'down':
         order = order[::-1]

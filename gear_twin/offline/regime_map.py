@@ -246,7 +246,8 @@ def compute_map(base: GearParams, omegas: ArrayLike, backlashes: ArrayLike,
     n = len(cells)
     table = np.full((n, ics, 9), np.nan)
     for j, rows in enumerate(cells):
-        table[j, :len(rows)] = rows
+        if rows:                    # none: every start unsettled (no regime in this cell)
+            table[j, :len(rows)] = rows
     shape = (len(backlashes), len(omegas))
     found = ~np.isnan(table[..., 0])
     return RegimeMap(

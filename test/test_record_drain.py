@@ -91,3 +91,33 @@ def test_dds_losses_count_where_no_continuity_is_followed(tmp_path):
             recorder.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+def test_the_asset_interface_is_recorded_by_default(tmp_path):
+    """A twinned machine's measurements go into the recording beside the twin's streams."""
+    from sensor_msgs.msg import TimeReference
+    bag = tmp_path / 'bag'
+    rclpy.init(domain_id=DOMAIN_ID)
+    try:
+        recorder = GearRecorder([Parameter('output', value=str(bag))])
+        with isolated_node(DOMAIN_ID, 'gear_twin_asset_record_test') as node:
+            vibration = node.create_publisher(Float64MultiArray, '/left/asset/vibration',
+                                              common.BATCH_QOS)
+            tach = node.create_publisher(TimeReference, '/left/asset/tach', 10)
+
+            def subscribed():
+                recorder._discover()
+                return vibration.get_subscription_count() and tach.get_subscription_count()
+            wait_for(subscribed, 30, 'the recorder subscribing the asset topics')
+            vibration.publish(common.batch_message(streams.ASSET_VIBRATION.channels,
+                                                   np.zeros((3, len(streams.ASSET_VIBRATION)))))
+            tach.publish(TimeReference(source=streams.ASSET_JOINT))
+            assert vibration.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+            assert tach.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+            recorder.destroy_node()
+    finally:
+        rclpy.shutdown()
+    got, _ = read_log(bag)
+    assert {(m.topic, m.type_name) for m in got} >= {
+        ('/left/asset/vibration', 'std_msgs/msg/Float64MultiArray'),
+        ('/left/asset/tach', 'sensor_msgs/msg/TimeReference')}

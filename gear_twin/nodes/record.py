@@ -17,8 +17,9 @@ which win over ``-p``):
   ``gear_twin_<YYYY_MM_DD-HH_MM_SS>`` (a directory) in the working directory.
 - ``topics`` / ``--topics T ...``: topics to record (absolute names, or relative to the
   recorder's namespace); default (empty): every gear_twin topic of every namespace (a name that
-  contains ``/gear/``: ``/gear/state``, ``/left/gear/state`` ...) plus /diagnostics, as they
-  appear.
+  contains ``/gear/``: ``/gear/state``, ``/left/gear/state`` ...), every asset topic (``/asset/``:
+  the measurements of a twinned machine, ``streams.ASSET_TOPIC_TYPES``) plus /diagnostics, as
+  they appear.
 - ``split_size_mb`` / ``--split-size-mb``: start a new file after this many MB (10^6 bytes);
   0 = never. ``split_duration_s`` / ``--split-duration-s``: after this much log time; 0 = never.
 - ``flush_interval_s`` / ``--flush-interval-s``: close the open chunk and flush at least this
@@ -93,7 +94,8 @@ if TYPE_CHECKING:
 
     from rclpy.topic_endpoint_info import TopicEndpointInfo
 
-DEFAULT_MARKER = '/' + streams.TOPIC_PREFIX
+DEFAULT_MARKERS = ('/' + streams.TOPIC_PREFIX, '/' + streams.ASSET_PREFIX)
+"""A topic whose name contains one of these is recorded by default: the twin's and the asset's."""
 DEFAULT_TOPICS = (streams.DIAGNOSTICS_TOPIC,)
 NODE_NAME = 'gear_recorder'
 RECORDER_TASK = 'recording'
@@ -116,13 +118,13 @@ DRAIN_FACTOR = 4
 
 def default_selection(topic: str) -> bool:
     """
-    Return whether ``topic`` is recorded by default: the gear topics of every namespace.
+    Return whether ``topic`` is recorded by default: the gear and asset topics of every namespace.
 
     >>> [default_selection(t) for t in ('/gear/state', '/left/gear/state', '/diagnostics',
-    ...                                  '/rosout', '/gearbox/x')]
-    [True, True, True, False, False]
+    ...                                  '/left/asset/vibration', '/rosout', '/gearbox/x')]
+    [True, True, True, True, False, False]
     """
-    return DEFAULT_MARKER in topic or topic in DEFAULT_TOPICS
+    return any(marker in topic for marker in DEFAULT_MARKERS) or topic in DEFAULT_TOPICS
 
 
 def request_qos(endpoints: Iterable[TopicEndpointInfo], depth: int) -> QoSProfile:
@@ -190,7 +192,8 @@ class GearRecorder(Node):
         check_settings(settings)
         self._topics = {self.resolve_topic_name(t) for t in g('topics') if t} or None
         # Without the installed definitions every schema and type hash would be stored empty.
-        require_definitions(sorted(set(streams.TOPIC_TYPES.values())))
+        require_definitions(sorted(set(streams.TOPIC_TYPES.values())
+                                   | set(streams.ASSET_TOPIC_TYPES.values())))
         output = g('output') or time.strftime('gear_twin_%Y_%m_%d-%H_%M_%S')
         flush = settings['flush_interval_s']
         self._depth = int(settings['queue_depth'])
@@ -230,7 +233,7 @@ class GearRecorder(Node):
 
     def _stream(self, topic):
         """Return the stream name (``gear/state``) of a recorded topic, or None."""
-        for name in streams.TOPIC_TYPES:
+        for name in (*streams.TOPIC_TYPES, *streams.ASSET_TOPIC_TYPES):
             if topic == name or topic.endswith('/' + name):
                 return name
         return None
@@ -242,7 +245,7 @@ class GearRecorder(Node):
                 continue
             stream = self._stream(topic)
             if len(types) != 1:
-                known = streams.TOPIC_TYPES.get(stream)
+                known = streams.TOPIC_TYPES.get(stream) or streams.ASSET_TOPIC_TYPES.get(stream)
                 if known not in types:
                     self._warn_once(topic, f'{topic} has several types {types}: not recorded '
                                            f'while they share it')

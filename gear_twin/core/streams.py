@@ -167,9 +167,11 @@ drivers publish pulse-per-second times in."""
 ASSET_TRUE_STATE_TOPIC = 'asset/true_state'
 """Batches (``ASSET_TRUE_STATE``): the emulator's true state, for tests only (no rig has it)."""
 ASSET_INFO_TOPIC = 'asset/info'
-"""std_msgs/String JSON, transient_local: the asset's data sheet (``sample_rate_hz``,
-``channels``, ``units``, ``noise_std`` per channel, ``joint``, ``teeth_1``, ``teeth_2``,
-``time_scale``, ``time_origin`` = [sec, nanosec] of time_s = 0)."""
+"""std_msgs/String JSON, transient_local: the asset's data sheet (``sample_rate_hz``;
+``channels``: the measured channels, ``MEASURED_CHANNELS``; ``units`` and ``noise_std`` (the
+noise's standard deviation, 0 without noise) as lists in that order; ``joint``, ``teeth_1``,
+``teeth_2``, ``base_radius_1_m``, ``base_radius_2_m``, ``time_scale``, ``imu``;
+``time_origin`` = [sec, nanosec], the ROS time of time_s = 0)."""
 ASSET_JOINT = 'shaft_1'
 """The JointState name of the driving shaft (gear 1's)."""
 ASSET_TASK = 'emulation'

@@ -38,6 +38,8 @@ EXECUTABLES = {
                                      'ros2 bag play (ros2 run gear_twin play)'),
     'fleet': ('gear_twin.nodes.fleet', 'N twins in namespaces gear_1..gear_N and one recorder '
                                        '(as ros2 launch gear_twin fleet.launch.py)'),
+    'asset': ('gear_twin.nodes.asset', 'run an emulated gear rig publishing the asset interface '
+                                       '(ros2 run gear_twin asset)'),
 }
 """Executable name -> (module whose ``main(argv)`` it runs, one-line help)."""
 

@@ -16,7 +16,8 @@ definition under the batch's name, and every other type, goes through mcap_ros2.
 
 import functools
 import itertools
-from typing import Any, List, Optional, Tuple, TYPE_CHECKING, Union
+import struct
+from typing import Any, List, NamedTuple, Optional, Tuple, TYPE_CHECKING, Union
 
 from mcap.records import Schema
 import numpy as np
@@ -107,7 +108,68 @@ def _batch_store(definition):
     return store if stock else None
 
 
+class _Dimension(NamedTuple):
+    label: str
+    size: int
+    stride: int
+
+
+class _Layout(NamedTuple):
+    dim: list
+    data_offset: int
+
+
+class _Batch(NamedTuple):
+    layout: _Layout
+    data: np.ndarray
+
+
+_U32 = struct.Struct('<I')
+
+
+def _parse_stock_batch(data):
+    """
+    Return the stock batch in little-endian CDR ``data`` (fields as rosbags gives them), or None.
+
+    Hand-written for speed (rosbags' generated reader costs several times more per batch). It
+    returns a message only where every check of rosbags' reader passes (string lengths and
+    terminators, UTF-8 labels, sequence lengths within the data, no more than 3 bytes after
+    the message); anything else is None and left to rosbags, which decodes or raises as it
+    does.
+    """
+    if len(data) < 8 or data[0] != 0 or data[1] != 1:
+        return None
+    raw = memoryview(data)[4:]
+    end = len(raw)
+    try:
+        n_dims, = _U32.unpack_from(raw, 0)
+        pos = 4
+        dims = []
+        for _ in range(n_dims):
+            length, = _U32.unpack_from(raw, pos)
+            stop = pos + 4 + length
+            if length < 1 or stop > end or raw[stop - 1] != 0:
+                return None
+            label = bytes(raw[pos + 4:stop - 1]).decode()
+            pos = (stop + 3) & -4
+            size, stride = struct.unpack_from('<II', raw, pos)
+            dims.append(_Dimension(label, size, stride))
+            pos += 8
+        offset, count = struct.unpack_from('<II', raw, pos)
+        pos = (pos + 8 + 7) & -8
+        if pos + 8 * count > end or pos + 8 * count + 4 + 3 < len(data):
+            return None
+        values = np.frombuffer(raw, dtype='<f8', count=count, offset=pos)
+    except (struct.error, UnicodeDecodeError, ValueError):
+        return None
+    return _Batch(_Layout(dims, offset), values)
+
+
 def _decode_stock_batch(store, data):
+    msg = _parse_stock_batch(data)
+    if msg is not None:
+        channels, rows = read_batch(msg)
+        return channels, rows.copy()
     try:
         msg = store.deserialize_cdr(bytes(data), streams.BATCH_TYPE)
     except Exception as exc:   # noqa: B902 - malformed bytes raise anything in a CDR parser

@@ -60,3 +60,34 @@ def test_the_timeline_ends_where_the_recording_ends(tmp_path):
     late = {e: r for e, r in ranges.items() if not 0 <= r[0] <= r[1] <= end_s + 1e-6}
     assert not late, (end_s, late)
     assert ranges['/series/z5'][1] == pytest.approx(end_s, abs=1e-6)
+
+
+def test_a_twin_of_an_asset_shows_the_estimate_beside_the_asset(tmp_path):
+    """The observer's backlash and the asset's true z5 and backlash land on the same timeline."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    from gear_twin.io.bag import McapLogWriter
+    from gear_twin.io.batch import batch_message
+    omega_n, n = 1000.0, 50
+    time_s = np.linspace(0.0, 0.5, n)
+    true_rows = np.zeros((n, len(streams.ASSET_TRUE_STATE)))
+    true_rows[:, streams.ASSET_TRUE_STATE['time_s']] = time_s
+    true_rows[:, streams.ASSET_TRUE_STATE['backlash']] = 1.05
+    estimate = np.zeros((n, len(streams.OBSERVER)))
+    estimate[:, streams.OBSERVER['t']] = omega_n * time_s
+    estimate[:, streams.OBSERVER['backlash']] = np.linspace(1.0, 1.05, n)
+    path = tmp_path / 'asset.mcap'
+    with McapLogWriter(path) as writer:
+        for topic, msg in (
+                ('/gear/params', String(data=json.dumps({'omega_n_rad_s': omega_n}))),
+                ('/asset/true_state', batch_message(streams.ASSET_TRUE_STATE.channels,
+                                                    true_rows)),
+                ('/gear/observer', batch_message(streams.OBSERVER.channels, estimate))):
+            writer.add_topic(topic, type(msg).__module__.split('.')[0] + '/msg/'
+                             + type(msg).__name__)
+            writer.write(topic, serialize_message(msg), 10 ** 9)
+    log_recording(path, tmp_path / 'asset.rrd')
+    ranges = timeline_values_s(tmp_path / 'asset.rrd')
+    for entity in ('/series/z5/asset', '/observer/asset', '/observer/backlash'):
+        assert ranges[entity] == pytest.approx((0.0, 0.5)), (entity, ranges)

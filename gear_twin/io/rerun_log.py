@@ -9,7 +9,10 @@ Entities: ``series/z5`` (z5 = p / b_c), ``series/mesh_force`` (N), ``phase`` (z5
 last ``PHASE_WINDOW_S`` s), ``poincare`` (section samples, all), ``spectrum`` (amplitude of z5
 over the last ``spectrum_periods`` forcing periods, frequency in multiples of omega),
 ``lle/lambda1``, ``lle/lambda2`` (per unit t) and ``lle/regime/<regime>`` markers at every
-/gear/regime, ``log/regime`` and ``log/alerts`` (text). Sweeps: ``bifurcation/z5`` (Poincare
+/gear/regime, ``log/regime`` and ``log/alerts`` (text). A twin of an asset (``nodes.observer``)
+adds ``series/z5/asset`` (the emulator's true z5, ``asset/true_state``, over the asset's time)
+and ``observer/backlash`` (the estimate) with ``observer/asset`` (the true, hidden backlash).
+Sweeps: ``bifurcation/z5`` (Poincare
 z5 against the parameter), ``lle/lambda1`` below it, ``log/sweep``.
 
 2-D views draw y downwards, so the phase portrait and the section are logged as (z5, -z6):
@@ -39,6 +42,9 @@ if TYPE_CHECKING:
 
 TIMELINE = 'sim_time_s'
 PHASE_WINDOW_S = 2.0
+TYPES = {**streams.TOPIC_TYPES, streams.ASSET_TRUE_STATE_TOPIC: streams.BATCH_TYPE,
+         streams.OBSERVER_TOPIC: streams.BATCH_TYPE}
+"""The streams an export logs, with their message types (others are skipped)."""
 _LEVELS = {0: 'INFO', 1: 'WARN', 2: 'ERROR', 3: 'DEBUG'}    # DiagnosticStatus level -> TextLog
 
 
@@ -49,8 +55,14 @@ def text_log_level(level: Union[int, bytes, bytearray]) -> str:
     return _LEVELS.get(level, 'INFO')
 
 
-def blueprint() -> rrb.Blueprint:
-    """Return the recording / live blueprint: series left, portraits, spectrum and logs right."""
+def blueprint(asset: bool = False) -> rrb.Blueprint:
+    """
+    Return the recording / live blueprint: series left, portraits, spectrum and logs right.
+
+    ``asset``: the twin follows a measured asset (``nodes.observer``): a view of the backlash
+    estimate beside the asset's own, in place of the mesh force, which an observer does not
+    publish.
+    """
     recent = rrb.VisibleTimeRange(TIMELINE,
                                   start=rrb.TimeRangeBoundary.cursor_relative(
                                       seconds=-PHASE_WINDOW_S),
@@ -61,7 +73,10 @@ def blueprint() -> rrb.Blueprint:
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.TimeSeriesView(origin='/series/z5', name='z5 = p / b_c'),
-                rrb.TimeSeriesView(origin='/series/mesh_force', name='mesh force (N)'),
+                rrb.TimeSeriesView(origin='/observer', name='backlash b / b_c: estimate and '
+                                                            'the asset (true)')
+                if asset else rrb.TimeSeriesView(origin='/series/mesh_force',
+                                                 name='mesh force (N)'),
                 rrb.TimeSeriesView(origin='/lle', name='lambda_1, lambda_2 (per unit t) '
                                                        'and regime'),
             ),
@@ -135,6 +150,12 @@ class TwinLogger:
                 static=True)
         rec.log('lle/lambda2', rr.SeriesLines(names='lambda_2', colors=(140, 140, 140)),
                 static=True)
+        rec.log('series/z5/asset', rr.SeriesLines(names='z5 of the asset (true)',
+                                                  colors=(150, 150, 150)), static=True)
+        rec.log('observer/backlash', rr.SeriesLines(names='estimate', colors=(40, 110, 220)),
+                static=True)
+        rec.log('observer/asset', rr.SeriesLines(names='the asset (true)',
+                                                 colors=(150, 150, 150)), static=True)
         for regime in REGIMES + ('undecided',):
             rec.log(f'lle/regime/{regime}', rr.SeriesPoints(
                 names=regime, colors=REGIME_COLORS[regime], marker_sizes=4.0), static=True)
@@ -145,7 +166,9 @@ class TwinLogger:
         handler = {streams.STATE_TOPIC: self._state, streams.POINCARE_TOPIC: self._poincare,
                    streams.FORCE_TOPIC: self._force, streams.LLE_TOPIC: self._lle,
                    streams.PARAMS_TOPIC: self._params, streams.REGIME_TOPIC: self._regime,
-                   streams.DIAGNOSTICS_TOPIC: self._diagnostics}.get(topic)
+                   streams.DIAGNOSTICS_TOPIC: self._diagnostics,
+                   streams.ASSET_TRUE_STATE_TOPIC: self._asset_state,
+                   streams.OBSERVER_TOPIC: self._observer}.get(topic)
         if handler is not None:
             handler(msg)
 
@@ -182,6 +205,23 @@ class TwinLogger:
             self.rec.log('phase', rr.Points2D(np.column_stack([z5, -z6]), radii=-1.5,
                                               colors=(40, 110, 220)))
         self._spectrum(z5)
+
+    def _asset_state(self, msg):
+        """The emulator's true state: z5 and the hidden backlash over the asset's own time."""
+        names, rows = read_batch(msg)
+        time_s, z5, backlash = streams.ASSET_TRUE_STATE.columns(names, rows, 'time_s', 'z5',
+                                                                'backlash')
+        if rows.shape[0] and time_s is not None:
+            if z5 is not None:
+                self._columns('series/z5/asset', time_s, z5)
+            if backlash is not None:
+                self._columns('observer/asset', time_s, backlash)
+
+    def _observer(self, msg):
+        names, rows = read_batch(msg)
+        t, backlash = streams.OBSERVER.columns(names, rows, 't', 'backlash')
+        if rows.shape[0] and t is not None and backlash is not None:
+            self._columns('observer/backlash', t / self.omega_n, backlash)
 
     def _spectrum(self, z5):
         spp = self.samples_per_period
@@ -263,12 +303,13 @@ def log_recording(path: Union[str, os.PathLike], rrd_path: Union[str, os.PathLik
     Damaged logs export what is readable (see ``io.bag.LogReader``).
     """
     reader = LogReader(path, remap=remap)
-    rec = new_stream(application_id, rrd_path, blueprint())
+    recorded = reader.topics_and_types()
+    asset = any(streams.stream_name(t) == streams.OBSERVER_TOPIC for t in recorded)
+    rec = new_stream(application_id, rrd_path, blueprint(asset))
     logger = TwinLogger(rec, spectrum_periods=spectrum_periods)
     # Times are divided by omega_n from gear/params; a recording may hold monitor messages
     # logged before its first gear/params, which would land on the timeline nondimensional.
-    params = [t for t in reader.topics_and_types() if streams.stream_name(t) ==
-              streams.PARAMS_TOPIC]
+    params = [t for t in recorded if streams.stream_name(t) == streams.PARAMS_TOPIC]
     first = next(iter(LogReader(path, topics=params, remap=remap)), None) if params else None
     try:
         if first is not None:
@@ -279,7 +320,7 @@ def log_recording(path: Union[str, os.PathLike], rrd_path: Union[str, os.PathLik
     try:
         for m in reader:
             name = streams.stream_name(m.topic)
-            if streams.TOPIC_TYPES.get(name) == m.type_name:
+            if TYPES.get(name) == m.type_name:
                 try:
                     msg = decode_message(m)
                     logger.log(name, msg)

@@ -135,8 +135,8 @@ def starts_log(path, plan):
     [('params', 0), (0, None)] * 20 + [('params', 2), (2, 8), (0, 30)],
     [('params', 3)] + [(3, None)] * 30,
 ])
-def test_the_early_stopping_pre_pass_finds_the_starts_of_a_whole_read(tmp_path, plan,
-                                                                       monkeypatch):
+def test_the_early_stopping_pre_pass_finds_the_starts_of_a_whole_read(
+        tmp_path, plan, monkeypatch):
     path = str(starts_log(tmp_path / 'log.mcap', plan))
     fast = reanalyse._live_stream_starts(path, '/gear/regime', '/gear/params', None)
     monkeypatch.setattr(LogReader, 'message_counts', lambda self: None)   # read to the end

@@ -9,7 +9,18 @@ rows analysed / samples_per_period; the time: the whole ``replay`` call (reading
 windows, classification; the kernels already compiled), best of 3, on one core. Also in x real
 time (the recording's wall-clock span / the time the re-analysis took).
 Goal: >= 50 000 forcing periods per second on every log.
+
+Where the time goes (one more run, timed by wrapping the compiled calls the shadow stepper
+makes): the integration kernel (``integrate.batch.advance_serial``: every received period
+integrated once with its tangent vectors, as the live monitor does), the step-map builds
+(``step_maps_serial`` and ``block_maps_serial``: one per parameter set, so one per omega of a
+ramp), and the rest (reading, decoding, ingest checks, window analysis). The kernel and the
+map builds are the live monitor's own work on the same stream (bit-identical windows), so
+periods / (kernel + maps) bounds the rate of this design.
 """
+
+import contextlib
+import time
 
 import glob
 import json
@@ -19,7 +30,7 @@ import tempfile
 
 import numpy as np
 
-from gear_twin.core import streams
+from gear_twin.core import stepper, streams
 from gear_twin.core.presets import preset
 from gear_twin.core.stepper import GearStepper
 from gear_twin.offline.reanalyse import replay
@@ -68,12 +79,39 @@ def physical_rate_log(path, seconds=2.0, omega=2.52, transient=300):
     return path
 
 
+@contextlib.contextmanager
+def timed_kernels():
+    """Yield {'kernel': s, 'maps': s, 'builds': n}, filled while the body runs."""
+    spent = {'kernel': 0.0, 'maps': 0.0, 'builds': 0}
+    names = {'advance_serial': 'kernel', 'step_maps_serial': 'maps',
+             'block_maps_serial': 'maps'}
+    saved = {name: getattr(stepper, name) for name in names}
+
+    def wrap(name, f):
+        def timed(*args):
+            t = time.perf_counter()
+            try:
+                return f(*args)
+            finally:
+                spent[names[name]] += time.perf_counter() - t
+                spent['builds'] += name == 'step_maps_serial'
+        return timed
+
+    for name, f in saved.items():
+        setattr(stepper, name, wrap(name, f))
+    try:
+        yield spent
+    finally:
+        for name, f in saved.items():
+            setattr(stepper, name, f)
+
+
 def main(paths):
     with tempfile.TemporaryDirectory() as tmp:
         paths = paths or sorted(glob.glob(os.path.join(ROOT, 'bags', '*'))) + [
             physical_rate_log(os.path.join(tmp, 'physical_rate_omega_2.52.mcap'))]
         replay(paths[0])                               # compile / load the kernels
-        rates = []
+        rates, bounds = [], []
         for path in paths:
             best = min((replay(path) for _ in range(3)), key=lambda r: r.wall_seconds)
             rate = best.periods / best.wall_seconds
@@ -85,8 +123,18 @@ def main(paths):
                   'time)')
             if not best.report.ok:
                 print(f'  warning: {best.report}')
+            with timed_kernels() as spent:
+                run = replay(path)
+            compiled = spent['kernel'] + spent['maps']
+            bounds.append(run.periods / compiled)
+            print(f'  of {run.wall_seconds * 1e3:.1f} ms: kernel {spent["kernel"] * 1e3:.1f} ms '
+                  f'({run.periods / spent["kernel"]:.0f} periods/s alone), '
+                  f'{spent["builds"]} step-map builds {spent["maps"] * 1e3:.1f} ms, '
+                  f'the rest {(run.wall_seconds - compiled) * 1e3:.1f} ms; kernel and maps '
+                  f'alone: {bounds[-1]:.0f} periods/s')
     low = min(rates)
-    print(f'replay_periods_per_s: {low:.0f} (slowest log) to {max(rates):.0f}')
+    print(f'replay_periods_per_s: {low:.0f} (slowest log) to {max(rates):.0f}; kernel and '
+          f'step maps alone: {min(bounds):.0f} to {max(bounds):.0f}')
     print(f'goal replay_periods_per_s: {low:.0f} (target {GOAL}): '
           f'{"met" if low >= GOAL else "not met"}')
 

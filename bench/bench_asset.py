@@ -12,7 +12,8 @@ backlash is 5 % below the twin's prior at the start. Goals:
 - ``backlash_drift_5000``: the largest |b - b_true| / b_true over the last 1000 of 5000 periods
   while the hidden backlash drifts by 5 % (transmission error; <= 2 %).
 - ``mismatch_warn_omega_<w>``: periods to the first mismatch WARN with the asset's mesh
-  stiffness (k33, k13, k23) 10 % above the twin's (<= 50).
+  stiffness (k33, k13, k23) 10 % above the twin's (<= 50), and none on the same run with the
+  matched model (transmission error alone).
 - ``matched_no_warn``: mismatch WARNs over every matched transmission-error run here (target:
   none in 10 minutes at time scale 1, 2.6e6 periods; this bench covers far fewer, so it prints
   not met unless that many were run).
@@ -91,10 +92,16 @@ def main():
         asset, twin = pair(omega)
         stiff = asset.with_changes(k33=1.1 * asset.k33, k13=1.1 * asset.k13,
                                    k23=1.1 * asset.k23)
-        run = track(stiff, twin, TE, 100)
-        first = run.first_warn()
-        goal(f'mismatch_warn_omega_{omega}', 'none in 100 periods' if first is None
-             else f'{first:.1f} periods', '<= 50 periods', first is not None and first <= 50)
+        first = track(stiff, twin, TE, 100).first_warn()
+        matched = track(asset, twin, TE, 100).first_warn()
+        matched_periods += 100
+        matched_warns += matched is not None
+        goal(f'mismatch_warn_omega_{omega}',
+             ('none in 100 periods' if first is None else f'first WARN at {first:.1f} periods')
+             + (' (matched model: none)' if matched is None
+                else f' (matched model: a WARN at {matched:.1f} periods too)'),
+             '<= 50 periods, none matched',
+             first is not None and first <= 50 and matched is None)
     goal('matched_no_warn', f'{matched_warns} WARN in {matched_periods:.0f} periods',
          f'0 in 10 min at time scale 1 ({PERIODS_10_MIN:.3g} periods)',
          matched_warns == 0 and matched_periods >= PERIODS_10_MIN)

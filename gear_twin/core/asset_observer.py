@@ -7,6 +7,13 @@ vibration batch the rows the observer node publishes: the estimate on the twin's
 grid as ``streams.STATE`` rows (/gear/state, what the monitor analyses in twin mode), one
 ``streams.OBSERVER`` row per sample (estimate, covariance diagonal, innovations, NIS), and the
 batch's worst level with its reason. The conversions to the model's units are ``geometry``'s.
+
+The published /gear/state is a trajectory of the twin's own model (a stepper of its own, at the
+estimated backlash and the followed omega), re-seeded from the estimate whenever it strays
+more than ``DISPLAY_SIGMAS`` standard deviations from it: the filtered estimate itself jumps
+by its correction at every sample, and the monitor's period test (1e-3 of the range) would read
+those jumps as a loss of periodicity. So the stream holds within 3 sigma of the estimate and is,
+between re-seeds, an exact model trajectory whose Poincare samples repeat on a periodic orbit.
 """
 
 from __future__ import annotations
@@ -22,7 +29,11 @@ from .geometry import GearPairDesign, MEASURED_CHANNELS, Scales
 from .observer import ERROR, GearObserver, N_EST, ObserverConfig, OK, WARN
 from .operating_point import FollowerConfig, OperatingPointFollower
 from .params import GearParams
+from .stepper import GearStepper
 
+DISPLAY_SIGMAS = 3.0
+"""The published trajectory is the twin's own, re-seeded from the estimate where it strays more
+than this many of the estimate's standard deviations from it (any component)."""
 LEVEL_ORDER = {OK: 0, WARN: 1, ERROR: 2}
 
 
@@ -83,6 +94,9 @@ class AssetObserver:
         self.since_cycle = math.nan
         self._t = math.nan
         self._cycle = math.nan
+        self._display: Optional[GearStepper] = None
+        self.reseeds = 0
+        """Times the published trajectory was re-seeded from the estimate."""
 
     # -- the operating point -------------------------------------------------------------
     def joint_state(self, time_s: float, position_rad: Optional[float],
@@ -137,12 +151,14 @@ class AssetObserver:
                 restarts += 1
                 self.epoch += 1
                 self._start(u.cycle, omega)
+                self._display = None
             if u.reason.startswith('rejected'):
                 rejected += 1
             for c, z in zip(u.grid_cycles, u.grid_states):
                 self._t += (c - self._cycle) * 2.0 * math.pi / omega
                 self._cycle = c
-                grid.append(np.concatenate([[self._t], z, [c, omega, u.estimate[N_EST - 1]]]))
+                zd, wd, bd = self._displayed(c, z, u.cov_diag, omega, u.estimate[N_EST - 1])
+                grid.append(np.concatenate([[self._t], zd, [c, wd, bd]]))
             t_now = self._t + (u.cycle - self._cycle) * 2.0 * math.pi / omega
             innovation = np.full(len(MEASURED_CHANNELS), np.nan)
             innovation[self._index] = u.innovation
@@ -155,6 +171,30 @@ class AssetObserver:
         return BatchResult(np.array(grid).reshape(-1, len(streams.STATE)),
                            np.array(estimates).reshape(-1, len(streams.OBSERVER)),
                            level, reason, restarts, rejected)
+
+    def _displayed(self, cycle: float, z: np.ndarray, cov_diag: np.ndarray, omega: float,
+                   backlash: float) -> tuple[np.ndarray, float, float]:
+        """Return the published state at grid ``cycle`` with its omega and backlash."""
+        N = self.config.steps_per_period
+        step = int(round(cycle * N))
+        d = self._display
+        if d is not None and step >= d.step_index:
+            d.advance(step - d.step_index)
+            limit = DISPLAY_SIGMAS * np.sqrt(np.maximum(cov_diag[:6], 0.0))
+            if np.all(np.abs(d.state - z) <= limit) and not d.diverged()[0]:
+                return d.state, d.params.omega, d.params.backlash
+        try:
+            params = self.observer.params.with_changes(omega=float(omega),
+                                                       backlash=float(backlash))
+        except ValueError:
+            params = self.observer.params.with_changes(omega=float(omega))
+        if d is None or step < d.step_index:
+            self._display = d = GearStepper(params, N, z)
+        elif params != d.params:
+            d.set_params(params)
+        d.reseed(z, step)
+        self.reseeds += 1
+        return z, params.omega, params.backlash
 
     def _start(self, cycle: float, omega: float) -> None:
         """Begin an epoch at ``cycle``: the grid's time restarts there (t continues)."""

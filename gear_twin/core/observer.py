@@ -117,14 +117,17 @@ class ObserverConfig:
     channels: the measured channels (``MEASUREMENTS``) in the order of a measurement vector.
     noise_std: each channel's measurement noise standard deviation (same order).
     method: 'ekf' or 'ukf'. steps_per_period: the stepper's RK4 steps per forcing period;
-    samples_per_period: the estimate is also given on this regular phase grid (``grid``, for
-    the twin's gear/state stream), a divisor of steps_per_period.
+    samples_per_period: the estimate is also given on this regular phase grid
+    (``ObserverUpdate.grid_states``, for the twin's gear/state stream), a divisor of
+    steps_per_period.
     estimate_backlash: augment the state with b. process_noise: spectral density of white
     acceleration noise on z2, z4, z6 (per unit t), the model error the filter allows for.
     backlash_noise: spectral density of the random walk of b (per unit t), how fast b may drift.
     initial_std: prior standard deviation of z1..z6 around the static equilibrium and of b
     (relative to the prior b). nis_window_periods: forcing periods summed by the mismatch test;
-    mismatch_alpha: its false-alarm probability per window. max_gap_periods: a longer gap
+    mismatch_alpha: its false-alarm probability per window (1e-7: at time scale 1 ten minutes are
+    2.6e5 windows of 10 periods, so a consistent filter raises a false WARN in 10 minutes with a
+    probability of about 3 %). max_gap_periods: a longer gap
     between samples restarts the filter. divergence_nis: a single-sample NIS above this for
     ``divergence_samples`` samples in a row counts as diverged. settle_periods: periods after a
     (re)start before the mismatch test runs (the filter converging, 'converging').
@@ -143,7 +146,7 @@ class ObserverConfig:
     initial_std: tuple = (0.1, 0.3, 0.1, 0.3, 1.0, 1.0, 0.1)
     nis_window_periods: float = 10.0
     settle_periods: float = 20.0
-    mismatch_alpha: float = 1e-4
+    mismatch_alpha: float = 1e-7
     max_gap_periods: float = 2.0
     divergence_nis: float = 1e4
     divergence_samples: int = 16

@@ -182,25 +182,42 @@ class OperatingPointFollower:
         return '; '.join(problems)
 
     def add_tach(self, time_s: float) -> str:
-        """Take a tachometer pulse: the shaft angle passed 2 pi k at ``time_s`` (s)."""
-        why = self._check_time(time_s)
-        if why:
+        """
+        Take a tachometer pulse: the shaft angle passed 2 pi k at ``time_s`` (s).
+
+        The pulse may be up to ``max_gap_s`` older than the last measurement (pulses and joint
+        states arrive on separate topics).
+        """
+        if not (isinstance(time_s, (int, float)) and math.isfinite(time_s)):
             self.rejected += 1
-            return why
+            return f'time {time_s!r} is not a finite number'
         if self.x is None:
             self.rejected += 1
             return 'tachometer pulse before a speed'
-        self._advance(float(time_s))
-        if self.x is None:
+        time_s = float(time_s)
+        if time_s < self.time_s - self.config.max_gap_s:
             self.rejected += 1
-            return 'tachometer pulse after a gap, before a speed'
-        k = round(self.x[0] / TWO_PI)
+            return f'tachometer pulse at {time_s:.9g} s, long before {self.time_s:.9g} s'
+        if time_s > self.time_s:
+            self._advance(time_s)
+            if self.x is None:
+                self.rejected += 1
+                return 'tachometer pulse after a gap, before a speed'
+        # A pulse a little older than the filter's time (it travels on its own topic) is a
+        # measurement of the current state: theta(t_p) = theta + speed dt + accel dt^2 / 2.
+        dt = time_s - self.time_s
+        H = np.array([1.0, dt, 0.5 * dt * dt])
+        k = round(float(H @ self.x) / TWO_PI)
         var = (self.config.tach_std_s * self.x[1]) ** 2
         if not self.phase_locked:
-            self.x[0] = TWO_PI * k
+            self.x[0] += TWO_PI * k - float(H @ self.x)
             self.P[0, :] = self.P[:, 0] = 0.0
             self.P[0, 0] = var
-        self._scalar_update(0, TWO_PI * k, var)
+        S = float(H @ self.P @ H) + var
+        K = self.P @ H / S
+        self.x = self.x + K * (TWO_PI * k - float(H @ self.x))
+        self.P = self.P - np.outer(K, H @ self.P)
+        self.P = 0.5 * (self.P + self.P.T)
         self.phase_locked = True
         return ''
 

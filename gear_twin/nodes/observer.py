@@ -13,10 +13,11 @@ does the work, batch by batch.
 
 Publishes:
 
-- ``gear/state``: the estimate on the regular phase grid (``samples_per_period`` per forcing
-  period, the Poincare section among them), laid out as the sim's (``streams.STATE``, with the
-  followed omega and the estimated backlash per row), so ``gear_monitor`` in twin mode analyses
-  the asset unchanged (its exponents, periods and residual);
+- ``gear/state``: z1..z6 on the regular phase grid (``samples_per_period`` per forcing period,
+  the Poincare section among them), laid out as the sim's (``streams.STATE``): the twin's own
+  trajectory, re-seeded from the estimate where it strays more than 3 standard deviations from
+  it (``core.asset_observer``), with the omega and backlash it was integrated with per row, so
+  ``gear_monitor`` in twin mode analyses the asset unchanged (exponents, periods, residual);
 - ``gear/params``: std_msgs/String JSON, transient_local, as the sim's: the model with the
   estimated backlash and the followed omega, ``epoch`` (a new one at every observer restart),
   ``since_cycle``, ``steps_per_period``, ``samples_per_period``, ``omega_n_rad_s``, ``b_c_m``,

@@ -140,3 +140,30 @@ def test_converged_settings_reach_the_long_run_exponent_at_a_chaotic_point():
     assert conv.regime == 'chaotic'
     assert conv.lle == pytest.approx(long.lle, rel=0.03)
     assert abs(conv.lle - long.lle) < 3 * np.hypot(conv.lle_stderr, long.lle_stderr)
+
+
+def test_windowed_error_of_a_correlated_series():
+    """
+    The windowed standard error follows an AR(1) series' known error of the mean.
+
+    x_t = 0.9 x_{t-1} + e_t: the mean of n samples has the standard error
+    sigma_e / (1 - 0.9) / sqrt(n). 20-sample batch means (about one correlation time) read it
+    low; the windowed estimate (Sokal's window from the data) reads it within 15 % on average
+    over seeded series.
+    """
+    from gear_twin.core.lyapunov import windowed_exponents
+    n, phi = 20_000, 0.9
+    exact = 1.0 / (1 - phi) / np.sqrt(n)
+    windowed, blocks = [], []
+    for seed in range(12):
+        e = np.random.default_rng(seed).standard_normal(n)
+        x = np.empty(n)
+        x[0] = e[0] / np.sqrt(1 - phi ** 2)
+        for t in range(1, n):
+            x[t] = phi * x[t - 1] + e[t]
+        windowed.append(windowed_exponents(x, 1.0).stderr[0])
+        blocks.append(block_exponents(x, 1.0, 20).stderr[0])
+    assert np.mean(windowed) == pytest.approx(exact, rel=0.15)
+    assert np.mean(blocks) < 0.85 * exact
+    assert np.isnan(windowed_exponents(x[:10], 1.0).stderr[0])
+    assert windowed_exponents(np.ones(500), 1.0).stderr[0] == 0.0

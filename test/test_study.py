@@ -213,3 +213,20 @@ def test_sweep_ics_writes_every_branch(tmp_path):
     assert (tmp_path / 'sweep_omega.png').stat().st_size > 10_000
     bad = _cli('sweep', 'omega', '2.72', '2.76', '--points', '3', '--ics', '6', '--mode', 'up')
     assert bad.returncode == 2 and 'error' in bad.stderr
+
+
+def test_suspects_and_the_transient_confidence():
+    """Non-periodic labels beside periodic ones are suspect; long survival raises confidence."""
+    from gear_twin.core.study import PointResult, suspects, transient_confidence
+
+    def res(regime, period=None):
+        return PointResult(2.5, 1.0, regime, period, 0.1, -0.01, -0.05, 0.9, 0.9, '',
+                           np.empty((0, 6)), np.empty(0), np.empty((0, 6)), np.zeros(6),
+                           np.empty(0))
+    labels = ['chaotic'] * 8 + ['periodic'] * 3 + ['chaotic', 'periodic'] + ['chaotic'] * 6
+    out = suspects([res(r, 2 if r == 'periodic' else None) for r in labels])
+    assert out == [5, 6, 7, 11, 13, 14, 15]
+    assert transient_confidence(20_000, []) == 1.0
+    short, long_ = (transient_confidence(n, [3000, 5000]) for n in (2000, 20_000))
+    assert 0.5 < short < long_ < 1.0
+    assert transient_confidence(20_000, [15_000]) < long_

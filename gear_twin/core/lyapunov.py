@@ -186,20 +186,23 @@ def rosenstein_lle(x: ArrayLike, dt: float, emb_dim: int = 6, lag: int = 1, min_
     return float(np.polyfit(np.arange(fit_len)[good] * dt, mean_log[good], 1)[0])
 
 
-MIN_SEQUENCE_SAMPLES = 80
-"""Fewest intervals for ``initial_sequence_exponents``' standard error (else NaN)."""
+MIN_WINDOW_SAMPLES = 64
+"""Fewest intervals for ``windowed_exponents``' standard error (else NaN)."""
+WINDOW_C = 8.0
+"""Sokal's window factor c: the autocorrelations are summed up to the first lag M >= c tau(M).
+Chosen against the spread of independent runs on the seed's chaotic attractor (omega 2.3, 2.52,
+2.57; docs/numerics.md): c = 8 read 0.89-1.26 of the spread, c = 5 0.66-0.99 (the correlation
+of the gear's growths decays slowly, not exponentially), 20-period batch means 0.77-1.17."""
 
 
-def initial_sequence_exponents(log_growth: ArrayLike, interval: float) -> BlockEstimate:
+def windowed_exponents(log_growth: ArrayLike, interval: float) -> BlockEstimate:
     """
     Return exponents of per-interval log growths with a standard error from their correlation.
 
-    The standard error is sqrt(sigma^2 / n), sigma^2 = gamma_0 + 2 sum_k gamma_k the asymptotic
-    variance of the per-interval exponent, summed by Geyer's initial monotone sequence: the
-    autocovariances gamma_k of the series are added in pairs Gamma_m = gamma_2m + gamma_2m+1
-    while the pairs stay positive, each pair capped by the one before. This is the batch-means
-    error at the block length the data's own correlation time calls for (the plateau of the
-    blocking curve), without choosing a block length by hand.
+    The standard error is sqrt(gamma_0 tau / n), tau = 1 + 2 sum_{t=1}^{M} rho_t the integrated
+    autocorrelation time of the per-interval exponent, its window M chosen from the data by
+    Sokal's rule: the smallest M with M >= WINDOW_C tau(M). Equivalently the batch-means
+    error at the block length (~2 tau) where it plateaus, without choosing that length by hand.
 
     Parameters
     ----------
@@ -213,15 +216,17 @@ def initial_sequence_exponents(log_growth: ArrayLike, interval: float) -> BlockE
     -------
     BlockEstimate
         exponents sum(growth) / (n interval), shape (m,); stderr, shape (m,), NaN with fewer
-        than MIN_SEQUENCE_SAMPLES intervals or non-finite growths; n_blocks the number of
-        independent-equivalent samples n gamma_0 / sigma^2 of lambda_1 (0 when unknown).
+        than MIN_WINDOW_SAMPLES intervals or non-finite growths (0 for constant growths);
+        n_blocks the number of independent-equivalent samples n / tau of lambda_1 (0 when
+        unknown). Where no window satisfies the rule (correlated over the whole record, e.g.
+        a slow convergence) tau is summed over all lags (the error is then an upper bound).
 
     References
     ----------
-    C. J. Geyer, Statist. Sci. 7 (1992) 473-483 (initial positive and monotone sequence
-    estimators); H. Flyvbjerg, H. G. Petersen, J. Chem. Phys. 91 (1989) 461 (the blocking
-    plateau they estimate). Hand-written (a dozen lines of numpy): no package of the
-    environment provides it.
+    A. D. Sokal, Monte Carlo methods in statistical mechanics (Cargese lectures, 1996), sec. 3
+    (automatic windowing); H. Flyvbjerg, H. G. Petersen, J. Chem. Phys. 91 (1989) 461
+    (batch means, blocking). Hand-written (ten lines of numpy): no package of the environment
+    provides it.
 
     """
     g = np.asarray(log_growth, dtype=float)
@@ -231,23 +236,23 @@ def initial_sequence_exponents(log_growth: ArrayLike, interval: float) -> BlockE
     exps = g.sum(axis=0) / (n * interval) if n else np.full(m, np.nan)
     stderr = np.full(m, np.nan)
     effective = 0
-    if n < MIN_SEQUENCE_SAMPLES or not np.all(np.isfinite(g)):
+    if n < MIN_WINDOW_SAMPLES or not np.all(np.isfinite(g)):
         return BlockEstimate(exps, stderr, effective)
     x = g / interval
     x = x - x.mean(axis=0)
     size = 1 << int(2 * n - 1).bit_length()
     f = np.fft.rfft(x, size, axis=0)
     acov = np.fft.irfft(f * np.conj(f), size, axis=0)[:n] / n          # (n, m), biased
+    lags = np.arange(n)
     for c in range(m):
         g0 = acov[0, c]
         if not g0 > 0:
             stderr[c] = 0.0
             continue
-        pairs = acov[:n - n % 2, c].reshape(-1, 2).sum(axis=1)
-        stop = np.flatnonzero(pairs <= 0)
-        pairs = np.minimum.accumulate(pairs[:stop[0] if stop.size else pairs.size])
-        var = max(-g0 + 2.0 * pairs.sum(), g0 / n)
-        stderr[c] = math.sqrt(var / n)
+        tau = 2.0 * np.cumsum(acov[:, c] / g0) - 1.0
+        ok = np.flatnonzero(lags >= WINDOW_C * tau)
+        t = max(tau[ok[0]] if ok.size else tau.max(), 1.0 / n)
+        stderr[c] = math.sqrt(g0 * t / n)
         if c == 0:
-            effective = int(n * g0 / var)
+            effective = int(n / t)
     return BlockEstimate(exps, stderr, effective)

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .analysis import (DEFAULT_PERIOD_RTOL, MAX_PERIOD, detect_period, detect_periods,
                        settle_test)
-from .lyapunov import initial_sequence_exponents
+from .lyapunov import windowed_exponents
 from .params import FIELD_INFO, STUDY_PARAMETERS, Z5, Z6
 from .regime import ZERO_SIGMAS, classify, indicators_from_section, zero_floor
 from .stepper import DEFAULT_STEPS_PER_PERIOD, GearStepper, static_equilibrium
@@ -59,7 +59,7 @@ class StudySettings:
     is not periodic is followed on until ``continuation_periods`` periods were measured
     (0: off): a chaotic transient that ends meanwhile is found and dropped, and the record
     starts again on the orbit it ended on (``_measure_events``). Standard errors from the
-    growths' own correlation (``lyapunov.initial_sequence_exponents``).
+    growths' own correlation (``lyapunov.windowed_exponents``).
     """
 
     transient_periods: int = 3000
@@ -185,14 +185,14 @@ class _Lane:
 
 def _estimate(lane, interval):
     """
-    Return (exponents (3,), stderr (3,)) of a lane's span (``initial_sequence_exponents``).
+    Return (exponents (3,), stderr (3,)) of a lane's span (``windowed_exponents``).
 
     The standard error of lambda_1 and lambda_2 only (lambda_mesh's is not reported: NaN).
     """
     if not lane.growth:
         return np.full(3, np.nan), np.full(3, np.nan)
     g = np.concatenate(lane.growth)
-    est = initial_sequence_exponents(g[:, :2], interval)
+    est = windowed_exponents(g[:, :2], interval)
     exps = g.sum(axis=0) / (g.shape[0] * interval)
     return exps, np.append(est.stderr, np.nan)
 

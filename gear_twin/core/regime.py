@@ -215,6 +215,11 @@ def classify(ind: Indicators, zero_band: Optional[float] = None) -> Regime:
                           f'no period <= 32, {why}')
         return Regime('periodic', None, 0.3,
                       f'undecided: lambda1 = {ind.lle:.4g}{pm}, no period <= 32, {why}')
+    if ind.lle >= -band:
+        return Regime('periodic', None, 0.3,
+                      f'undecided: lambda1 = {ind.lle:.4g}{pm} ~ 0 but lambda2 = '
+                      f'{ind.lle2:.4g} within its zero band {band2:.2g} (a torus needs one zero '
+                      'exponent), no period <= 32')
     return Regime('periodic', None, 0.3,
                   f'undecided: lambda1 = {ind.lle:.4g}{pm} < 0 but no period <= 32 '
                   '(long transient or period > 32)')

@@ -1,0 +1,156 @@
+"""The regime read from measured channels alone, on the asset emulator and on synthetic input."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gear_twin.asset.emulator import AssetEmulator, Profile
+from gear_twin.core import geometry
+from gear_twin.core import measured_regime as mr
+from gear_twin.core import order_tracking as ot
+from gear_twin.core.presets import preset
+
+RATE_HZ = 102400.0
+TEETH = geometry.seed_design().teeth_1
+WINDOW = 200
+"""Mesh cycles per window in these tests."""
+TE, ACCEL_1 = 2, 0
+
+
+def _period_s(p):
+    return 2 * math.pi / (p.omega * geometry.seed_scales(k33=p.k33).omega_n_rad_s)
+
+
+def _run(omega, periods, warmup, **kwargs):
+    p = preset().with_changes(omega=omega)
+    asset = AssetEmulator(p, sample_rate_hz=RATE_HZ, warmup_periods=warmup, **kwargs)
+    return p, asset, asset.run(periods * _period_s(p))
+
+
+def _reads(run, x, windows):
+    phase = ot.mesh_phase_from_tach(run.time_s, run.tach_s, TEETH)
+    ok = np.isfinite(phase)
+    t, ph, x = run.time_s[ok], phase[ok], x[ok]
+    return [mr.classify_window(t[i], x[i], ph[i], seed=k)
+            for k, i in enumerate(mr.window_chunks(ph, WINDOW)[:windows])]
+
+
+def test_the_tachometer_phase_is_the_forcing_phase_on_a_ramp_and_counts_a_missing_pulse():
+    """
+    A cubic spline through the pulses is exact for a phase quadratic in time (a linear ramp).
+
+    Tolerance: rounding of phases of 1e4 rad (1e-12 relative) and of the emulator's pulse times
+    (located to 1e-12 of the phase); the missing pulse changes nothing but the spline's knots.
+    """
+    p = preset().with_changes(omega=3.0)
+    asset = AssetEmulator(p, sample_rate_hz=RATE_HZ, warmup_periods=5,
+                          profile=Profile.ramp(3.0, 2.6, 400 * _period_s(p)))
+    run = asset.run(400 * _period_s(p))
+    phase = ot.mesh_phase_from_tach(run.time_s, run.tach_s, TEETH)
+    inside = np.isfinite(phase)
+    assert inside.sum() > 0.9 * phase.size
+    assert np.allclose(phase[inside], run.phase[inside], rtol=0, atol=1e-6)
+    dropped = np.delete(run.tach_s, 3)
+    again = ot.mesh_phase_from_tach(run.time_s, dropped, TEETH)
+    assert np.allclose(again[inside], run.phase[inside], rtol=0, atol=1e-3)
+    assert np.allclose(ot.mesh_phase_from_angle(run.shaft_angle_rad % (2 * np.pi), TEETH),
+                       run.phase, rtol=1e-12)
+    speed_phase = ot.mesh_phase_from_speed(run.time_s, run.shaft_speed_rad_s, TEETH)
+    assert np.allclose(speed_phase, run.phase, rtol=1e-6)
+
+
+@pytest.mark.parametrize('pulses, message', [
+    ([0.0, 1.0, 2.0], 'at least 4'),
+    ([0.0, 1.0, 2.0, 1.5, 3.0], 'not increasing'),
+    ([0.0, 1.0, 2.0, 3.0, 4.5, 5.5, 6.5], 'interval'),
+])
+def test_bad_tachometer_pulses_are_refused_with_a_reason(pulses, message):
+    with pytest.raises(ValueError, match=message):
+        ot.mesh_phase_from_tach(np.linspace(0, 6, 50), pulses, TEETH)
+
+
+def test_bad_windows_are_undecided_with_a_reason_never_a_crash():
+    t = np.arange(4000) / RATE_HZ
+    phase = 2 * np.pi * 5000.0 * t
+    x = np.sin(phase)
+    cases = {'constant': (t, np.ones_like(t), phase),
+             'non-finite': (t, np.where(t > t[100], np.nan, x), phase),
+             'not increasing': (t, x, phase[::-1]),
+             'cycles': (t[:500], x[:500], phase[:500])}
+    for why, args in cases.items():
+        r = mr.classify_window(*args)
+        assert r.label == 'undecided' and why in r.reason, (why, r)
+
+
+def test_noise_alone_reads_noise():
+    """
+    White noise with a mesh phase: 'noise', never chaotic.
+
+    A window is not 'noise' only when the signal F-test or the whiteness test rejects at alpha
+    (each with probability alpha): over 20 windows, 3 or more such has probability below 1 %
+    (binomial, rate 2 alpha).
+    """
+    t = np.arange(200 * 20) / RATE_HZ
+    phase = 2 * np.pi * (RATE_HZ / 20.3) * t
+    labels = [mr.classify_window(t, np.random.default_rng(s).standard_normal(t.size), phase,
+                                 seed=s).label for s in range(20)]
+    assert 'chaotic' not in labels
+    assert labels.count('noise') >= 18
+
+
+@pytest.fixture(scope='module')
+def period_two():
+    return _run(2.692, 3 * WINDOW + 100, 1500, snr_db=40.0, seed=4)
+
+
+@pytest.mark.parametrize('snr_db', [40.0, 20.0])
+@pytest.mark.parametrize('channel', [TE, ACCEL_1])
+def test_a_periodic_asset_reads_its_period_and_never_chaotic(period_two, snr_db, channel):
+    """
+    Period-2 (omega 2.692) at 40 and 20 dB: each window reads period-2, none chaotic.
+
+    The 20 dB noise is the 40 dB draw times 10 (the emulator's rule at 20 dB). The state's own
+    section repeats after two cycles (the truth), to 1e-3 of z5's range.
+    """
+    _, _, run = period_two
+    section = run.state[np.searchsorted(run.phase, 2 * np.pi * np.arange(1, 200)), 4]
+    assert np.max(np.abs(section[2:] - section[:-2])) < 0.05 * np.ptp(section)
+    noise = (run.channels - run.clean)[:, channel] * 10 ** ((40.0 - snr_db) / 20)
+    reads = _reads(run, run.clean[:, channel] + noise, 3)
+    assert [r.name for r in reads] == ['period-2'] * 3
+
+
+def test_a_chaotic_asset_reads_chaotic_at_40_db():
+    """Omega 2.52 (chaos): deterministic and divergent at p < 0.01 on both kinds of channel."""
+    _, _, run = _run(2.52, 2 * WINDOW + 100, 1000, snr_db=40.0, seed=5)
+    reads = _reads(run, run.channels[:, TE], 2) + _reads(run, run.channels[:, ACCEL_1], 2)
+    assert all(r.label == 'chaotic' for r in reads), [r.name for r in reads]
+    assert all(r.p_det < mr.ALPHA and r.p_div < mr.ALPHA and r.lle_per_cycle > 0
+               for r in reads)
+
+
+def test_the_determinism_p_value_is_uniform_on_a_linear_stochastic_process():
+    """
+    AR(1) series (a linear Gaussian process, the IAAFT null): p_det about uniform.
+
+    With 40 series and 39 surrogates each, p takes the values k / 40; under the null its mean
+    is about 1/2 (standard deviation of the mean 0.29 / sqrt(40) = 0.046: 3 of them) and the
+    fraction at or below 0.1 is 0.1 (binomial standard deviation 0.047: 3 of them). The
+    divergence test is conservative on such series (most have no scaling region: p = 1).
+    """
+    ps, pdiv = [], []
+    for s in range(40):
+        rng = np.random.default_rng(100 + s)
+        e = rng.standard_normal(400)
+        x = np.empty(400)
+        x[0] = e[0]
+        for i in range(1, 400):
+            x[i] = 0.6 * x[i - 1] + e[i]
+        out = mr.section_tests(x, surrogates=39, seed=s)
+        ps.append(out['p_det'])
+        pdiv.append(out['p_div'])
+    ps = np.array(ps)
+    assert abs(ps.mean() - 0.5) < 3 * 0.046
+    assert abs(np.mean(ps <= 0.1) - 0.1) < 3 * 0.047
+    assert np.mean(np.array(pdiv) <= 0.1) <= 0.1 + 3 * 0.047

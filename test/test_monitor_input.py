@@ -231,7 +231,7 @@ class _Published:
     (2.731, DiagnosticStatus.WARN, 'approaching period doubling (mu = -0.9'),
     (3.0, DiagnosticStatus.OK, 'period-1 orbit stable')])
 def test_the_stability_status_warns_before_the_period_doubling(monitor, omega, level, message):
-    """omega 2.731: period-1, 0.0035 above the seed's flip (test_floquet); 3.0: far from it."""
+    """At omega 2.731: period-1, 0.0035 above the seed's flip (test_floquet); 3.0: far from it."""
     node = monitor()
     node._diag_pub = _Published()
     p = preset().with_changes(omega=omega)

@@ -59,9 +59,11 @@ class _LostEvent:
 
 def test_dds_losses_count_where_no_continuity_is_followed(tmp_path):
     """
-    A DDS message-lost event counts on a topic the recorder cannot check (/gear/lle), and not
-    on /gear/regime, whose statuses arrived without a gap in their sequence: DDS also reports
-    latched history replaced while a late subscriber joined.
+    Count a DDS message-lost event only where the recorder follows no continuity.
+
+    It counts on /gear/lle (not checkable), not on /gear/regime, whose statuses arrived
+    without a gap in their sequence: DDS also reports latched history replaced while a late
+    subscriber joined.
     """
     rclpy.init(domain_id=DOMAIN_ID)
     try:

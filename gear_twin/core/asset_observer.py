@@ -139,7 +139,7 @@ class AssetObserver:
             if self.observer is None:
                 self.observer = GearObserver(self.params.with_changes(omega=float(omega)),
                                              self.config)
-                self._start(cycle, omega)
+                self._start(cycle, omega, float(time_s))
             f_m = self.follower.f_m
             if f_m is not None and f_m != self.observer.params.f_m:
                 try:
@@ -150,7 +150,7 @@ class AssetObserver:
             if u.restarted:
                 restarts += 1
                 self.epoch += 1
-                self._start(u.cycle, omega)
+                self._start(u.cycle, omega, float(time_s))
                 self._display = None
             if u.reason.startswith('rejected'):
                 rejected += 1
@@ -196,13 +196,21 @@ class AssetObserver:
         self.reseeds += 1
         return z, params.omega, params.backlash
 
-    def _start(self, cycle: float, omega: float) -> None:
-        """Begin an epoch at ``cycle``: the grid's time restarts there (t continues)."""
+    def _start(self, cycle: float, omega: float, time_s: float) -> None:
+        """
+        Begin an epoch at ``cycle`` (the sample at the asset's ``time_s``): the grid restarts.
+
+        The grid's t continues across epochs; the first epoch starts it at the asset's own
+        nondimensional time (omega_n time_s, less the part of a grid step before the sample),
+        so the twin's timeline is the asset's.
+        """
         self.since_cycle = float(cycle)
-        if not math.isfinite(self._t):
-            self._t = 0.0
-        self._cycle = math.floor(cycle * self.config.samples_per_period) \
+        grid = math.floor(cycle * self.config.samples_per_period) \
             / self.config.samples_per_period
+        if not math.isfinite(self._t):
+            self._t = float(self.scales.nondimensional_time(time_s)) \
+                - (cycle - grid) * 2.0 * math.pi / omega
+        self._cycle = grid
 
     def current_params(self) -> Optional[GearParams]:
         """Return the model with the estimated backlash and the followed omega and f_m."""

@@ -207,7 +207,7 @@ class TwinLogger:
         self._spectrum(z5)
 
     def _asset_state(self, msg):
-        """The emulator's true state: z5 and the hidden backlash over the asset's own time."""
+        """Log the emulator's true z5 and hidden backlash over the asset's own time."""
         names, rows = read_batch(msg)
         time_s, z5, backlash = streams.ASSET_TRUE_STATE.columns(names, rows, 'time_s', 'z5',
                                                                 'backlash')

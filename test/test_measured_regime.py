@@ -110,8 +110,9 @@ def test_a_periodic_asset_reads_its_period_and_never_chaotic(period_two, snr_db,
     """
     Period-2 (omega 2.692) at 40 and 20 dB: each window reads period-2, none chaotic.
 
-    The 20 dB noise is the 40 dB draw times 10 (the emulator's rule at 20 dB). The state's own
-    section repeats after two cycles (the truth), to 1e-3 of z5's range.
+    The 20 dB noise is the 40 dB draw times 10 (the emulator's rule at 20 dB). The truth: the
+    state's z5 at the first sample after each phase 2 pi k repeats after two cycles within
+    what one sample interval (1/17 of a cycle) lets z5 travel, 5 % of its range.
     """
     _, _, run = period_two
     section = run.state[np.searchsorted(run.phase, 2 * np.pi * np.arange(1, 200)), 4]

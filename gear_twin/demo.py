@@ -1,14 +1,22 @@
 """
-The main job: sim + monitor + recorder for a bounded time, a live omega ramp through the regimes.
+The main job: a twin following a machine through a speed ramp into chaos, for a bounded time.
 
-``./run demo`` (or ``python -m gear_twin.demo [--duration S] [--out DIR]``). The sim starts at
-omega 3.0 (period-1 in the seed preset, after a chaotic start-up transient of 200-400 periods)
-at time_scale 0.01 (forcing at ~57 Hz of wall time); after 30 % of the run a live parameter change
-starts a ramp of omega down to 2.3 (chaotic) over half the run.
-The monitor's regime alerts are printed as they arrive on /diagnostics; the recorder writes a
-rosbag2 directory (MCAP). At the end the recording is re-analysed offline (``gear-twin replay``),
-compared window by window with what the live monitor published, and exported to Rerun
-(``.rrd``); the paths and the commands to look at them are printed.
+``./run demo`` (or ``python -m gear_twin.demo [--duration S] [--out DIR]``). The machine is the
+asset emulator (``gear_asset``: its own DOP853 integration of the seed equations, publishing
+only what a rig would, with sensor noise at 30 dB SNR, at time_scale 0.004) with a hidden
+backlash 5 % above the twin's prior; its shaft speed ramps from omega 3.0 (period-1) to 2.52
+(chaotic) over half the run, from 30 % of it. ``gear_observer`` follows the shaft and estimates
+the state and the backlash from the transmission error alone; ``gear_monitor`` analyses the
+observer's estimate as it would the sim's. The alerts (regime, stability, observer) are printed
+as they arrive on /diagnostics, with the backlash estimate; the recorder writes a rosbag2
+directory (MCAP) of the twin's and the asset's topics. At the end the recording is re-analysed
+offline (``gear-twin replay``), compared window by window with what the live monitor published,
+and exported to Rerun (``.rrd``: the estimate over the asset's true state, the backlash
+estimate over the hidden one); the paths and the commands to look at them are printed.
+
+``--self-contained``: the twin watches its own sim instead (sim + monitor + recorder): the sim
+starts at omega 3.0 at time_scale 0.01 (forcing at ~57 Hz of wall time); after 30 % of the run
+a live parameter change starts a ramp of omega down to 2.3 (chaotic) over half the run.
 """
 
 import argparse
@@ -24,8 +32,19 @@ from .core import streams
 
 STATUS_NAME = streams.status_name('gear_monitor', streams.REGIME_TASK)
 RAMP = (3.0, 2.3)
-"""omega from period-1 into chaos in the seed preset."""
+"""omega from period-1 into chaos in the seed preset (the self-contained sim)."""
 TIME_SCALE = 0.01
+ASSET_RAMP = (3.0, 2.52)
+"""The asset's shaft speed, as omega: from period-1 into the chaotic band."""
+ASSET_TIME_SCALE = 0.004
+"""The asset's time scale (forcing at ~23 Hz of wall time at omega 3.0): the observer's
+transmission-error updates (~1 ms per sample) keep up with room to spare."""
+HIDDEN_BACKLASH_FACTOR = 1.05
+"""The asset's backlash over the twin's prior: the observer must find it."""
+SHOWN = {streams.status_name('gear_monitor', streams.STABILITY_TASK): 'STABILITY',
+         streams.status_name('gear_observer', streams.OBSERVER_TASK): 'OBSERVER',
+         streams.status_name('gear_asset', streams.ASSET_TASK): 'ASSET'}
+"""The other statuses the demo prints on every change of level or message (and their tag)."""
 
 
 def _shown(value):
@@ -60,10 +79,12 @@ def _stop(proc, timeout=20.0):
 
 def _watch(duration, domain, warmup, ramp):
     """
-    Print the monitor's alerts (changes on /diagnostics) for ``duration`` s; start the ramp.
+    Print the alerts (changes on /diagnostics) for ``duration`` s; start the sim's ramp.
 
-    After ``warmup`` s the omega ramp is started live, through /gear_sim's set_parameters
-    service (what ``ros2 param set`` does). Returns the alerts as (s, level, regime).
+    ``ramp``: after ``warmup`` s the sim's omega ramp is started live over ``ramp`` s, through
+    /gear_sim's set_parameters service (what ``ros2 param set`` does); None: no sim (the asset
+    ramps by itself). Returns the alerts as (s, level, regime) and the last status values of
+    the observer (empty without one).
     """
     os.environ['ROS_DOMAIN_ID'] = domain
     import rclpy
@@ -74,9 +95,9 @@ def _watch(duration, domain, warmup, ramp):
     from .nodes.common import DIAGNOSTICS_QOS, LEVEL_NAMES
     rclpy.init()
     node = rclpy.create_node('gear_twin_demo')
-    params = AsyncParameterClient(node, 'gear_sim')
+    params = AsyncParameterClient(node, 'gear_sim') if ramp is not None else None
     start = time.monotonic()
-    last, alerts = {}, []
+    last, alerts, observer = {}, [], {}
     ramp_future = None
 
     def stamp():
@@ -84,6 +105,9 @@ def _watch(duration, domain, warmup, ramp):
 
     def on_diag(msg):
         for st in msg.status:
+            if SHOWN.get(st.name) == 'OBSERVER':
+                observer.clear()
+                observer.update({kv.key: kv.value for kv in st.values})
             key = (st.level, st.message)
             if last.get(st.name) == key:
                 continue
@@ -97,16 +121,28 @@ def _watch(duration, domain, warmup, ramp):
                 alerts.append((time.monotonic() - start, LEVEL_NAMES[st.level], st.message))
                 print(f'{stamp()} ALERT {LEVEL_NAMES[st.level]:5s} {st.message}{shown}  '
                       f'omega={_shown(values.omega)} lambda1={_shown(values.lle)}', flush=True)
+            elif st.name in SHOWN:
+                values = {kv.key: kv.value for kv in st.values}
+                shown = f" (backlash {values['backlash']} +- {values.get('backlash_std', '?')})" \
+                    if SHOWN[st.name] == 'OBSERVER' and 'backlash' in values else ''
+                print(f'{stamp()} {SHOWN[st.name]:9s} {LEVEL_NAMES[st.level]:5s} {st.message}'
+                      f'{shown}', flush=True)
             elif st.name.startswith('gear_sim') and st.level == DiagnosticStatus.ERROR:
                 print(f'{stamp()} SIM {st.message}', flush=True)
 
     node.create_subscription(DiagnosticArray, streams.DIAGNOSTICS_TOPIC, on_diag,
                              DIAGNOSTICS_QOS)
+    shown_at = 0.0
     try:
         while time.monotonic() - start < duration:
             rclpy.spin_once(node, timeout_sec=0.1)
-            if ramp_future is None and time.monotonic() - start >= warmup \
-                    and params.services_are_ready():
+            if 'backlash' in observer and time.monotonic() - shown_at >= 10.0:
+                shown_at = time.monotonic()
+                print(f"{stamp()} backlash estimate {observer['backlash']} +- "
+                      f"{observer.get('backlash_std', '?')} b_c, omega "
+                      f"{observer.get('omega', '?')}", flush=True)
+            if params is not None and ramp_future is None \
+                    and time.monotonic() - start >= warmup and params.services_are_ready():
                 ramp_future = params.set_parameters([
                     Parameter('ramp_start', value=RAMP[0]), Parameter('ramp_end', value=RAMP[1]),
                     Parameter('ramp_duration', value=float(ramp)),
@@ -118,18 +154,22 @@ def _watch(duration, domain, warmup, ramp):
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    return alerts
+    return alerts, observer
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog='gear_twin.demo', description=__doc__.splitlines()[1])
-    ap.add_argument('--duration', type=float, default=45.0, help='wall-clock seconds (>= 15)')
+    ap.add_argument('--duration', type=float, default=60.0, help='wall-clock seconds (>= 15)')
     ap.add_argument('--out', default='out/demo', help='output directory')
+    ap.add_argument('--self-contained', action='store_true',
+                    help='the twin watches its own sim (sim + monitor + recorder), no asset')
     ap.add_argument('--omega', type=float, default=None,
                     help='hold this omega instead of the ramp (sample-point recordings)')
-    ap.add_argument('--backlash', type=float, default=1.0, help='half backlash b')
+    ap.add_argument('--backlash', type=float, default=1.0,
+                    help="half backlash b: the sim's, or the observer's prior (the asset's is "
+                         f'{HIDDEN_BACKLASH_FACTOR:g} times it)')
     ap.add_argument('--samples-per-period', type=int, default=32,
-                    help='published samples per forcing period (must divide 256)')
+                    help="the sim's published samples per forcing period (must divide 256)")
     ap.add_argument('--name', default=None, help='recording name (default twin_<date-time>)')
     ap.add_argument('--no-rerun', action='store_true', help='skip the .rrd export')
     args = ap.parse_args(argv)
@@ -150,31 +190,54 @@ def main(argv=None):
     print(f'gear_twin demo: {args.duration:g} s, ROS_DOMAIN_ID={domain}, output in {out}')
     print('compiling / loading the numerical kernels ...', flush=True)
     _warm_kernels()
-    start_omega = RAMP[0] if args.omega is None else args.omega
-    warmup = 0.3 * args.duration if args.omega is None else math.inf
     ramp = 0.5 * args.duration
-    sim_args = ['--ros-args', '-p', f'time_scale:={TIME_SCALE!r}',
-                '-p', f'omega:={float(start_omega)!r}',
-                '-p', f'backlash:={float(args.backlash)!r}',
-                '-p', f'samples_per_period:={args.samples_per_period}']
+    if args.self_contained:
+        start_omega = RAMP[0] if args.omega is None else args.omega
+        warmup = 0.3 * args.duration if args.omega is None else math.inf
+        nodes = (('recorder', 'gear_twin.nodes.record', ['--output', bag]),
+                 ('monitor', 'gear_twin.nodes.monitor', []),
+                 ('sim', 'gear_twin.nodes.sim', [
+                     '--ros-args', '-p', f'time_scale:={TIME_SCALE!r}',
+                     '-p', f'omega:={float(start_omega)!r}',
+                     '-p', f'backlash:={float(args.backlash)!r}',
+                     '-p', f'samples_per_period:={args.samples_per_period}']))
+        intro = f'sim at omega {start_omega:g}, b {args.backlash:g}'
+    else:
+        hidden = HIDDEN_BACKLASH_FACTOR * args.backlash
+        speed = (['-p', f'omega:={float(args.omega)!r}'] if args.omega is not None else [
+            '-p', 'speed_profile:=ramp',
+            '-p', f'speed_values:=[{ASSET_RAMP[0]!r}, {ASSET_RAMP[1]!r}]',
+            '-p', f'speed_start_s:={0.3 * args.duration!r}',
+            '-p', f'speed_duration_s:={ramp!r}'])
+        nodes = (('recorder', 'gear_twin.nodes.record', ['--output', bag]),
+                 ('monitor', 'gear_twin.nodes.monitor', []),
+                 ('observer', 'gear_twin.nodes.observer', [
+                     '--ros-args', '-p', f'backlash:={float(args.backlash)!r}']),
+                 ('asset', 'gear_twin.nodes.asset', [
+                     '--ros-args', '-p', f'time_scale:={ASSET_TIME_SCALE!r}',
+                     '-p', f'backlash:={hidden!r}', '-p', 'snr_db:=30.0',
+                     '-p', f'omega:={ASSET_RAMP[0]!r}', *speed]))
+        intro = (f'asset at omega {ASSET_RAMP[0]:g}' + (
+            f' (held at {args.omega:g})' if args.omega is not None else
+            f', ramping to {ASSET_RAMP[1]:g} from {0.3 * args.duration:g} s over {ramp:g} s')
+            + f', hidden backlash {hidden:g} b_c; the observer starts from {args.backlash:g}')
     procs = {}
     logs = []
     try:
-        for node, module, pargs in (
-                ('recorder', 'gear_twin.nodes.record', ['--output', bag]),
-                ('monitor', 'gear_twin.nodes.monitor', []),
-                ('sim', 'gear_twin.nodes.sim', sim_args)):
+        for node, module, pargs in nodes:
             procs[node], log = _start(module, pargs, env, os.path.join(out, f'{node}.log'))
             logs.append(log)
-        print(f'sim at omega {start_omega:g}, b {args.backlash:g}; alerts as the monitor raises '
-              'them:', flush=True)
-        _watch(args.duration, domain, warmup, ramp)
+        print(f'{intro}; alerts as they are raised:', flush=True)
+        _, observer = _watch(args.duration, domain, warmup if args.self_contained else 0.0,
+                             ramp if args.self_contained and args.omega is None else None)
     finally:
-        codes = {node: _stop(procs[node]) for node in ('sim', 'monitor', 'recorder')
-                 if node in procs}
+        codes = {node: _stop(procs[node]) for node, _, _ in reversed(nodes) if node in procs}
         for log in logs:
             log.close()
     print(f'exit codes: {codes}')
+    if not args.self_contained:
+        print(f"backlash estimate {observer.get('backlash', '?')} +- "
+              f"{observer.get('backlash_std', '?')} b_c against the hidden {hidden:g}")
     from .offline.reanalyse import format_table, replay
     result = replay(bag)
     print(f'\nrecording: {bag} ({result.report.messages} messages)')

@@ -227,8 +227,10 @@ def stability_reading(params: GearParams, steps_per_period: int, regime: str,
     ``section_state``: (6,) the window's last section sample; ``distance``: the flip / fold
     distance that warns (``Margins.warning``). Only a periodic window has an orbit to look at.
     """
-    if regime != 'periodic' or not period:
+    if regime != 'periodic':
         return StabilityReading('stale', f'no periodic orbit (the window reads {regime})', {})
+    if not period:
+        return StabilityReading('stale', 'no period found in the window (undecided)', {})
     try:
         result = floquet(params, section_state, period, steps_per_period)
     except ValueError as exc:

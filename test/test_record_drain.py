@@ -1,5 +1,6 @@
 """At a stop the recorder writes what its subscriptions hold but its executor had not taken."""
 
+import contextlib
 import os
 
 import numpy as np
@@ -21,29 +22,43 @@ pytestmark = pytest.mark.ros
 DOMAIN_ID = 61 + os.getpid() % 40
 
 
-def test_batches_received_but_not_yet_taken_are_written_at_the_stop(tmp_path):
-    """The recorder never spins here: every acknowledged batch waits in its queue."""
-    bag = tmp_path / 'bag'
+@contextlib.contextmanager
+def recorder_and_publishers(bag, topics):
+    """
+    Yield (an in-process GearRecorder writing ``bag``, {topic: publisher}) once it subscribed.
+
+    ``topics``: {topic: (message type, QoS)}. The recorder is destroyed (its file closed) when
+    the block ends; it never spins unless the block spins it.
+    """
     rclpy.init(domain_id=DOMAIN_ID)
     try:
         recorder = GearRecorder([Parameter('output', value=str(bag))])
-        with isolated_node(DOMAIN_ID, 'gear_twin_drain_test') as node:
-            pub = node.create_publisher(Float64MultiArray, '/gear/state', common.BATCH_QOS)
+        with isolated_node(DOMAIN_ID, 'gear_twin_record_test') as node:
+            pubs = {t: node.create_publisher(cls, t, qos) for t, (cls, qos) in topics.items()}
 
             def subscribed():
                 recorder._discover()
-                return pub.get_subscription_count() > 0
-            wait_for(subscribed, 30, 'the recorder subscribing /gear/state')
-            sent = []
-            for k in range(5):
-                rows = np.full((4, len(streams.STATE)), float(k))
-                rows[:, streams.STATE['cycle']] = (4 * k + np.arange(4)) / 4
-                pub.publish(common.batch_message(streams.STATE.channels, rows))
-                sent.append(rows)
-            assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+                return all(p.get_subscription_count() for p in pubs.values())
+            wait_for(subscribed, 30, f'the recorder subscribing {", ".join(topics)}')
+            yield recorder, pubs
+            for pub in pubs.values():
+                assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
             recorder.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+def test_batches_received_but_not_yet_taken_are_written_at_the_stop(tmp_path):
+    """The recorder never spins here: every acknowledged batch waits in its queue."""
+    bag = tmp_path / 'bag'
+    with recorder_and_publishers(bag, {'/gear/state': (Float64MultiArray, common.BATCH_QOS)}) \
+            as (_, pubs):
+        sent = []
+        for k in range(5):
+            rows = np.full((4, len(streams.STATE)), float(k))
+            rows[:, streams.STATE['cycle']] = (4 * k + np.arange(4)) / 4
+            pubs['/gear/state'].publish(common.batch_message(streams.STATE.channels, rows))
+            sent.append(rows)
     got, _ = read_log(bag)
     states = [decode_batch(m.data)[1] for m in got if m.topic == '/gear/state']
     assert len(states) == len(sent)
@@ -65,60 +80,36 @@ def test_dds_losses_count_where_no_continuity_is_followed(tmp_path):
     without a gap in their sequence: DDS also reports latched history replaced while a late
     subscriber joined.
     """
-    rclpy.init(domain_id=DOMAIN_ID)
-    try:
-        recorder = GearRecorder([Parameter('output', value=str(tmp_path / 'bag'))])
-        with isolated_node(DOMAIN_ID, 'gear_twin_dds_lost_test') as node:
-            from diagnostic_msgs.msg import DiagnosticStatus
-            regime = node.create_publisher(DiagnosticStatus, '/gear/regime', common.REGIME_QOS)
-            lle = node.create_publisher(Float64MultiArray, '/gear/lle', common.BATCH_QOS)
-
-            def subscribed():
-                recorder._discover()
-                return regime.get_subscription_count() > 0 and lle.get_subscription_count() > 0
-            wait_for(subscribed, 30, 'the recorder subscribing /gear/regime and /gear/lle')
-            for k in (1, 2, 3):
-                regime.publish(DiagnosticStatus(values=[KeyValue(key='sequence', value=str(k))]))
-            lle.publish(common.batch_message(streams.LLE.channels, np.zeros((1, 4))))
-            executor = rclpy.executors.SingleThreadedExecutor(context=recorder.context)
-            executor.add_node(recorder)
-            wait_for(lambda: executor.spin_once(timeout_sec=0.1) or sum(
-                c.received for c in recorder.counts().values()) >= 4, 30, 'four messages')
-            for topic in ('/gear/regime', '/gear/lle'):
-                recorder._event_callbacks(topic).message_lost(_LostEvent())
-            counts = recorder.counts()
-            assert (counts['/gear/regime'].received, counts['/gear/regime'].lost) == (3, 0)
-            assert (counts['/gear/lle'].received, counts['/gear/lle'].lost) == (1, 1)
-            executor.remove_node(recorder)
-            recorder.destroy_node()
-    finally:
-        rclpy.shutdown()
+    from diagnostic_msgs.msg import DiagnosticStatus
+    with recorder_and_publishers(tmp_path / 'bag', {
+            '/gear/regime': (DiagnosticStatus, common.REGIME_QOS),
+            '/gear/lle': (Float64MultiArray, common.BATCH_QOS)}) as (recorder, pubs):
+        for k in (1, 2, 3):
+            pubs['/gear/regime'].publish(DiagnosticStatus(values=[
+                KeyValue(key='sequence', value=str(k))]))
+        pubs['/gear/lle'].publish(common.batch_message(streams.LLE.channels, np.zeros((1, 4))))
+        executor = rclpy.executors.SingleThreadedExecutor(context=recorder.context)
+        executor.add_node(recorder)
+        wait_for(lambda: executor.spin_once(timeout_sec=0.1) or sum(
+            c.received for c in recorder.counts().values()) >= 4, 30, 'four messages')
+        for topic in ('/gear/regime', '/gear/lle'):
+            recorder._event_callbacks(topic).message_lost(_LostEvent())
+        counts = recorder.counts()
+        assert (counts['/gear/regime'].received, counts['/gear/regime'].lost) == (3, 0)
+        assert (counts['/gear/lle'].received, counts['/gear/lle'].lost) == (1, 1)
+        executor.remove_node(recorder)
 
 
 def test_the_asset_interface_is_recorded_by_default(tmp_path):
     """A twinned machine's measurements go into the recording beside the twin's streams."""
     from sensor_msgs.msg import TimeReference
     bag = tmp_path / 'bag'
-    rclpy.init(domain_id=DOMAIN_ID)
-    try:
-        recorder = GearRecorder([Parameter('output', value=str(bag))])
-        with isolated_node(DOMAIN_ID, 'gear_twin_asset_record_test') as node:
-            vibration = node.create_publisher(Float64MultiArray, '/left/asset/vibration',
-                                              common.BATCH_QOS)
-            tach = node.create_publisher(TimeReference, '/left/asset/tach', 10)
-
-            def subscribed():
-                recorder._discover()
-                return vibration.get_subscription_count() and tach.get_subscription_count()
-            wait_for(subscribed, 30, 'the recorder subscribing the asset topics')
-            vibration.publish(common.batch_message(streams.ASSET_VIBRATION.channels,
-                                                   np.zeros((3, len(streams.ASSET_VIBRATION)))))
-            tach.publish(TimeReference(source=streams.ASSET_JOINT))
-            assert vibration.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
-            assert tach.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
-            recorder.destroy_node()
-    finally:
-        rclpy.shutdown()
+    with recorder_and_publishers(bag, {
+            '/left/asset/vibration': (Float64MultiArray, common.BATCH_QOS),
+            '/left/asset/tach': (TimeReference, 10)}) as (_, pubs):
+        pubs['/left/asset/vibration'].publish(common.batch_message(
+            streams.ASSET_VIBRATION.channels, np.zeros((3, len(streams.ASSET_VIBRATION)))))
+        pubs['/left/asset/tach'].publish(TimeReference(source=streams.ASSET_JOINT))
     got, _ = read_log(bag)
     assert {(m.topic, m.type_name) for m in got} >= {
         ('/left/asset/vibration', 'std_msgs/msg/Float64MultiArray'),

@@ -9,6 +9,10 @@ fresh start per point) and with the row b ~ 1 of the stored 200 x 200 map
 labels agree (``offline.envelope.agreement``: periodic agrees with safe and with coexisting
 attractors). Prints one goal line each; the target, 0.95, allows the cells where chaotic
 transients and coexisting attractors make single-start and four-start readings differ.
+A third line compares the chaos the envelope reports with the long-run truth of the labels
+benchmark (docs/results/label_truth: each omega continued 20 000 periods from 3 starts): the
+fraction of cells where "chaotic" (the dominant attractor) agrees with "some start still
+chaotic after 20 000 periods", the way a transient read as chaos shows.
 """
 
 import argparse
@@ -27,6 +31,10 @@ from gear_twin.offline.envelope import agreement, compute_envelope, format_table
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MAP = os.path.join(ROOT, 'docs', 'results', 'regime_map_200x200_4ics', 'regime_map.npz')
+TRUTH = os.path.join(ROOT, 'docs', 'results', 'label_truth', 'omega901_3starts_20000periods.npz')
+CHAOS_LLE = 0.01
+"""A start non-periodic after the truth's 20 000 periods is chaotic above this lambda_1 (as in
+bench_labels)."""
 TARGET = 0.95
 
 
@@ -56,6 +64,16 @@ def main():
     map_omegas, map_regimes = read_map_row_kinds(MAP, base.backlash)
     goal('envelope_agrees_with_the_2d_map_row',
          agreement(envelope, map_omegas, map_regimes), TARGET)
+    with np.load(TRUTH) as truth:
+        chaotic = ((truth['chunk_period'][-1] == 0) & (truth['lle'] > CHAOS_LLE)).any(axis=1)
+        truth_omegas = truth['omega'].copy()
+    said = np.array([envelope.cell_kinds[int(np.argmin(np.abs(envelope.omegas - w)))]
+                     == 'chaotic' for w in truth_omegas])
+    print(f'chaotic cells: envelope {said.sum()}, long-run truth {chaotic.sum()}; the envelope '
+          f'calls {np.sum(said & ~chaotic)} chaotic that end periodic, misses '
+          f'{np.sum(~said & chaotic)}')
+    goal('envelope_chaos_agrees_with_the_20000_period_truth', float(np.mean(said == chaotic)),
+         TARGET)
 
 
 if __name__ == '__main__':

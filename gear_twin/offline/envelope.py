@@ -16,7 +16,10 @@ applies:
 Contiguous runs of cells of one kind other than ``safe`` are the bands to avoid, in
 nondimensional omega and in driving-shaft speed (rpm, ``core.geometry.shaft_speed_from_omega``
 of a design and its scales: Omega = omega omega_n / teeth_1). A band's edges are its first and
-last cell; the true edge lies within one grid step outside. ``distances_to_chaos`` reads a 2-D
+last cell; the true edge lies within one grid step outside. The cells are read as a map's are
+(each start settles and is continued, but the sweep's 20 000-period follow-up of suspect
+points is not made): for the seed at b = 1, 16 of its 393 chaotic cells end periodic within
+20 000 periods (``bench/bench_envelope.py``). ``distances_to_chaos`` reads a 2-D
 map for the distance from an operating point to the nearest chaotic cell along omega (rpm) and
 along the backlash (um). The bands as data (``Band``, ``Envelope``, ``read_envelope``) live in
 ``core.envelope``, where a node reads them.

@@ -83,8 +83,7 @@ def _watch(duration, domain, warmup, ramp):
 
     ``ramp``: after ``warmup`` s the sim's omega ramp is started live over ``ramp`` s, through
     /gear_sim's set_parameters service (what ``ros2 param set`` does); None: no sim (the asset
-    ramps by itself). Returns the alerts as (s, level, regime) and the last status values of
-    the observer (empty without one).
+    ramps by itself). Returns the last status values of the observer (empty without one).
     """
     os.environ['ROS_DOMAIN_ID'] = domain
     import rclpy
@@ -97,7 +96,7 @@ def _watch(duration, domain, warmup, ramp):
     node = rclpy.create_node('gear_twin_demo')
     params = AsyncParameterClient(node, 'gear_sim') if ramp is not None else None
     start = time.monotonic()
-    last, alerts, observer = {}, [], {}
+    last, observer = {}, {}
     ramp_future = None
 
     def stamp():
@@ -118,7 +117,6 @@ def _watch(duration, domain, warmup, ramp):
                 except ValueError:
                     values = streams.RegimeStatus()
                 shown = f' (period {values.period})' if values.period is not None else ''
-                alerts.append((time.monotonic() - start, LEVEL_NAMES[st.level], st.message))
                 print(f'{stamp()} ALERT {LEVEL_NAMES[st.level]:5s} {st.message}{shown}  '
                       f'omega={_shown(values.omega)} lambda1={_shown(values.lle)}', flush=True)
             elif st.name in SHOWN:
@@ -154,7 +152,7 @@ def _watch(duration, domain, warmup, ramp):
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    return alerts, observer
+    return observer
 
 
 def main(argv=None):
@@ -228,8 +226,8 @@ def main(argv=None):
             procs[node], log = _start(module, pargs, env, os.path.join(out, f'{node}.log'))
             logs.append(log)
         print(f'{intro}; alerts as they are raised:', flush=True)
-        _, observer = _watch(args.duration, domain, warmup if args.self_contained else 0.0,
-                             ramp if args.self_contained and args.omega is None else None)
+        observer = _watch(args.duration, domain, warmup if args.self_contained else 0.0,
+                          ramp if args.self_contained and args.omega is None else None)
     finally:
         codes = {node: _stop(procs[node]) for node, _, _ in reversed(nodes) if node in procs}
         for log in logs:

@@ -255,10 +255,13 @@ def test_the_stability_status_names_the_nearest_band_of_an_envelope(monitor, tmp
     write_envelope(str(tmp_path), Envelope(1.0, 0.01, np.linspace(2.2, 3.1, 91),
                                            ('chaotic',) * 38 + ('safe',) * 53, (band,), 2))
     node = monitor(envelope_file=str(tmp_path / 'envelope.json'))
+    node._diag_pub = _Published()
     p = preset().with_changes(omega=3.0)
     deliver_params(node, params_text(p))
     deliver_state(node, stream_rows(p, 200, transient=3000))
-    values = node._stability.values
+    name = 'gear_monitor: stability'
+    status = [s for arr in node._diag_pub.messages for s in arr.status if s.name == name][-1]
+    values = {kv.key: kv.value for kv in status.values}
     assert values['nearest_band'] == f'chaotic {low:.1f}-{high:.1f} rpm'
     assert np.isclose(float(values['band_distance_omega']), 3.0 - 2.57)
     assert np.isclose(float(values['band_distance_rpm']), (3.0 - 2.57) * low / 2.2, rtol=1e-5)

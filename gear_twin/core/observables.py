@@ -17,12 +17,13 @@ if TYPE_CHECKING:
     from .params import GearParams
 
 
-def dead_zone(x: ArrayLike, b: float) -> Union[float, NDArray[np.float64]]:
+def dead_zone(x: ArrayLike, b: ArrayLike) -> Union[float, NDArray[np.float64]]:
     """
     Return f(x) = x - b for x > b, 0 for |x| <= b, x + b for x < -b, elementwise.
 
     The numpy version of the kernel's dead zone; ``x`` and the half gap ``b`` in the same unit
-    (b_c in the model), the result in that unit and of ``x``'s shape.
+    (b_c in the model), the result in that unit and of ``x``'s shape; ``b`` a number or an
+    array broadcasting against ``x`` (one gap per column).
     """
     return x - np.clip(x, -b, b)
 

@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import stats
 
 from .geometry import MEASURED_CHANNELS, measured_channels, Scales
+from .observables import dead_zone
 from .params import GearParams, STATE_NAMES
 from .stepper import DIVERGENCE_LIMIT, GearStepper, static_equilibrium
 
@@ -57,11 +58,6 @@ METHODS = ('ekf', 'ukf')
 OK, WARN, ERROR = 'ok', 'warn', 'error'
 """Levels of an ``ObserverUpdate``: tracking, model mismatch (or converging after a restart),
 diverged / lost / a rejected sample."""
-
-
-def dead_zone(x: NDArray[np.float64], b: ArrayLike) -> NDArray[np.float64]:
-    """Return f(x) = x - b (x > b), 0 (|x| <= b), x + b (x < -b), elementwise."""
-    return x - np.clip(x, -np.asarray(b), np.asarray(b))
 
 
 def model_rhs(params: GearParams, Z: NDArray[np.float64], b: ArrayLike,

@@ -42,7 +42,7 @@ if TYPE_CHECKING:
 
 TIMELINE = 'sim_time_s'
 PHASE_WINDOW_S = 2.0
-TYPES = {**streams.TOPIC_TYPES, streams.ASSET_TRUE_STATE_TOPIC: streams.BATCH_TYPE,
+TYPES = {**streams.TOPIC_TYPES, **streams.ASSET_TOPIC_TYPES,
          streams.OBSERVER_TOPIC: streams.BATCH_TYPE}
 """The streams an export logs, with their message types (others are skipped)."""
 _LEVELS = {0: 'INFO', 1: 'WARN', 2: 'ERROR', 3: 'DEBUG'}    # DiagnosticStatus level -> TextLog

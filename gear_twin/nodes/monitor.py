@@ -334,8 +334,6 @@ class GearMonitor(Node):
         self._stability = stability_reading(
             tracker.params, tracker.steps_per_period, last.result.regime, last.result.period,
             z if z is not None else np.full(6, np.nan), self._bifurcation_distance)
-        if self._envelope is not None:
-            self._stability.values.update(self._nearest_band(tracker.params.omega))
         if self._stability.level == 'warn' and before != 'warn':
             self.get_logger().warning(f'{self._stability_name}: {self._stability.message}')
         return self._stability.level != before
@@ -491,11 +489,13 @@ class GearMonitor(Node):
                                     self._hardware_id)]
         if self._mode == 'twin':
             reading = self._stability
+            values = dict(reading.values) if reading else {}
+            if self._envelope is not None and self._tracker.params is not None:
+                values.update(self._nearest_band(self._tracker.params.omega))
             arr.status.append(common.status(
                 self._stability_name, STABILITY_LEVELS[reading.level] if reading
                 else DiagnosticStatus.STALE, reading.message if reading
-                else 'no window analysed yet', reading.values if reading else {},
-                self._hardware_id))
+                else 'no window analysed yet', values, self._hardware_id))
         self._published_level = level
         self._diag_pub.publish(arr)
 

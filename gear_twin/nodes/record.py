@@ -42,7 +42,7 @@ the middleware reports them. A topic whose continuity is followed counts what it
 shows: DDS also reports, as lost, latched history that a publisher replaced while the recorder
 was joining (history a late subscriber is not owed); on the other topics DDS's count stands.
 A topic that several types share is recorded with the type its stream has
-(``streams.TOPIC_TYPES``): a foreign publisher of another type does not stop it.
+(``STREAM_TYPES``): a foreign publisher of another type does not stop it.
 
 - ``/diagnostics``: ``<namespace>/gear_recorder: recording`` at 1 Hz, and at once when a loss
   is first seen: OK, WARN (messages lost, or streams shed), ERROR (cannot write: the file
@@ -97,6 +97,8 @@ if TYPE_CHECKING:
 DEFAULT_MARKERS = ('/' + streams.TOPIC_PREFIX, '/' + streams.ASSET_PREFIX)
 """A topic whose name contains one of these is recorded by default: the twin's and the asset's."""
 DEFAULT_TOPICS = (streams.DIAGNOSTICS_TOPIC,)
+STREAM_TYPES = {**streams.TOPIC_TYPES, **streams.ASSET_TOPIC_TYPES}
+"""The type of every stream the recorder knows by name: the twin's and the asset's."""
 NODE_NAME = 'gear_recorder'
 RECORDER_TASK = 'recording'
 """The recorder's diagnostic task: status name ``<node>: recording``."""
@@ -192,8 +194,7 @@ class GearRecorder(Node):
         check_settings(settings)
         self._topics = {self.resolve_topic_name(t) for t in g('topics') if t} or None
         # Without the installed definitions every schema and type hash would be stored empty.
-        require_definitions(sorted(set(streams.TOPIC_TYPES.values())
-                                   | set(streams.ASSET_TOPIC_TYPES.values())))
+        require_definitions(sorted(set(STREAM_TYPES.values())))
         output = g('output') or time.strftime('gear_twin_%Y_%m_%d-%H_%M_%S')
         flush = settings['flush_interval_s']
         self._depth = int(settings['queue_depth'])
@@ -233,7 +234,7 @@ class GearRecorder(Node):
 
     def _stream(self, topic):
         """Return the stream name (``gear/state``) of a recorded topic, or None."""
-        for name in (*streams.TOPIC_TYPES, *streams.ASSET_TOPIC_TYPES):
+        for name in STREAM_TYPES:
             if topic == name or topic.endswith('/' + name):
                 return name
         return None
@@ -245,7 +246,7 @@ class GearRecorder(Node):
                 continue
             stream = self._stream(topic)
             if len(types) != 1:
-                known = streams.TOPIC_TYPES.get(stream) or streams.ASSET_TOPIC_TYPES.get(stream)
+                known = STREAM_TYPES.get(stream)
                 if known not in types:
                     self._warn_once(topic, f'{topic} has several types {types}: not recorded '
                                            f'while they share it')

@@ -37,8 +37,9 @@ CONTINUITY_STREAMS = tuple(name for name, layout in streams.BATCH_LAYOUTS.items(
 """The batch streams checked for gaps: those whose layout has a ``cycle`` channel."""
 STEP_RTOL = 1e-6
 """Relative tolerance on the cycle step (cycles are step_index / steps_per_period)."""
-MAX_PARAMS_BYTES = 1 << 20
-"""Longest /gear/params message read for its epoch (the sim's are about 1.5 kB)."""
+MAX_CHECKED_BYTES = 1 << 20
+"""Longest /gear/params or /gear/regime message read for its epoch or sequence (the sim's
+params are about 1.5 kB, a regime status under 1 kB)."""
 MAX_COUNTS_CHARS = 1 << 22
 """The longest stored counts text read (4 Mi characters: thousands of topics)."""
 
@@ -137,7 +138,7 @@ class Continuity:
         return 1, max(1, math.ceil(missing / n)) if missing > 0 else 1
 
     def _params(self, topic, data):
-        if len(data) > MAX_PARAMS_BYTES:
+        if len(data) > MAX_CHECKED_BYTES:
             return 0, 0
         try:
             info = json.loads(_store().deserialize_cdr(data, 'std_msgs/msg/String').data)
@@ -153,7 +154,7 @@ class Continuity:
         return 1, max(0, epoch - before - 1)
 
     def _regime(self, topic, data):
-        if len(data) > MAX_PARAMS_BYTES:
+        if len(data) > MAX_CHECKED_BYTES:
             return 0, 0
         try:
             status = _store().deserialize_cdr(data, streams.TOPIC_TYPES[streams.REGIME_TOPIC])

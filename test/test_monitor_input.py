@@ -188,6 +188,31 @@ def test_the_transient_after_a_change_into_a_periodic_regime_is_not_an_error(mon
     assert any('chaotic' in message for _, message, _ in after[:ok[0]])
 
 
+def test_an_alert_from_before_a_window_reset_stands_only_as_unconfirmed(monitor):
+    """After a reset with the same parameters the old alert is not the status while unconfirmed."""
+    node = monitor(window_periods=30, hop_periods=10, hysteresis_windows=3)
+    p = preset().with_changes(omega=3.0)
+    settled = stream_rows(p, 100, transient=2000)                # on the period-1 orbit
+    deliver_params(node, params_text(p, epoch=0, since_cycle=settled[0, streams.STATE['cycle']]))
+    for batch in np.array_split(settled, 50):
+        deliver_state(node, batch)
+    assert status_of(node)[:2] == (DiagnosticStatus.OK, 'periodic')
+    # the state reset (the sim's ~/reset): the same parameters, a new epoch, the plant back at
+    # its static equilibrium, whose transient at omega 3.0 reads chaotic for hundreds of periods
+    deliver_params(node, params_text(p, epoch=1, since_cycle=0.0))
+    statuses = []
+    for batch in np.array_split(stream_rows(p, 120, transient=0), 60):
+        deliver_state(node, batch)
+        statuses.append((status_of(node), node._tracker.alert_current))
+    unconfirmed = [(level, message) for (level, message, values), current in statuses
+                   if values.windows_since_reset and not current]
+    assert unconfirmed, statuses
+    # the old OK periodic never stands while the windows since the reset read otherwise
+    assert all(level == DiagnosticStatus.WARN and 'unconfirmed since the window reset '
+               '(periodic before it)' in message for level, message in unconfirmed), unconfirmed
+    assert statuses[-1][0][:2] == (DiagnosticStatus.ERROR, 'chaotic')
+
+
 def test_the_viewer_node_skips_an_oversized_batch_unread(tmp_path):
     import tracemalloc
 

@@ -40,7 +40,9 @@ The windows one received batch completes go out in one message per topic.
   parameters) the status is WARN "settling after parameter change" (with the reading so far)
   until a periodic alert of the new parameters, or until ``settling_periods`` forcing periods of
   them are analysed: the transient after a change is not reported as chaos, nor the old alert
-  as the new one. During the first ``settling_windows`` windows after another window reset a
+  as the new one. After another window reset the alert from before it stands only as the
+  worse of it and the latest window ("... unconfirmed since the window reset") until
+  ``hysteresis_windows`` windows confirm one; during the first ``settling_windows`` windows a
   chaotic reading is a WARN ("settling"). ERROR "gear/params rejected: ..." while no valid
   /gear/params arrived; ERROR "N publishers on gear/state: ..." while more than one node
   publishes the analysed topic (two twins on one domain without namespaces interleave their
@@ -107,6 +109,8 @@ MEASURED_LEVELS = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN,
 """``core.measured_window`` levels as DiagnosticStatus levels."""
 LEVELS = {'periodic': DiagnosticStatus.OK, 'quasi-periodic': DiagnosticStatus.WARN,
           'intermittent': DiagnosticStatus.WARN, 'chaotic': DiagnosticStatus.ERROR}
+LEVEL_RANK = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
+"""The regime levels from the best to the worst."""
 NODE_NAME = 'gear_monitor'
 STATUS_NAME = streams.status_name(NODE_NAME, streams.REGIME_TASK)
 STABILITY_INTERVAL_S = 1.0
@@ -489,10 +493,17 @@ class GearMonitor(Node):
         if tracker.windows_since_reset == 0:
             return DiagnosticStatus.STALE, f'no window since the window reset ' \
                                            f'({tracker.resets[-1] if tracker.resets else ""})'
-        level = LEVELS[tracker.alert]
+        level, message = LEVELS[tracker.alert], tracker.alert
+        if not tracker.alert_current and self._last is not None:
+            # the alert is from before the window reset and no hysteresis run of windows has
+            # confirmed it since: the worse of it and the latest window stands, said as such
+            window = self._last.result.regime
+            level = max(level, LEVELS[window], key=LEVEL_RANK.index)
+            message = (f'{window} in the last window, unconfirmed since the window reset '
+                       f'({tracker.alert} before it)')
         if level == DiagnosticStatus.ERROR and tracker.windows_since_reset <= self._settling:
-            return DiagnosticStatus.WARN, f'settling: {tracker.alert}'
-        return level, tracker.alert
+            return DiagnosticStatus.WARN, f'settling: {message}'
+        return level, message
 
     def _every_second(self):
         self._check_publishers()

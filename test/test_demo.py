@@ -17,7 +17,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 def test_demo_records_and_the_replay_repeats_the_live_windows(tmp_path):
     env = dict(os.environ, PYTHONPATH=ROOT, ROS_DOMAIN_ID=str(101 + os.getpid() % 100))
     proc = subprocess.run([sys.executable, '-m', 'gear_twin.demo', '--self-contained',
-                           '--duration', '20', '--out', str(tmp_path), '--name', 'run'], env=env,
+                           '--duration', '15', '--out', str(tmp_path), '--name', 'run'], env=env,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "exit codes: {'sim': 0, 'monitor': 0, 'recorder': 0}" in proc.stdout

@@ -223,7 +223,9 @@ def test_records_without_spread_are_never_distinguishable():
 
 def test_robust_campaign_on_a_local_cluster_is_resumable(tmp_path):
     # Full grids: the workers are other processes, a monkeypatched grid would not reach them.
-    rb = calibration.Robustness(nudges=2, initial_conditions=1, continuation=False)
+    # One nudge and the fresh branch only: the machinery under test is the cluster and the
+    # resume; the branches and the nudge statistics are tested on the small grid above.
+    rb = calibration.Robustness(nudges=1, initial_conditions=0, continuation=False)
     path = str(tmp_path / 'robust.jsonl')
     cands = [CAND, calibration.Candidate('fat-whole', 5.0, 1.7, 0.05)]
     records = campaign.run([], path, workers=1, chunk=1, settings=TINY, candidates=cands,

@@ -111,6 +111,35 @@ def test_the_prediction_jacobian_is_the_product_of_the_step_maps_inside_one_bran
     np.testing.assert_allclose(F, M @ M.T, atol=1e-6)
 
 
+@pytest.mark.parametrize('offset_steps', [0.0, 0.4, -0.5])
+def test_the_compiled_measurement_is_the_measurement_model(offset_steps):
+    """
+    ``integrate.ekf.measurement`` against ``observer.measure`` (``geometry.measured_channels``).
+
+    Columns in all three mesh branches, with bearing clearances, at a grid phase plus an offset
+    (one Euler step from the grid phase, as both define it). Tolerance: rounding of values of
+    order 1 to 100 (the accelerations), whose phase the two evaluate differently (angle addition
+    from the grid phase against cos and sin of the full phase).
+    """
+    from gear_twin.core.integrate import ekf
+    from gear_twin.core.integrate.forcing import forcing_table, harmonics_table
+    from gear_twin.core.observer import measure, model_rhs
+    params = preset('seed').with_changes(omega=2.52, bearing_clearances=True)
+    N, kp = 128, 37
+    rng = np.random.default_rng(3)
+    X = np.vstack([rng.normal(0.0, 1.5, (6, 12)), rng.uniform(0.5, 1.5, (1, 12))])
+    phase = 2 * math.pi * kp / N
+    dt = offset_steps * 2 * math.pi / (params.omega * N)
+    Z = X[:6] + dt * model_rhs(params, X[:6], X[6], phase)
+    want = measure(params, geometry.MEASURED_CHANNELS, Z, X[6], phase + dt * params.omega)
+    got = ekf.measurement(X, params.packed(), forcing_table(params, N),
+                          harmonics_table([params], N)[0], params.omega, kp, offset_steps,
+                          np.arange(3, dtype=np.int64))
+    assert {int(np.sign(z5 - b)) if abs(z5) > b else 0 for z5, b in zip(Z[4], X[6])} == \
+        {-1, 0, 1}
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+
+
 def test_config_errors_name_the_setting():
     with pytest.raises(ValueError, match='channels'):
         ObserverConfig(channels=('accel',), noise_std=(1.0,))

@@ -227,7 +227,7 @@ class AssetObserver:
         except ValueError:
             params = self.observer.params.with_changes(omega=float(omega))
         if d is None or step < d.step_index:
-            self._display = d = GearStepper(params, N, z)
+            self._display = d = GearStepper(params, N, z, use_step_maps=False)
         elif params != d.params:
             d.set_params(params)
         d.reseed(z, step)

@@ -7,20 +7,20 @@ the forcing phase in cycles (mesh periods, measured: teeth x shaft angle / 2 pi,
 ``operating_point``), omega the measured operating point. The estimated vector is
 ``x = (z1, .., z6, b)`` (``ESTIMATE_NAMES``); with ``estimate_backlash`` off b stays fixed.
 
-Two estimators share one propagation (``_Lanes``): the columns to propagate (the mean and its
-perturbations for the extended Kalman filter, the sigma points for the unscented one) are lanes
-of one ``GearStepper``, each lane with its own backlash, so every prediction is the twin's own
-phase-locked RK4 with located kinks, never a second integration loop.
+Both estimators propagate their columns (the mean and its perturbations for the extended
+Kalman filter, the sigma points for the unscented one) as lanes of the twin's own phase-locked
+RK4 with located kinks (``integrate.batch``), each lane with its own backlash, never a second
+integration loop.
 
 ``ekf``
-    Extended Kalman filter. The state-transition matrix of each prediction is the stepper's
-    Jacobian by forward differences over lanes (one lane per state component and one for b).
-    Inside one dead-zone branch it equals the product of the branch's step maps
+    Extended Kalman filter, compiled (``integrate.ekf``): the state-transition matrix of each
+    prediction is the forward difference over lanes (one lane per state component and one for
+    b). Inside one dead-zone branch it equals the product of the branch's step maps
     (``integrate.maps``); across a contact change it also holds the jump of the
     linearisation there (the saltation matrix), which a product of branch maps misses.
 ``ukf``
-    Unscented Kalman filter (scaled sigma points, 2 n + 1 lanes), the alternative it was
-    compared with (docs/observer.md).
+    Unscented Kalman filter (scaled sigma points, 2 n + 1 lanes of a ``GearStepper``,
+    ``_Lanes``), the alternative it was compared with (docs/observer.md).
 
 Each ``GearObserver.update`` returns an ``ObserverUpdate``: the estimate, the covariance
 diagonal, the innovations, the normalised innovation squared (NIS) and the windowed chi-square
@@ -36,9 +36,11 @@ from typing import Optional, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import stats
+from scipy import special
 
 from .geometry import MEASURED_CHANNELS, measured_channels, Scales
+from .integrate import ekf as compiled_ekf
+from .integrate.forcing import forcing_table, harmonics_table
 from .observables import dead_zone
 from .params import GearParams, STATE_NAMES
 from .stepper import DIVERGENCE_LIMIT, GearStepper, static_equilibrium
@@ -54,6 +56,8 @@ b_c omega_n^2) and the transmission error z5 + epsilon cos(phase), i.e. p + e (m
 _UNIT_SCALES = Scales(1.0, 1.0, 1.0)
 """omega_n = b_c = m_c = 1: ``geometry.measured_channels`` then gives nondimensional values."""
 METHODS = ('ekf', 'ukf')
+EPS = 1e-6
+"""The displacement of the extended Kalman filter's forward differences (b_c, per unit t)."""
 
 OK, WARN, ERROR = 'ok', 'warn', 'error'
 """Levels of an ``ObserverUpdate``: tracking, model mismatch (or converging after a restart),
@@ -283,8 +287,12 @@ class GearObserver:
         self.m = len(self.config.channels)
         self.R = np.diag(np.square(self.config.noise_std))
         n = N_EST
+        self._channel_codes = np.array([MEASUREMENTS.index(c) for c in self.config.channels],
+                                       dtype=np.int64)
+        self._noise_var = np.square(self.config.noise_std)
+        self._records, self._record_steps = np.empty((0, 6)), np.empty(0, dtype=np.int64)
         if self.config.method == 'ekf':
-            self._lanes = _Lanes(params, self.N, n + 1)
+            self._set_tables(params)
         else:
             self._lanes = _Lanes(params, self.N, 2 * n + 1)
             alpha, beta, kappa = 0.5, 2.0, 0.0
@@ -341,8 +349,21 @@ class GearObserver:
     def set_params(self, params: GearParams) -> None:
         """Change the model (omega and b are the observer's own; the others take effect now)."""
         self.params = params
-        self._lanes.base = params
-        self._lanes._key = None
+        if self.config.method == 'ekf':
+            self._set_tables(params)
+        else:
+            self._lanes.base = params
+            self._lanes._key = None
+
+    def _set_tables(self, params: GearParams) -> None:
+        """Pack the model and its forcing tables for the compiled filter (``integrate.ekf``)."""
+        self._packed = params.packed()
+        tab = forcing_table(params, self.N)
+        harm = harmonics_table([params], self.N)[0]
+        self._tab, self._harm = tab, harm
+        lanes = compiled_ekf.EKF_LANES
+        self._tabs = np.ascontiguousarray(np.broadcast_to(tab, (lanes,) + tab.shape))
+        self._harms = np.ascontiguousarray(np.broadcast_to(harm, (lanes,) + harm.shape))
 
     # -- filtering -----------------------------------------------------------------------
     def _process_noise(self, dt: float) -> NDArray[np.float64]:
@@ -359,27 +380,26 @@ class GearObserver:
 
     def _predict(self, omega: float, n_steps: int) -> None:
         """Propagate x and P by n_steps steps of the stepper at ``omega``."""
-        dt = n_steps * 2.0 * math.pi / (omega * self.N)
+        k0, every = self.step_index, self._record_every
         if self.config.method == 'ekf':
-            eps = 1e-6
-            Z = np.repeat(self.x[:6, None], N_EST + 1, axis=1)
-            Z[:, 1:7] += eps * np.eye(6)
-            b = np.full(N_EST + 1, self.x[B_INDEX])
-            b[N_EST] += eps
-            Y = self._lanes.propagate(Z, b, omega, self.step_index, n_steps, self._record_every)
-            F = np.eye(N_EST)
-            F[:6, :] = (Y[:, 1:] - Y[:, :1]) / eps
-            self.x[:6] = Y[:, 0]
-            self.P = F @ self.P @ F.T + self._process_noise(dt)
+            first = (-(k0 + 1)) % every
+            steps = np.arange(k0 + first, k0 + n_steps, every, dtype=np.int64)
+            rec = np.empty((steps.size, 6, compiled_ekf.EKF_LANES))
+            q_b = self.config.backlash_noise if self.config.estimate_backlash else 0.0
+            compiled_ekf.ekf_predict(self.x, self.P, self._packed, self._tabs, self._harms,
+                                     float(omega), k0, int(n_steps), EPS,
+                                     self.config.process_noise, q_b, every, rec)
+            self._records, self._record_steps = rec[:, :, 0], steps + 1
         else:
+            dt = n_steps * 2.0 * math.pi / (omega * self.N)
             X = self._sigma_points()
-            Y = self._lanes.propagate(X[:6], X[B_INDEX], omega, self.step_index, n_steps,
-                                      self._record_every)
+            Y = self._lanes.propagate(X[:6], X[B_INDEX], omega, k0, n_steps, every)
+            self._records, self._record_steps = self._lanes.records, self._lanes.record_steps
             X = np.vstack([Y, X[B_INDEX]])
             self.x = X @ self._wm
             d = X - self.x[:, None]
             self.P = (d * self._wc) @ d.T + self._process_noise(dt)
-        self.P = 0.5 * (self.P + self.P.T)
+            self.P = 0.5 * (self.P + self.P.T)
         self.step_index += n_steps
 
     def _sigma_points(self) -> NDArray[np.float64]:
@@ -409,62 +429,58 @@ class GearObserver:
     def _correct(self, y: NDArray[np.float64], use: NDArray[np.bool_],
                  offset_steps: float) -> tuple[NDArray[np.float64], float, int]:
         """Update x, P with the used channels; return (innovation (m,), NIS, dof)."""
-        phase = 2.0 * math.pi * (self.step_index % self.N) / self.N
-        dt = offset_steps * 2.0 * math.pi / (self._omega * self.N)
         yu = y[use]
-        Ru = self.R[np.ix_(use, use)]
+        innovation = np.full(self.m, np.nan)
         if self.config.method == 'ekf':
-            eps = 1e-6
-            X = np.repeat(self.x[:, None], N_EST + 1, axis=1)
-            X[:, 1:] += eps * np.eye(N_EST)
-            Hy = self._measure(X, phase, dt, use)
-            y_pred = Hy[:, 0]
-            H = (Hy[:, 1:] - Hy[:, :1]) / eps
-            S = H @ self.P @ H.T + Ru
-            PHt = self.P @ H.T
+            nu = np.empty(yu.size)
+            nis = compiled_ekf.ekf_correct(
+                self.x, self.P, self._packed, self._tab, self._harm, self._omega,
+                self.step_index % self.N, float(offset_steps), yu, self._channel_codes[use],
+                self._noise_var[use], EPS, nu)
+            if not math.isfinite(nis):
+                return innovation, math.nan, 0
         else:
+            Ru = self.R[np.ix_(use, use)]
+            phase = 2.0 * math.pi * (self.step_index % self.N) / self.N
+            dt = offset_steps * 2.0 * math.pi / (self._omega * self.N)
             X = self._sigma_points()
             Hy = self._measure(X, phase, dt, use)
             y_pred = Hy @ self._wm
             dy = Hy - y_pred[:, None]
             S = (dy * self._wc) @ dy.T + Ru
             PHt = ((X - self.x[:, None]) * self._wc) @ dy.T
-        nu = yu - y_pred
-        try:
-            S_inv_nu = np.linalg.solve(S, nu)
-            K = np.linalg.solve(S, PHt.T).T
-        except np.linalg.LinAlgError:
-            return np.full(self.m, np.nan), math.nan, 0
-        nis = float(nu @ S_inv_nu)
-        self.x = self.x + K @ nu
-        if self.config.method == 'ekf':
-            A = np.eye(N_EST) - K @ H
-            self.P = A @ self.P @ A.T + K @ Ru @ K.T
-        else:
+            nu = yu - y_pred
+            try:
+                S_inv_nu = np.linalg.solve(S, nu)
+                K = np.linalg.solve(S, PHt.T).T
+            except np.linalg.LinAlgError:
+                return innovation, math.nan, 0
+            nis = float(nu @ S_inv_nu)
+            self.x = self.x + K @ nu
             self.P = self.P - K @ S @ K.T
-        self.P = 0.5 * (self.P + self.P.T)
+            self.P = 0.5 * (self.P + self.P.T)
         if not self.config.estimate_backlash:
             self.x[B_INDEX] = self.prior_backlash
-        innovation = np.full(self.m, np.nan)
         innovation[use] = nu
         return innovation, nis, int(use.sum())
 
     def _healthy(self) -> str:
         """Return '' or why the estimate is unusable (non-finite, beyond the limit, b <= 0)."""
-        if not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))):
+        x, P = self.x, self.P
+        if not (np.isfinite(x).all() and np.isfinite(P).all()):
             return 'diverged: estimate not finite'
-        if np.any(np.abs(self.x) >= DIVERGENCE_LIMIT):
+        if np.abs(x).max() >= DIVERGENCE_LIMIT:
             return 'diverged: estimate beyond the divergence limit'
-        if self.config.estimate_backlash and not self.x[B_INDEX] > 0:
+        if self.config.estimate_backlash and not x[B_INDEX] > 0:
             return 'diverged: backlash estimate not positive'
-        if np.any(np.diag(self.P) < 0):
+        if P.diagonal().min() < 0:
             return 'diverged: covariance not positive'
         return ''
 
     def _result(self, innovation, nis, level, reason, restarted):
         window = max(1, int(round(self.config.nis_window_periods * self._samples_per_period())))
-        nis_sum = float(np.sum(self._nis[-window:])) if self._nis else 0.0
-        dof = int(np.sum(self._nis_dof[-window:])) if self._nis_dof else 0
+        nis_sum = math.fsum(self._nis[-window:])
+        dof = sum(self._nis_dof[-window:])
         p_value = 1.0
         self._settled = self._settled or (
             self.last_cycle is not None and self._first_cycle is not None
@@ -476,14 +492,13 @@ class GearObserver:
             if level == OK:
                 reason = 'converging'
         elif len(self._nis) >= window and dof:
-            p_value = float(stats.chi2.sf(nis_sum, dof))
+            p_value = float(special.chdtrc(dof, nis_sum))     # the chi-square survival
             if p_value < self.config.mismatch_alpha and level == OK:
                 level, reason = WARN, (f'model mismatch: NIS sum {nis_sum:.4g} over {dof} '
                                        f'degrees of freedom (p = {p_value:.2g})')
-        lanes = self._lanes
         return ObserverUpdate(self.x.copy(), np.diag(self.P).copy(), innovation, nis, nis_sum,
                               dof, p_value, level, reason, restarted, self.cycle,
-                              lanes.record_steps / self.N, lanes.records.copy())
+                              self._record_steps / self.N, self._records.copy())
 
     def _backlash_settled(self) -> bool:
         """Return whether b's standard deviation is within ``settle_backlash_std`` of b."""
@@ -509,8 +524,7 @@ class GearObserver:
         the filter (ERROR, ``restarted``). Channels that are NaN are left out of this update.
         """
         nan_inn = np.full(self.m, np.nan)
-        self._lanes.records = np.empty((0, 6))
-        self._lanes.record_steps = np.empty(0, dtype=np.int64)
+        self._records, self._record_steps = np.empty((0, 6)), np.empty(0, dtype=np.int64)
         try:
             y = np.asarray(y, dtype=float).reshape(-1)
             cycle, omega = float(cycle), float(omega)

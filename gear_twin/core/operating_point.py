@@ -236,8 +236,9 @@ class OperatingPointFollower:
         """Return the shaft's (angle rad, speed rad/s) at ``time_s`` (NaN before a start)."""
         if self.x is None or not math.isfinite(time_s):
             return math.nan, math.nan
-        x, _ = self._predict_to(float(time_s))
-        return float(x[0]), float(x[1])
+        dt = float(time_s) - self.time_s      # the state of _predict_to, without its covariance
+        angle, speed, acceleration = (float(v) for v in self.x)
+        return angle + dt * speed + 0.5 * dt * dt * acceleration, speed + dt * acceleration
 
     def omega(self, time_s: float) -> float:
         """Return nondimensional omega at ``time_s`` (s); NaN before the first speed."""

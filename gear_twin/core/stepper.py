@@ -72,15 +72,19 @@ class GearStepper:
     RK4 stepper for L lanes of the nondimensional gear model.
 
     ``params``: one GearParams, or a sequence of them (one per lane). ``state``: (6,) or (6, L);
-    defaults to ``static_equilibrium``.
+    defaults to ``static_equilibrium``. ``use_step_maps``: build the step maps
+    (``integrate.maps``) for every parameter set; off, every step is the stage evaluation (for
+    a stepper whose parameters change every few steps, where a build, 3 N RK4 steps per lane,
+    costs more than it saves; the states round differently, 2e-14 after 200 periods).
     """
 
     def __init__(self, params: Union[GearParams, Sequence[GearParams]],
                  steps_per_period: int = DEFAULT_STEPS_PER_PERIOD,
-                 state: Optional[ArrayLike] = None) -> None:
+                 state: Optional[ArrayLike] = None, use_step_maps: bool = True) -> None:
         if int(steps_per_period) != steps_per_period or steps_per_period < 4:
             raise ValueError(f'steps_per_period must be an integer >= 4, got {steps_per_period!r}')
         self.steps_per_period = int(steps_per_period)
+        self.use_step_maps = bool(use_step_maps)
         self._set_lanes(params)
         self._tab_harmonics = None
         self._refresh()
@@ -121,7 +125,7 @@ class GearStepper:
         self.map_index = np.arange(self.n_lanes, dtype=np.int64)
         self._close_blocks()                    # an open tangent block used the old maps
         self._block_maps_ready = False          # filled in by the first tangent ``advance``
-        if self.steps_per_period > MAX_MAP_STEPS:       # the stage evaluation only
+        if self.steps_per_period > MAX_MAP_STEPS or not self.use_step_maps:  # stages only
             self.maps = np.empty((self.n_lanes, 0, 0, N_MAP))
             return
         maps = step_maps if self.n_lanes >= SERIAL_BELOW else step_maps_serial
@@ -241,7 +245,7 @@ class GearStepper:
         """
         lanes = [int(i) for i in lanes]
         new = GearStepper.__new__(GearStepper)
-        new.steps_per_period = self.steps_per_period
+        new.steps_per_period, new.use_step_maps = self.steps_per_period, self.use_step_maps
         new.lane_params, new.n_lanes = [self.lane_params[i] for i in lanes], len(lanes)
         new._tab_harmonics = [self._tab_harmonics[i] for i in lanes]
         new.P = np.ascontiguousarray(self.P[:, lanes])      # the lanes' own packed parameters
@@ -265,8 +269,10 @@ class GearStepper:
         carried where present; lanes that had none get zero vectors (restart them with
         ``reset_tangent``).
         """
-        if other.step_index != self.step_index or other.steps_per_period != self.steps_per_period:
-            raise ValueError('join needs steppers at the same step index and steps per period')
+        if other.step_index != self.step_index or other.steps_per_period != self.steps_per_period \
+                or other.use_step_maps != self.use_step_maps:
+            raise ValueError('join needs steppers at the same step index and steps per period, '
+                             'both with step maps or both without')
         new = self.subset(range(self.n_lanes))
         new.lane_params = self.lane_params + other.lane_params
         new.n_lanes = len(new.lane_params)
@@ -355,12 +361,15 @@ class GearStepper:
             fill = block_maps_serial if serial else block_maps
             fill(self.maps, self.steps_per_period)
             self._block_maps_ready = True
-        kernel = advance_serial if serial else advance_parallel
-        with numba.parallel_chunksize(PARALLEL_CHUNK):
-            kernel((self.Z, self.Q, self.tangent_block, self.peak_memory),           # state
-                   (self.P, self.h, self.tabs, self.harms, self.maps, self.map_index),  # model
-                   (k0, n_steps, renorm_every, max(int(record_every), 1), reseed),   # schedule
-                   (log_growth, rec, peak_values, peak_count, rng))                   # outputs
+        args = ((self.Z, self.Q, self.tangent_block, self.peak_memory),              # state
+                (self.P, self.h, self.tabs, self.harms, self.maps, self.map_index),     # model
+                (k0, n_steps, renorm_every, max(int(record_every), 1), reseed),      # schedule
+                (log_growth, rec, peak_values, peak_count, rng))                      # outputs
+        if serial:
+            advance_serial(*args)
+        else:
+            with numba.parallel_chunksize(PARALLEL_CHUNK):
+                advance_parallel(*args)
         self.step_index += n_steps
         self.t += n_steps * self.h
         return AdvanceResult(rec, rec_steps + 1, log_growth)

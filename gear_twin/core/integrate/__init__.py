@@ -22,6 +22,9 @@ forcing period the step is h = 2 pi / (omega N) and the phase after k steps is e
     step maps (a branch's RK4 step as an affine map) and tangent block maps.
 ``batch``
     the advance loop over a batch: one step, renormalisation, records, peaks.
+``ekf``
+    the state observer's extended Kalman filter steps (a prediction over lanes of ``batch``,
+    a correction through the measurement model).
 ``jit``
     the numba decorator of the cached kernels (their cache keyed on all of these files).
 

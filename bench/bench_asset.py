@@ -46,6 +46,7 @@ from scipy import stats
 from gear_twin.asset.emulator import AssetEmulator, Profile
 from gear_twin.core import geometry
 from gear_twin.core.asset_observer import AssetObserver
+from gear_twin.core.integrate import ekf as compiled_ekf
 from gear_twin.core.observer import B_INDEX, GearObserver, ObserverConfig, run_filter
 from gear_twin.core.operating_point import OperatingPointFollower
 from gear_twin.core.params import Z5
@@ -352,13 +353,15 @@ def ramp_goal():
          '<= 0.1 %', err <= 1e-3)
 
 
-def observer_cpu_per_sample(periods=24, omega=2.3):
+def observer_cpu_per_sample(periods=24, omega=2.3, split=False):
     """
-    Return (CPU s per sample, samples per second at time scale 1) of the observer's work.
+    Return (CPU s per sample, samples per second at time scale 1, kernel s per sample).
 
     ``AssetObserver.vibration`` (the node's work per batch of 64) on two accelerometers at 16
     samples per forcing period, timed in CPU seconds of the process (``time.process_time``,
-    all threads) after a first, untimed stretch of 8 periods (compilation).
+    all threads) after a first, untimed stretch of 8 periods (compilation). With ``split``, the
+    calls of the compiled filter steps (``integrate.ekf``: single-threaded) are also timed by
+    the wall clock around them (NaN without).
     """
     asset, twin = pair(omega)
     scales = geometry.seed_scales()
@@ -369,7 +372,32 @@ def observer_cpu_per_sample(periods=24, omega=2.3):
     names = ['time_s'] + list(geometry.MEASURED_CHANNELS)
     table = np.column_stack([data.time_s, data.channels])
     pulses = list(data.tach_s)[::-1]
-    busy, timed, batch = 0.0, 0, 64
+    batch = 64
+    in_kernels = [0.0]
+    originals = {name: getattr(compiled_ekf, name) for name in ('ekf_predict', 'ekf_correct')}
+
+    def clocked(kernel):
+        def call(*args):
+            t0 = time.perf_counter()
+            try:
+                return kernel(*args)
+            finally:
+                in_kernels[0] += time.perf_counter() - t0
+        return call
+    if split:
+        for name, kernel in originals.items():
+            setattr(compiled_ekf, name, clocked(kernel))
+    try:
+        busy, timed, kernels = _feed(ao, data, names, table, pulses, batch, in_kernels)
+    finally:
+        for name, kernel in originals.items():
+            setattr(compiled_ekf, name, kernel)
+    return busy / timed, rate, kernels / timed if split else math.nan
+
+
+def _feed(ao, data, names, table, pulses, batch, in_kernels):
+    """Feed the batches; return (CPU s, samples, kernel s) of those after the first 8 periods."""
+    busy, timed, kernels = 0.0, 0, 0.0
     for start in range(0, data.time_s.size, batch):
         stop = min(start + batch, data.time_s.size)
         for i in range(start, stop, 16):
@@ -377,12 +405,13 @@ def observer_cpu_per_sample(periods=24, omega=2.3):
                 ao.tach(float(pulses.pop()))
             ao.joint_state(float(data.time_s[i]), data.shaft_angle_rad[i],
                            data.shaft_speed_rad_s[i], data.load_torque_n_m[i])
-        t0 = time.process_time()
+        t0, k0 = time.process_time(), in_kernels[0]
         ao.vibration(names, table[start:stop])
         if start >= 8 * 16:
             busy += time.process_time() - t0
+            kernels += in_kernels[0] - k0
             timed += stop - start
-    return busy / timed, rate
+    return busy, timed, kernels
 
 
 def cost_goal():
@@ -395,7 +424,7 @@ def cost_goal():
     wait, which counts as CPU time).
     """
     threads = numba.get_num_threads()
-    per_sample, rate = observer_cpu_per_sample()
+    per_sample, rate, _ = observer_cpu_per_sample()
     load = per_sample * rate
     goal('cost_two_accel_16_per_period_time_scale_1',
          f'{100 * load:.0f} % of one core ({1e6 * per_sample:.0f} us of CPU per sample on '
@@ -403,12 +432,16 @@ def cost_goal():
          'target)', '<= 25 %', load <= 0.25)
     numba.set_num_threads(1)
     try:
-        per_sample, rate = observer_cpu_per_sample()
+        per_sample, rate, _ = observer_cpu_per_sample()
     finally:
         numba.set_num_threads(threads)
     print(f'compare cost on one numba thread: {1e6 * per_sample:.0f} us of CPU per sample, '
           f'{100 * per_sample * rate:.0f} % of one core at time scale 1 '
           f'({per_sample * rate / 0.25:.0f} x the target)', flush=True)
+    per_sample, _, kernels = observer_cpu_per_sample(split=True)
+    print(f'compare cost split: the compiled filter steps (integrate.ekf, prediction and '
+          f'correction, their calls included) {1e6 * kernels:.0f} us of the '
+          f'{1e6 * per_sample:.0f} us per sample; the rest is Python around them', flush=True)
 
 
 SECTIONS = ('tracking', 'mismatch', 'regime', 'ramp', 'cost', 'compare')

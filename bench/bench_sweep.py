@@ -2,13 +2,15 @@
 The 901-point omega sweep with lambda_1 and its standard error, at the default settings.
 
 Run: ./run python bench/bench_sweep.py [--points 901] [--repeat 3]
-Default settings: 64 steps per period with located kinks (item 1's accuracy), each point
+Default settings (``StudySettings``): 64 steps per period with located kinks, each point
 settling on its own (settle test every 100 periods, at most 3000), a 100-period tangent
-transient, 200 recorded periods with block standard errors. Times the whole analysis (stepping,
-tangent system, settling, Poincare, classification) with all of numba's threads and with one,
-side by side, after a warm-up call (compilation excluded), the best of ``--repeat`` interleaved
-runs of each; the old fixed schedule (1000 + 200
-periods at 256 steps) is timed too for the ratio. Goal: <= 2 s wall on the 2-core machine.
+transient, the measured span followed to 5000 periods where it is not periodic, and the suspect
+points (non-periodic next to periodic) to 20 000 (``study.continue_suspects``). Times the whole
+analysis (stepping, tangent system, settling, Poincare, classification) with all of numba's
+threads and with one, side by side, after a warm-up call (compilation excluded), the best of
+``--repeat`` interleaved runs of each; the fixed schedule of 1000 + 200 periods at 256 steps is
+timed too for the ratio. Goal: <= 4 s wall on the 2-core machine (``bench_labels.py`` prints
+its goal line beside the labels' correctness).
 """
 
 import argparse
@@ -34,16 +36,16 @@ def main():
     args = ap.parse_args()
     values = np.linspace(2.2, 3.1, args.points)
     settings = StudySettings()
-    old = StudySettings(transient_periods=1000, min_transient_periods=1000,
+    fixed = StudySettings(transient_periods=1000, min_transient_periods=1000,
                         stationary_periods=1, tangent_transient_periods=0, record_periods=200,
                         steps_per_period=256)
     sweep(preset(), 'omega', values[:4], StudySettings(transient_periods=1, record_periods=20))
     threads = numba.get_num_threads()
-    wall_n = wall_old = wall_1 = np.inf
+    wall_n = wall_fixed = wall_1 = np.inf
     for _ in range(args.repeat):        # interleaved, best of each: the VM's neighbours vary
         t, res = timed(values, settings)
         wall_n = min(wall_n, t)
-        wall_old = min(wall_old, timed(values, old)[0])
+        wall_fixed = min(wall_fixed, timed(values, fixed)[0])
         numba.set_num_threads(1)
         wall_1 = min(wall_1, timed(values, settings)[0])
         numba.set_num_threads(threads)
@@ -53,12 +55,12 @@ def main():
           f'(settled {sum(bool(r.settled) for r in res)}, unsettled '
           f'{sum(r.settled is False for r in res)}), {settings.steps_per_period} steps/period')
     print(f'{threads} threads: {wall_n:.2f} s;  1 thread: {wall_1:.2f} s;  '
-          f'old schedule (1000 + 200 periods, 256 steps, {threads} threads): {wall_old:.2f} s')
+          f'fixed schedule (1000 + 200 periods, 256 steps, {threads} threads): {wall_fixed:.2f} s')
     counts = {r: sum(x.regime == r for x in res) for r in sorted({x.regime for x in res})}
     err = np.array([r.lle_stderr for r in res])
     print(f'regimes: {counts}; lambda_1 standard error median {np.nanmedian(err):.2g}')
-    print(f'ratio: 1-thread / {threads}-thread = {wall_1 / wall_n:.2f}x; old / new = '
-          f'{wall_old / wall_n:.2f}x; wall / goal (2 s) = {wall_n / 2.0:.2f}')
+    print(f'ratio: 1-thread / {threads}-thread = {wall_1 / wall_n:.2f}x; fixed / default = '
+          f'{wall_fixed / wall_n:.2f}x; wall / goal (4 s) = {wall_n / 4.0:.2f}')
 
 
 if __name__ == '__main__':

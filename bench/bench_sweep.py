@@ -37,8 +37,8 @@ def main():
     values = np.linspace(2.2, 3.1, args.points)
     settings = StudySettings()
     fixed = StudySettings(transient_periods=1000, min_transient_periods=1000,
-                        stationary_periods=1, tangent_transient_periods=0, record_periods=200,
-                        steps_per_period=256)
+                          stationary_periods=1, tangent_transient_periods=0, record_periods=200,
+                          steps_per_period=256)
     sweep(preset(), 'omega', values[:4], StudySettings(transient_periods=1, record_periods=20))
     threads = numba.get_num_threads()
     wall_n = wall_fixed = wall_1 = np.inf

@@ -46,6 +46,7 @@ from scipy import stats
 from gear_twin.asset.emulator import AssetEmulator, Profile
 from gear_twin.core import geometry
 from gear_twin.core.asset_observer import AssetObserver
+from gear_twin.core import observer as observer_module
 from gear_twin.core.integrate import ekf as compiled_ekf
 from gear_twin.core.observer import B_INDEX, GearObserver, ObserverConfig, run_filter
 from gear_twin.core.operating_point import OperatingPointFollower
@@ -360,8 +361,9 @@ def observer_cpu_per_sample(periods=24, omega=2.3, split=False):
     ``AssetObserver.vibration`` (the node's work per batch of 64) on two accelerometers at 16
     samples per forcing period, timed in CPU seconds of the process (``time.process_time``,
     all threads) after a first, untimed stretch of 8 periods (compilation). With ``split``, the
-    calls of the compiled filter steps (``integrate.ekf``: single-threaded) are also timed by
-    the wall clock around them (NaN without).
+    calls of the compiled filter steps (the prediction's ``batch.advance_serial``, and
+    ``integrate.ekf``: single-threaded) are also timed by the wall clock around them (NaN
+    without).
     """
     asset, twin = pair(omega)
     scales = geometry.seed_scales()
@@ -374,7 +376,9 @@ def observer_cpu_per_sample(periods=24, omega=2.3, split=False):
     pulses = list(data.tach_s)[::-1]
     batch = 64
     in_kernels = [0.0]
-    originals = {name: getattr(compiled_ekf, name) for name in ('ekf_predict', 'ekf_correct')}
+    originals = {(module, name): getattr(module, name) for module, name in (
+        (observer_module, 'advance_serial'), (compiled_ekf, 'ekf_covariance'),
+        (compiled_ekf, 'ekf_correct'))}
 
     def clocked(kernel):
         def call(*args):
@@ -385,13 +389,13 @@ def observer_cpu_per_sample(periods=24, omega=2.3, split=False):
                 in_kernels[0] += time.perf_counter() - t0
         return call
     if split:
-        for name, kernel in originals.items():
-            setattr(compiled_ekf, name, clocked(kernel))
+        for (module, name), kernel in originals.items():
+            setattr(module, name, clocked(kernel))
     try:
         busy, timed, kernels = _feed(ao, data, names, table, pulses, batch, in_kernels)
     finally:
-        for name, kernel in originals.items():
-            setattr(compiled_ekf, name, kernel)
+        for (module, name), kernel in originals.items():
+            setattr(module, name, kernel)
     return busy / timed, rate, kernels / timed if split else math.nan
 
 
@@ -439,8 +443,8 @@ def cost_goal():
           f'{100 * per_sample * rate:.0f} % of one core at time scale 1 '
           f'({per_sample * rate / 0.25:.0f} x the target)', flush=True)
     per_sample, _, kernels = observer_cpu_per_sample(split=True)
-    print(f'compare cost split: the compiled filter steps (integrate.ekf, prediction and '
-          f'correction, their calls included) {1e6 * kernels:.0f} us of the '
+    print(f'compare cost split: the compiled filter steps (the prediction\'s lanes, its '
+          f'covariance, the correction; their calls included) {1e6 * kernels:.0f} us of the '
           f'{1e6 * per_sample:.0f} us per sample; the rest is Python around them', flush=True)
 
 

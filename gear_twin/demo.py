@@ -53,12 +53,16 @@ def _shown(value):
 
 
 def _warm_kernels():
-    """Compile (or load from numba's cache) the kernels once, before three processes need them."""
+    """Compile (or load from numba's cache) the kernels once, before the processes need them."""
+    from .core.geometry import MEASURED_CHANNELS
+    from .core.observer import compile_kernels, ObserverConfig
     from .core.presets import preset
-    from .core.stepper import GearStepper
+    from .core.stepper import GearStepper, SERIAL_BELOW
     s = GearStepper(preset(), 256)
     s.enable_tangent()
     s.advance(1)
+    GearStepper([preset()] * SERIAL_BELOW, 256).advance(1)  # the parallel kernels (Floquet's)
+    compile_kernels(preset(), ObserverConfig(channels=MEASURED_CHANNELS[2:], noise_std=(1.0,)))
 
 
 def _start(module, ros_args, env, log_path):

@@ -40,9 +40,11 @@ from scipy import special
 
 from .geometry import MEASURED_CHANNELS, measured_channels, Scales
 from .integrate import ekf as compiled_ekf
+from .integrate.batch import advance_serial
 from .integrate.forcing import forcing_table, harmonics_table
+from .integrate.layout import N_BLOCK_STATE, N_MAP
 from .observables import dead_zone
-from .params import GearParams, STATE_NAMES
+from .params import GearParams, P_B, P_OMEGA, STATE_NAMES
 from .stepper import DIVERGENCE_LIMIT, GearStepper, static_equilibrium
 
 ESTIMATE_NAMES = STATE_NAMES + ('backlash',)
@@ -58,6 +60,8 @@ _UNIT_SCALES = Scales(1.0, 1.0, 1.0)
 METHODS = ('ekf', 'ukf')
 EPS = 1e-6
 """The displacement of the extended Kalman filter's forward differences (b_c, per unit t)."""
+_DISPLACED = (np.arange(6), np.arange(1, 7))
+"""Lane j + 1 of a prediction starts with state component j displaced by EPS."""
 
 OK, WARN, ERROR = 'ok', 'warn', 'error'
 """Levels of an ``ObserverUpdate``: tracking, model mismatch (or converging after a restart),
@@ -361,9 +365,21 @@ class GearObserver:
         tab = forcing_table(params, self.N)
         harm = harmonics_table([params], self.N)[0]
         self._tab, self._harm = tab, harm
-        lanes = compiled_ekf.EKF_LANES
-        self._tabs = np.ascontiguousarray(np.broadcast_to(tab, (lanes,) + tab.shape))
-        self._harms = np.ascontiguousarray(np.broadcast_to(harm, (lanes,) + harm.shape))
+        L = compiled_ekf.EKF_LANES
+        # the prediction's lanes as ``batch.advance_serial`` takes them (no tangents, no maps,
+        # no peaks): their parameters' omega and b are set at every prediction
+        self._lane_P = np.ascontiguousarray(np.repeat(self._packed[:, None], L, axis=1))
+        self._lane_h = np.empty(L)
+        self._lane_Z = np.empty((6, L))
+        self._lane_peak_memory = np.full((2, L), np.nan)
+        self._lane_model = (self._lane_P, self._lane_h,
+                            np.ascontiguousarray(np.broadcast_to(tab, (L,) + tab.shape)),
+                            np.ascontiguousarray(np.broadcast_to(harm, (L,) + harm.shape)),
+                            np.empty((L, 0, 0, N_MAP)), np.arange(L, dtype=np.int64))
+        self._lane_state = (self._lane_Z, np.zeros((0, 6, L)), np.zeros((N_BLOCK_STATE, L)),
+                            self._lane_peak_memory)
+        self._lane_off = (np.empty((0, 0, L)), np.empty((0, L)), np.zeros(L, np.int64),
+                          np.empty((0, L)), np.empty((0, 6, L)))
 
     # -- filtering -----------------------------------------------------------------------
     def _process_noise(self, dt: float) -> NDArray[np.float64]:
@@ -381,17 +397,28 @@ class GearObserver:
     def _predict(self, omega: float, n_steps: int) -> None:
         """Propagate x and P by n_steps steps of the stepper at ``omega``."""
         k0, every = self.step_index, self._record_every
+        dt = n_steps * 2.0 * math.pi / (omega * self.N)
         if self.config.method == 'ekf':
             first = (-(k0 + 1)) % every
             steps = np.arange(k0 + first, k0 + n_steps, every, dtype=np.int64)
             rec = np.empty((steps.size, 6, compiled_ekf.EKF_LANES))
+            P, Z = self._lane_P, self._lane_Z
+            P[P_OMEGA] = omega
+            P[P_B] = self.x[B_INDEX]
+            P[P_B, N_EST] += EPS
+            self._lane_h[:] = 2.0 * math.pi / (omega * self.N)
+            Z[:] = self.x[:6, None]
+            Z[_DISPLACED] += EPS
+            self._lane_peak_memory[:] = np.nan
+            log_growth, peaks, peak_count, z5_range, reseed = self._lane_off
+            advance_serial(self._lane_state, self._lane_model,
+                           (k0, int(n_steps), self.N, every, reseed),
+                           (log_growth, rec, peaks, peak_count, z5_range))
             q_b = self.config.backlash_noise if self.config.estimate_backlash else 0.0
-            compiled_ekf.ekf_predict(self.x, self.P, self._packed, self._tabs, self._harms,
-                                     float(omega), k0, int(n_steps), EPS,
-                                     self.config.process_noise, q_b, every, rec)
+            compiled_ekf.ekf_covariance(Z, self.x, self.P, EPS, dt, self.config.process_noise,
+                                        q_b)
             self._records, self._record_steps = rec[:, :, 0], steps + 1
         else:
-            dt = n_steps * 2.0 * math.pi / (omega * self.N)
             X = self._sigma_points()
             Y = self._lanes.propagate(X[:6], X[B_INDEX], omega, k0, n_steps, every)
             self._records, self._record_steps = self._lanes.records, self._lanes.record_steps
@@ -606,6 +633,18 @@ class GearObserver:
         if not restarted and lost:
             level, reason = WARN, f'channel(s) {lost}: left out'
         return self._result(innovation, nis, level, reason, restarted)
+
+
+def compile_kernels(params: GearParams, config: ObserverConfig) -> None:
+    """
+    Compile (or load from numba's cache) the filter's kernels now: two samples of a throwaway.
+
+    On a fresh cache this takes about 13 s on top of the stepper's kernel (which the stepper
+    shares); a node calls it at start-up so that its first data do not wait for it.
+    """
+    obs = GearObserver(params, config)
+    for k in range(2):
+        obs.update(k / config.samples_per_period, np.zeros(obs.m), params.omega)
 
 
 @dataclass

@@ -51,7 +51,7 @@ from std_msgs.msg import Float64MultiArray, String
 from ..core import streams
 from ..core.asset_observer import AssetObserver, LEVEL_ORDER, LoadMeter, OVERRUN_LOAD
 from ..core.geometry import MEASURED_CHANNELS
-from ..core.observer import ERROR, OK, WARN
+from ..core.observer import compile_kernels, ERROR, OK, ObserverConfig, WARN
 from ..core.presets import PRESET_NAMES, preset
 from . import common, runtime
 
@@ -110,6 +110,8 @@ class GearObserverNode(Node):
                               samples_per_period=g('samples_per_period').value)
         AssetObserver(self._model, self._channels, [1.0] * len(self._channels),
                       **self._settings)                  # the settings checked at start-up
+        compile_kernels(self._model, ObserverConfig(
+            channels=self._channels, noise_std=(1.0,) * len(self._channels), **self._settings))
         self._hardware_id = g('hardware_id').value
         self._tracker: Optional[AssetObserver] = None
         self._time_origin: Optional[float] = None

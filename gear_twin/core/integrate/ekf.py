@@ -1,17 +1,18 @@
 """
-The state observer's extended Kalman filter steps, compiled: one prediction, one correction.
+The state observer's extended Kalman filter steps, compiled: prediction covariance, correction.
 
 The estimate is x = (z1 .. z6, b) (7,) with covariance C (7, 7), nondimensional
 (``core.observer``). A prediction propagates EKF_LANES lanes together: the mean and one lane per
 component of x displaced by ``eps`` (each state component, and b in the last lane), through
-``batch.advance_serial``: the twin's own phase-locked RK4 step with located kinks. The lanes run
-the stage evaluation without step maps (``maps`` empty): a prediction makes a few steps
-(steps_per_period / samples_per_period) at an omega and b that change with every sample, where a
-map build (3 N RK4 steps per lane) would cost more than the steps it serves. The
-state-transition matrix F is the forward difference over the lanes, so across a dead-zone
-crossing it holds the jump of the linearisation (the saltation matrix) that a product of branch
-maps misses; C becomes F C F^T + Q. A correction linearises the measurement the same way
-(``measurement``) and makes the Joseph-form update.
+``batch.advance_serial``, the twin's own phase-locked RK4 step with located kinks (the observer
+calls it: the stepper's compiled kernel, shared). The lanes run the stage evaluation without
+step maps: a prediction makes a few steps (steps_per_period / samples_per_period) at an omega
+and b that change with every sample, where a map build (3 N RK4 steps per lane) would cost more
+than the steps it serves. The state-transition matrix F is the forward difference over the
+lanes (``ekf_covariance``), so across a dead-zone crossing it holds the jump of the
+linearisation (the saltation matrix) that a product of branch maps misses; C becomes
+F C F^T + Q. A correction linearises the measurement the same way (``measurement``) and makes
+the Joseph-form update (``ekf_correct``).
 
 References: A. H. Jazwinski, Stochastic Processes and Filtering Theory (1970), ch. 8 (the
 extended Kalman filter); R. S. Bucy, P. D. Joseph, Filtering for Stochastic Processes (1968)
@@ -22,10 +23,9 @@ T. Kirubarajan, Estimation with Applications to Tracking and Navigation (2001), 
 import numba as nb
 import numpy as np
 
-from .batch import advance_serial
 from .forcing import _forcing
 from .jit import cached_njit
-from .layout import N_BLOCK_STATE, N_MAP, TAB_COS, TAB_G, TAB_SIN
+from .layout import TAB_COS, TAB_G, TAB_SIN
 from .rhs import _lane_params, _modes, _rhs, _slopes
 from ..params import P_B, P_EPS, P_OMEGA
 
@@ -37,41 +37,21 @@ z5 + epsilon cos(phase), the order of ``geometry.MEASURED_CHANNELS``."""
 
 
 @cached_njit()
-def ekf_predict(x, C, base, tabs, harms, omega, k0, n_steps, eps, q, q_b, rec_every, rec):
+def ekf_covariance(Z, x, C, eps, dt, q, q_b):
     """
-    Propagate x (7,) and C (7, 7) in place by n_steps steps from global step k0 at ``omega``.
+    Finish a prediction: x (7,) and C (7, 7) in place from the propagated lanes Z (6, EKF_LANES).
 
-    base (N_PARAMS,): the packed parameters (``params.packed``); their omega and b are replaced
-    by ``omega`` and x[6]. tabs (EKF_LANES, 2N, 3), harms (EKF_LANES, N, H, 3): the lanes'
-    forcing and harmonics tables (``forcing``). q: spectral density of white acceleration noise
-    on z2, z4, z6; q_b: that of b's random walk (0: b fixed). rec (n_rec, 6, EKF_LANES), out: the
-    states after every step k with (k + 1) % rec_every == 0 (lane 0 is the mean).
+    Z: the lanes after the prediction's steps (``batch.advance_serial``), started from x (lane 0)
+    and from x with component j displaced by ``eps`` (lane j + 1; j = 6 is b, carried in the
+    lane's parameters). F is their forward difference; C becomes F C F^T + Q(dt), Q of white
+    acceleration noise of spectral density q on z2, z4, z6 and of b's random walk of density
+    q_b (0: b fixed), over the prediction's dt (units of t).
     """
-    L = EKF_LANES
-    N = tabs.shape[1] // 2
-    P = np.empty((base.shape[0], L))
-    for lane in range(L):
-        P[:, lane] = base
-        P[P_OMEGA, lane] = omega
-        P[P_B, lane] = x[6]
-    P[P_B, L - 1] = x[6] + eps
-    h = np.full(L, 2.0 * np.pi / (omega * N))
-    Z = np.empty((6, L))
-    for lane in range(L):
-        Z[:, lane] = x[:6]
-    for d in range(6):
-        Z[d, d + 1] += eps
-    advance_serial((Z, np.zeros((0, 6, L)), np.zeros((N_BLOCK_STATE, L)), np.full((2, L), np.nan)),
-                   (P, h, tabs, harms, np.empty((L, 0, 0, N_MAP)), np.arange(L)),
-                   (k0, n_steps, N, rec_every, np.empty((0, 6, L))),
-                   (np.empty((0, 0, L)), rec, np.empty((0, L)), np.zeros(L, np.int64),
-                    np.empty((0, L))))
     F = np.eye(7)
     for j in range(7):
         for d in range(6):
             F[d, j] = (Z[d, j + 1] - Z[d, 0]) / eps
     x[:6] = Z[:, 0]
-    dt = n_steps * 2.0 * np.pi / (omega * N)
     C[:, :] = F @ C @ F.T
     for i in (0, 2, 4):
         C[i, i] += q * dt ** 3 / 3.0

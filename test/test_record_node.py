@@ -267,18 +267,33 @@ def test_recorder_reports_the_batches_it_never_got(tmp_path, node):
     assert rosbags_gaps(bag, '/gear/state') == stored['gaps']
 
 
-def test_a_publisher_of_another_type_does_not_stop_the_recording(tmp_path, node):
-    """A String publisher on /gear/state, there before the recorder, leaves the batches whole."""
+@pytest.mark.parametrize('foreign_alone_first', [False, True])
+def test_a_publisher_of_another_type_does_not_stop_the_recording(tmp_path, node,
+                                                                 foreign_alone_first):
+    """
+    A String publisher on /gear/state, there before the recorder, leaves the batches whole.
+
+    With ``foreign_alone_first`` the recorder sees the String publisher alone first (it says it
+    waits for the stream's type) and the batches' publisher only then.
+    """
     foreign = rclpy.Context()
     rclpy.init(context=foreign, domain_id=DOMAIN_ID)
     stranger = rclpy.create_node('gear_twin_stranger', context=foreign)
+    bag = tmp_path / 'bag'
     try:
         wrong = stranger.create_publisher(String, '/gear/state', 10)
-        state_pub = node.create_publisher(Float64MultiArray, '/gear/state', common.BATCH_QOS)
-        wait_for(lambda: len(dict(node.get_topic_names_and_types()).get('/gear/state', ())) == 2,
-                 30, 'both types of /gear/state in the graph')
-        bag = tmp_path / 'bag'
+        if not foreign_alone_first:
+            state_pub = node.create_publisher(Float64MultiArray, '/gear/state',
+                                              common.BATCH_QOS)
+            wait_for(lambda: len(dict(node.get_topic_names_and_types()).get('/gear/state', ()))
+                     == 2, 30, 'both types of /gear/state in the graph')
         with recorder(tmp_path, bag) as proc:
+            if foreign_alone_first:
+                wait_for(lambda: 'not recorded until a std_msgs/msg/Float64MultiArray publisher'
+                         in (tmp_path / 'recorder.log').read_text() or proc.poll() is not None,
+                         30, 'the recorder to see the String publisher alone')
+                state_pub = node.create_publisher(Float64MultiArray, '/gear/state',
+                                                  common.BATCH_QOS)
             spin_for(node, lambda: state_pub.get_subscription_count() > 0
                      or proc.poll() is not None, 30, 'the recorder to subscribe /gear/state')
             for k in range(30):

@@ -414,9 +414,7 @@ class GearObserver:
             advance_serial(self._lane_state, self._lane_model,
                            (k0, int(n_steps), self.N, every, reseed),
                            (log_growth, rec, peaks, peak_count, z5_range))
-            q_b = self.config.backlash_noise if self.config.estimate_backlash else 0.0
-            compiled_ekf.ekf_covariance(Z, self.x, self.P, EPS, dt, self.config.process_noise,
-                                        q_b)
+            compiled_ekf.ekf_covariance(Z, self.x, self.P, EPS, self._process_noise(dt))
             self._records, self._record_steps = rec[:, :, 0], steps + 1
         else:
             X = self._sigma_points()

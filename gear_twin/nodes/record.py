@@ -41,8 +41,8 @@ after the last one ended), /gear/params for its ``epoch`` and /gear/regime for i
 the middleware reports them. A topic whose continuity is followed counts what its continuity
 shows: DDS also reports, as lost, latched history that a publisher replaced while the recorder
 was joining (history a late subscriber is not owed); on the other topics DDS's count stands.
-A topic that several types share is recorded with the type its stream has
-(``STREAM_TYPES``): a foreign publisher of another type does not stop it.
+A stream topic is recorded with its stream's type (``STREAM_TYPES``) only: a foreign
+publisher of another type, seen beside the stream's publisher or before it, does not stop it.
 
 - ``/diagnostics``: ``<namespace>/gear_recorder: recording`` at 1 Hz, and at once when a loss
   is first seen: OK, WARN (messages lost, or streams shed), ERROR (cannot write: the file
@@ -245,9 +245,15 @@ class GearRecorder(Node):
                     or self._counts.get(topic, TopicCounts()).shed:
                 continue
             stream = self._stream(topic)
+            known = STREAM_TYPES.get(stream)
+            if known is not None and known not in types:
+                # only a foreign publisher so far (discovery order): wait for the stream's own
+                self._warn_once(f'{topic} (foreign)', f'{topic} has type(s) {types}, not its '
+                                f'stream type {known}: not recorded until a {known} publisher '
+                                'appears')
+                continue
             if len(types) != 1:
-                known = STREAM_TYPES.get(stream)
-                if known not in types:
+                if known is None:
                     self._warn_once(topic, f'{topic} has several types {types}: not recorded '
                                            f'while they share it')
                     continue

@@ -37,28 +37,21 @@ z5 + epsilon cos(phase), the order of ``geometry.MEASURED_CHANNELS``."""
 
 
 @cached_njit()
-def ekf_covariance(Z, x, C, eps, dt, q, q_b):
+def ekf_covariance(Z, x, C, eps, Q):
     """
     Finish a prediction: x (7,) and C (7, 7) in place from the propagated lanes Z (6, EKF_LANES).
 
     Z: the lanes after the prediction's steps (``batch.advance_serial``), started from x (lane 0)
     and from x with component j displaced by ``eps`` (lane j + 1; j = 6 is b, carried in the
-    lane's parameters). F is their forward difference; C becomes F C F^T + Q(dt), Q of white
-    acceleration noise of spectral density q on z2, z4, z6 and of b's random walk of density
-    q_b (0: b fixed), over the prediction's dt (units of t).
+    lane's parameters). F is their forward difference; C becomes F C F^T + Q, Q (7, 7) the
+    process noise over the prediction (``GearObserver._process_noise``).
     """
     F = np.eye(7)
     for j in range(7):
         for d in range(6):
             F[d, j] = (Z[d, j + 1] - Z[d, 0]) / eps
     x[:6] = Z[:, 0]
-    C[:, :] = F @ C @ F.T
-    for i in (0, 2, 4):
-        C[i, i] += q * dt ** 3 / 3.0
-        C[i, i + 1] += q * dt ** 2 / 2.0
-        C[i + 1, i] += q * dt ** 2 / 2.0
-        C[i + 1, i + 1] += q * dt
-    C[6, 6] += q_b * dt
+    C[:, :] = F @ C @ F.T + Q
     C[:, :] = 0.5 * (C + C.T)
 
 

@@ -15,7 +15,7 @@ omega of each) and its stability status on /diagnostics. Reported:
   multiplier through -1, test_floquet.py: between omega 2.727 and 2.731) for reference;
 - a second ramp 3.1 -> 2.8 over the same time, periodic throughout: the WARNs it raised (goal 0).
 
-Goals (the issue's): the WARN arrives while the orbit is still period-1 and before the flip;
+Goals: the WARN arrives while the orbit is still period-1 and before the flip;
 no false warning on the periodic ramp. One run each; the lead time moves with the ramp rate.
 """
 

@@ -244,9 +244,8 @@ def _wait_settled(client, t0, epoch, timeout):
     Wait until ``epoch``'s plant reads periodic since ``t0``; fail naming the last statuses.
 
     Settled: the latest status OK 'periodic' and the last HYSTERESIS windows of the epoch on
-    gear/regime read periodic. The status alone is not enough: after a reset the alert of
-    before the reset stands until HYSTERESIS windows agree on another regime, and the windows
-    of a chaotic transient can alternate between chaotic and intermittent.
+    gear/regime read periodic: the status is the monitor's alert, the windows the plant's own
+    readings (those of a chaotic transient can alternate between chaotic and intermittent).
     """
     def settled():
         latest = _epoch_statuses(client, t0, epoch)

@@ -45,7 +45,7 @@ from .integrate.forcing import forcing_table, harmonics_table
 from .integrate.layout import N_BLOCK_STATE, N_MAP
 from .observables import dead_zone
 from .params import GearParams, P_B, P_OMEGA, STATE_NAMES
-from .stepper import DIVERGENCE_LIMIT, GearStepper, static_equilibrium
+from .stepper import DIVERGENCE_LIMIT, GearStepper, recorded_steps, static_equilibrium
 
 ESTIMATE_NAMES = STATE_NAMES + ('backlash',)
 """The estimated vector: z1..z6 (b_c, per unit t) and the half backlash b (b_c)."""
@@ -399,8 +399,7 @@ class GearObserver:
         k0, every = self.step_index, self._record_every
         dt = n_steps * 2.0 * math.pi / (omega * self.N)
         if self.config.method == 'ekf':
-            first = (-(k0 + 1)) % every
-            steps = np.arange(k0 + first, k0 + n_steps, every, dtype=np.int64)
+            steps = recorded_steps(k0, n_steps, every)
             rec = np.empty((steps.size, 6, compiled_ekf.EKF_LANES))
             P, Z = self._lane_P, self._lane_Z
             P[P_OMEGA] = omega

@@ -58,6 +58,19 @@ def static_equilibrium(params: GearParams) -> NDArray[np.float64]:
     return np.array([pos[0], 0.0, pos[1], 0.0, z5, 0.0])
 
 
+def recorded_steps(k0: int, n_steps: int, record_every: int) -> NDArray[np.int64]:
+    """
+    Return the global steps k of k0 .. k0 + n_steps - 1 after which a call records the state.
+
+    Those with (k + 1) % record_every == 0 (``integrate.batch.advance``'s ``rec_every``), in
+    order; none for record_every 0.
+    """
+    if not record_every:
+        return np.zeros(0, dtype=np.int64)
+    first = (-(k0 + 1)) % record_every
+    return np.arange(k0 + first, k0 + n_steps, record_every, dtype=np.int64)
+
+
 @dataclass
 class AdvanceResult:
     """What one ``advance`` call produced (arrays are per lane, last axis L)."""
@@ -334,11 +347,7 @@ class GearStepper:
         k0 = self.step_index
         renorm_every = int(renorm_every or self.steps_per_period)
         L = self.n_lanes
-        if record_every:
-            first = (-(k0 + 1)) % record_every
-            rec_steps = np.arange(k0 + first, k0 + n_steps, record_every, dtype=np.int64)
-        else:
-            rec_steps = np.zeros(0, dtype=np.int64)
+        rec_steps = recorded_steps(k0, n_steps, record_every)
         rec = np.empty((rec_steps.size, 6, L))
         m = self.Q.shape[0]
         n_renorm = ((k0 + n_steps) // renorm_every - k0 // renorm_every) if m else 0

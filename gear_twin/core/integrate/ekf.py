@@ -112,8 +112,8 @@ def ekf_correct(x, C, base, tab, harm, omega, kp, offset_steps, y, channels, noi
     is not finite.
     """
     m = y.shape[0]
-    X = np.empty((7, 8))
-    for col in range(8):
+    X = np.empty((7, EKF_LANES))
+    for col in range(EKF_LANES):
         X[:, col] = x
     for j in range(7):
         X[j, j + 1] += eps

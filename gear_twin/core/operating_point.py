@@ -86,6 +86,13 @@ class OperatingPointFollower:
         return self.x is not None
 
     # -- the filter ----------------------------------------------------------------------
+    def _state_at(self, time_s: float) -> tuple[float, float, float]:
+        """Return (angle rad, speed rad/s, acceleration rad/s^2) extrapolated to ``time_s`` (s)."""
+        dt = time_s - self.time_s
+        angle, speed, acceleration = (float(v) for v in self.x)
+        return angle + dt * speed + 0.5 * dt * dt * acceleration, speed + dt * acceleration, \
+            acceleration
+
     def _predict_to(self, time_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Return (x, P) extrapolated to ``time_s`` (the constant-acceleration model)."""
         dt = time_s - self.time_s
@@ -94,7 +101,7 @@ class OperatingPointFollower:
         Q = q * np.array([[dt ** 5 / 20, dt ** 4 / 8, dt ** 3 / 6],
                           [dt ** 4 / 8, dt ** 3 / 3, dt ** 2 / 2],
                           [dt ** 3 / 6, dt ** 2 / 2, dt]])
-        return F @ self.x, F @ self.P @ F.T + Q
+        return np.array(self._state_at(time_s)), F @ self.P @ F.T + Q
 
     def _scalar_update(self, row: int, value: float, var: float) -> None:
         """Update with a measurement of state component ``row`` of variance ``var``."""
@@ -236,9 +243,8 @@ class OperatingPointFollower:
         """Return the shaft's (angle rad, speed rad/s) at ``time_s`` (NaN before a start)."""
         if self.x is None or not math.isfinite(time_s):
             return math.nan, math.nan
-        dt = float(time_s) - self.time_s      # the state of _predict_to, without its covariance
-        angle, speed, acceleration = (float(v) for v in self.x)
-        return angle + dt * speed + 0.5 * dt * dt * acceleration, speed + dt * acceleration
+        angle, speed, _ = self._state_at(float(time_s))
+        return angle, speed
 
     def omega(self, time_s: float) -> float:
         """Return nondimensional omega at ``time_s`` (s); NaN before the first speed."""

@@ -52,8 +52,12 @@ def _shown(value):
     return '?' if value is None else f'{value:.6g}'
 
 
-def _warm_kernels():
-    """Compile (or load from numba's cache) the kernels once, before the processes need them."""
+def _warm_kernels(observer):
+    """
+    Compile (or load from numba's cache) the kernels once, before the processes need them.
+
+    ``observer``: also the state observer's (the demo runs ``gear_observer``).
+    """
     from .core.geometry import MEASURED_CHANNELS
     from .core.observer import compile_kernels, ObserverConfig
     from .core.presets import preset
@@ -62,7 +66,8 @@ def _warm_kernels():
     s.enable_tangent()
     s.advance(1)
     GearStepper([preset()] * SERIAL_BELOW, 256).advance(1)  # the parallel kernels (Floquet's)
-    compile_kernels(preset(), ObserverConfig(channels=MEASURED_CHANNELS[2:], noise_std=(1.0,)))
+    if observer:
+        compile_kernels(preset(), ObserverConfig(channels=MEASURED_CHANNELS[2:], noise_std=(1.0,)))
 
 
 def _start(module, ros_args, env, log_path):
@@ -191,7 +196,7 @@ def main(argv=None):
     env = dict(os.environ, ROS_DOMAIN_ID=domain)
     print(f'gear_twin demo: {args.duration:g} s, ROS_DOMAIN_ID={domain}, output in {out}')
     print('compiling / loading the numerical kernels ...', flush=True)
-    _warm_kernels()
+    _warm_kernels(observer=not args.self_contained)
     ramp = 0.5 * args.duration
     if args.self_contained:
         start_omega = RAMP[0] if args.omega is None else args.omega

@@ -44,9 +44,8 @@ import numpy as np
 from scipy import stats
 
 from gear_twin.asset.emulator import AssetEmulator, Profile
-from gear_twin.core import geometry
+from gear_twin.core import geometry, stepper as stepper_module
 from gear_twin.core.asset_observer import AssetObserver
-from gear_twin.core import observer as observer_module
 from gear_twin.core.integrate import ekf as compiled_ekf
 from gear_twin.core.observer import B_INDEX, GearObserver, ObserverConfig, run_filter
 from gear_twin.core.operating_point import OperatingPointFollower
@@ -361,8 +360,8 @@ def observer_cpu_per_sample(periods=24, omega=2.3, split=False):
     ``AssetObserver.vibration`` (the node's work per batch of 64) on two accelerometers at 16
     samples per forcing period, timed in CPU seconds of the process (``time.process_time``,
     all threads) after a first, untimed stretch of 8 periods (compilation). With ``split``, the
-    calls of the compiled filter steps (the prediction's ``batch.advance_serial``, and
-    ``integrate.ekf``: single-threaded) are also timed by the wall clock around them (NaN
+    calls of the compiled filter steps (the prediction's ``batch.advance_serial`` on its lanes,
+    and ``integrate.ekf``: single-threaded) are also timed by the wall clock around them (NaN
     without).
     """
     asset, twin = pair(omega)
@@ -377,11 +376,14 @@ def observer_cpu_per_sample(periods=24, omega=2.3, split=False):
     batch = 64
     in_kernels = [0.0]
     originals = {(module, name): getattr(module, name) for module, name in (
-        (observer_module, 'advance_serial'), (compiled_ekf, 'ekf_covariance'),
+        (stepper_module, 'advance_serial'), (compiled_ekf, 'ekf_covariance'),
         (compiled_ekf, 'ekf_correct'))}
 
     def clocked(kernel):
         def call(*args):
+            if kernel is originals[stepper_module, 'advance_serial'] \
+                    and args[0][0].shape[1] != compiled_ekf.EKF_LANES:
+                return kernel(*args)            # the published trajectory's stepper: not timed
             t0 = time.perf_counter()
             try:
                 return kernel(*args)

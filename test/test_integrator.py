@@ -1,6 +1,7 @@
 """The RK4 stepper with located kinks: DOP853 with event location, step halving, determinism."""
 
 import importlib
+import math
 import pkgutil
 
 import numba
@@ -126,7 +127,8 @@ def test_period_doubling_point_matches_dop853():
     assert 2.72 < ref < 2.735
 
 
-def _run(omegas, steps=64, periods=300, serial_below=None, threads=None, chunks=None):
+def _run(omegas, steps=64, periods=300, serial_below=None, threads=None, chunks=None,
+         serial=False):
     """Return lane 0's records, log growths and tangent vectors; optional kernel settings."""
     old_serial, old_threads = stepper_module.SERIAL_BELOW, numba.get_num_threads()
     try:
@@ -134,7 +136,7 @@ def _run(omegas, steps=64, periods=300, serial_below=None, threads=None, chunks=
             stepper_module.SERIAL_BELOW = serial_below
         if threads is not None:
             numba.set_num_threads(threads)
-        s = GearStepper([preset().with_changes(omega=w) for w in omegas], steps)
+        s = GearStepper([preset().with_changes(omega=w) for w in omegas], steps, serial=serial)
         s.enable_tangent()
         total = periods * steps
         sizes = chunks or [total]
@@ -165,6 +167,7 @@ def test_a_lane_is_bit_identical_at_any_width_thread_count_and_chunking():
     others = {'parallel alone': _run([2.7], serial_below=1),
               '4 lanes': _run([2.7, 2.723, 2.52, 3.0]),
               '4 lanes serial': _run([2.7, 2.723, 2.52, 3.0], serial_below=100),
+              '4 lanes, serial=True': _run([2.7, 2.723, 2.52, 3.0], serial=True),
               '901 lanes, 1 thread': _run(wide, threads=1, periods=150),
               '901 lanes, 2 threads': _run(wide, threads=min(2, numba.config.NUMBA_NUM_THREADS),
                                            periods=150),
@@ -176,6 +179,47 @@ def test_a_lane_is_bit_identical_at_any_width_thread_count_and_chunking():
         assert np.array_equal(growth, alone[1][:growth.shape[0]]), name
         if n == alone[0].shape[0]:
             assert np.array_equal(q, alone[2]), name
+
+
+@pytest.mark.parametrize('use_step_maps', [True, False])
+def test_an_operating_point_set_in_place_is_set_params_bit_for_bit(use_step_maps):
+    """
+    set_operating_point(omega, b) equals set_params with each lane's with_changes, bit for bit.
+
+    Three lanes with their own backlash at omega 2.7 (a chaotic transient, where any rounding
+    difference grows), tangent vectors on; the lanes' parameters read back are those GearParams.
+    """
+    base = preset()
+    b = np.array([0.9, 1.0, 1.1])
+    wanted = [base.with_changes(omega=2.7, backlash=float(x)) for x in b]
+    runs = []
+    for how in ('set_params', 'in place'):
+        s = GearStepper([base] * 3, 64, use_step_maps=use_step_maps)
+        s.enable_tangent()
+        s.advance(100)
+        if how == 'set_params':
+            s.set_params(wanted)
+        else:
+            s.set_operating_point(2.7, b)
+        res = s.advance(300 * 64, record_every=8)
+        runs.append((res.records, res.log_growth, s.Q.copy(), s.t.copy(), s.lane_params))
+    (rec, growth, q, t, lanes), (rec_i, growth_i, q_i, t_i, lanes_i) = runs
+    assert np.ptp(rec[:, 4, 0]) > 0.5
+    for a, c in ((rec, rec_i), (growth, growth_i), (q, q_i), (t, t_i)):
+        assert np.array_equal(a, c)
+    assert lanes_i == wanted
+
+
+@pytest.mark.parametrize('omega, backlash, words', [
+    (0.0, 1.0, 'omega must be in'), (math.nan, 1.0, 'omega must be in'),
+    (2.5, [1.0, 11.0], 'backlash must be in'), (2.5, [1.0, math.nan], 'backlash must be in')])
+def test_an_operating_point_outside_the_models_ranges_is_refused(omega, backlash, words):
+    s = GearStepper([preset()] * 2, 64, use_step_maps=False)
+    before = (s.P.copy(), s.h.copy())
+    with pytest.raises(ValueError, match=words):
+        s.set_operating_point(omega, backlash)
+    assert np.array_equal(s.P, before[0]) and np.array_equal(s.h, before[1])
+    assert s.lane_params == [preset()] * 2
 
 
 def test_tangent_block_maps_are_the_products_of_their_step_maps():

@@ -57,6 +57,7 @@ def test_bad_input_is_rejected_or_restarts_with_a_reason_never_raises():
         ((last + 0.02, [te[200]], params.omega), ERROR, 'not after the last'),
         ((last + 0.15, [te[201]], 0.0), ERROR, 'speed zero'),
         ((last + 0.15, [te[201]], -2.3), ERROR, 'speed zero'),
+        ((last + 0.15, [te[201]], 25.0), ERROR, "outside the model's range [0.01, 20]"),
         ((math.nan, [te[201]], params.omega), ERROR, 'phase not finite'),
         ((last + 0.15, [1.0, 2.0], params.omega), ERROR, '2 channels'),
         ((last + 0.15, 'x', params.omega), ERROR, 'not numbers'),
@@ -71,13 +72,19 @@ def test_bad_input_is_rejected_or_restarts_with_a_reason_never_raises():
     assert 'went back' in obs.restart_reason
 
 
-def test_a_diverged_estimate_restarts_with_its_reason():
+@pytest.mark.parametrize('method', ['ekf', 'ukf'])
+@pytest.mark.parametrize('index, value, words', [
+    (Z5, math.inf, 'diverged: estimate not finite'),
+    (B_INDEX, 12.0, 'diverged: backlash')])
+def test_a_diverged_estimate_restarts_with_its_reason(method, index, value, words):
     params, config, cycles, te, _ = _asset_samples(10)
-    obs = GearObserver(params, config)
+    obs = GearObserver(params, replace(config, method=method))
     obs.update(cycles[0], [te[0]], params.omega)
-    obs.x[Z5] = math.inf
+    obs.x[index] = value
     u = obs.update(cycles[1], [te[1]], params.omega)
-    assert u.restarted and u.level == ERROR and u.reason.startswith('diverged')
+    assert u.restarted and u.level == ERROR and u.reason.startswith(words), u.reason
+    if index == B_INDEX:                    # a b out of the model's range restarts from the prior
+        assert obs.x[B_INDEX] == params.backlash
     assert np.all(np.isfinite(obs.estimate))
     u = obs.update(cycles[2], [te[2]], params.omega)
     assert u.level == OK

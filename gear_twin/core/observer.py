@@ -8,9 +8,12 @@ the forcing phase in cycles (mesh periods, measured: teeth x shaft angle / 2 pi,
 ``x = (z1, .., z6, b)`` (``ESTIMATE_NAMES``); with ``estimate_backlash`` off b stays fixed.
 
 Both estimators propagate their columns (the mean and its perturbations for the extended
-Kalman filter, the sigma points for the unscented one) as lanes of the twin's own phase-locked
-RK4 with located kinks (``integrate.batch``), each lane with its own backlash, never a second
-integration loop.
+Kalman filter, the sigma points for the unscented one) as the lanes of one ``GearStepper``,
+the twin's own phase-locked RK4 with located kinks, each lane with its own backlash
+(``GearStepper.set_operating_point`` at every sample), never a second integration loop. The
+lanes run without step maps: a prediction makes a few steps (steps_per_period /
+samples_per_period) at an omega and b that change with every sample, where a map build (3 N
+RK4 steps per lane) would cost more than the steps it serves.
 
 ``ekf``
     Extended Kalman filter, compiled (``integrate.ekf``): the state-transition matrix of each
@@ -19,8 +22,8 @@ integration loop.
     (``integrate.maps``); across a contact change it also holds the jump of the
     linearisation there (the saltation matrix), which a product of branch maps misses.
 ``ukf``
-    Unscented Kalman filter (scaled sigma points, 2 n + 1 lanes of a ``GearStepper``,
-    ``_Lanes``), the alternative it was compared with (docs/observer.md).
+    Unscented Kalman filter (scaled sigma points, 2 n + 1 lanes), the alternative it was
+    compared with (docs/observer.md).
 
 Each ``GearObserver.update`` returns an ``ObserverUpdate``: the estimate, the covariance
 diagonal, the innovations, the normalised innovation squared (NIS) and the windowed chi-square
@@ -40,12 +43,9 @@ from scipy import special
 
 from .geometry import MEASURED_CHANNELS, measured_channels, Scales
 from .integrate import ekf as compiled_ekf
-from .integrate.batch import advance_serial
-from .integrate.forcing import forcing_table, harmonics_table
-from .integrate.layout import N_BLOCK_STATE, N_MAP
 from .observables import dead_zone
-from .params import GearParams, P_B, P_OMEGA, STATE_NAMES
-from .stepper import DIVERGENCE_LIMIT, GearStepper, recorded_steps, static_equilibrium
+from .params import FIELD_INFO, GearParams, STATE_NAMES
+from .stepper import DIVERGENCE_LIMIT, GearStepper, static_equilibrium
 
 ESTIMATE_NAMES = STATE_NAMES + ('backlash',)
 """The estimated vector: z1..z6 (b_c, per unit t) and the half backlash b (b_c)."""
@@ -60,6 +60,8 @@ _UNIT_SCALES = Scales(1.0, 1.0, 1.0)
 METHODS = ('ekf', 'ukf')
 EPS = 1e-6
 """The displacement of the extended Kalman filter's forward differences (b_c, per unit t)."""
+_OMEGA_RANGE, _BACKLASH_RANGE = FIELD_INFO['omega'][1], FIELD_INFO['backlash'][1]
+"""The model's ranges (``GearParams``), which the filter's lanes must stay in."""
 _DISPLACED = (np.arange(6), np.arange(1, 7))
 """Lane j + 1 of a prediction starts with state component j displaced by EPS."""
 
@@ -232,43 +234,6 @@ class ObserverUpdate:
     grid_states: NDArray[np.float64] = field(default_factory=lambda: np.empty((0, 6)))
 
 
-class _Lanes:
-    """Columns (z (6,), b) propagated together as the lanes of one GearStepper."""
-
-    def __init__(self, params: GearParams, steps_per_period: int, n_lanes: int):
-        self.base = params
-        self.records, self.record_steps = np.empty((0, 6)), np.empty(0, dtype=np.int64)
-        self.stepper = GearStepper([params] * n_lanes, steps_per_period)
-        self._key = None
-
-    def propagate(self, Z: NDArray[np.float64], b: NDArray[np.float64], omega: float,
-                  step_index: int, n_steps: int,
-                  record_every: int = 0) -> NDArray[np.float64]:
-        """
-        Return the states (6, L) after ``n_steps`` steps from Z (6, L) at ``step_index``.
-
-        With ``record_every``, lane 0's states at the steps that are multiples of it on the way
-        (the last one included) are kept in ``records`` ((n, 6)) and ``record_steps`` ((n,)).
-        """
-        key = (omega, tuple(b))
-        if key != self._key:
-            cache = {}
-            lanes = []
-            for bi in b:
-                if bi not in cache:
-                    cache[bi] = self.base.with_changes(omega=omega, backlash=float(bi))
-                lanes.append(cache[bi])
-            self.stepper.set_params(lanes)
-            self._key = key
-        self.stepper.reseed(Z, step_index)
-        self.records, self.record_steps = np.empty((0, 6)), np.empty(0, dtype=np.int64)
-        if n_steps:
-            res = self.stepper.advance(n_steps, record_every=record_every)
-            if record_every:
-                self.records, self.record_steps = res.records[:, :, 0], res.record_steps
-        return self.stepper.Z.copy()
-
-
 class GearObserver:
     """
     Kalman filter of the gear model's state (and backlash) from measured channels.
@@ -295,10 +260,10 @@ class GearObserver:
                                        dtype=np.int64)
         self._noise_var = np.square(self.config.noise_std)
         self._records, self._record_steps = np.empty((0, 6)), np.empty(0, dtype=np.int64)
-        if self.config.method == 'ekf':
-            self._set_tables(params)
-        else:
-            self._lanes = _Lanes(params, self.N, 2 * n + 1)
+        lanes = compiled_ekf.EKF_LANES if self.config.method == 'ekf' else 2 * n + 1
+        self._lanes = GearStepper([params] * lanes, self.N, use_step_maps=False, serial=True)
+        self._set_tables(params)
+        if self.config.method == 'ukf':
             alpha, beta, kappa = 0.5, 2.0, 0.0
             lam = alpha ** 2 * (n + kappa) - n
             self._ukf_scale = math.sqrt(n + lam)
@@ -316,7 +281,7 @@ class GearObserver:
     def restart(self, cycle: Optional[float], reason: str) -> None:
         """Start again from the static equilibrium and the prior covariance, keeping b."""
         b = self.x[B_INDEX] if hasattr(self, 'x') and math.isfinite(self.x[B_INDEX]) \
-            and self.x[B_INDEX] > 0 else self.prior_backlash
+            and 0 < self.x[B_INDEX] <= _BACKLASH_RANGE[1] - EPS else self.prior_backlash
         self.x = np.append(static_equilibrium(self.params.with_changes(backlash=b)), b)
         std = np.array(self.config.initial_std, dtype=float)
         std[B_INDEX] *= self.prior_backlash
@@ -353,33 +318,13 @@ class GearObserver:
     def set_params(self, params: GearParams) -> None:
         """Change the model (omega and b are the observer's own; the others take effect now)."""
         self.params = params
-        if self.config.method == 'ekf':
-            self._set_tables(params)
-        else:
-            self._lanes.base = params
-            self._lanes._key = None
+        self._set_tables(params)
 
     def _set_tables(self, params: GearParams) -> None:
-        """Pack the model and its forcing tables for the compiled filter (``integrate.ekf``)."""
+        """Give the model to the lanes and to the compiled correction (``integrate.ekf``)."""
+        self._lanes.set_params([params] * self._lanes.n_lanes)
         self._packed = params.packed()
-        tab = forcing_table(params, self.N)
-        harm = harmonics_table([params], self.N)[0]
-        self._tab, self._harm = tab, harm
-        L = compiled_ekf.EKF_LANES
-        # the prediction's lanes as ``batch.advance_serial`` takes them (no tangents, no maps,
-        # no peaks): their parameters' omega and b are set at every prediction
-        self._lane_P = np.ascontiguousarray(np.repeat(self._packed[:, None], L, axis=1))
-        self._lane_h = np.empty(L)
-        self._lane_Z = np.empty((6, L))
-        self._lane_peak_memory = np.full((2, L), np.nan)
-        self._lane_model = (self._lane_P, self._lane_h,
-                            np.ascontiguousarray(np.broadcast_to(tab, (L,) + tab.shape)),
-                            np.ascontiguousarray(np.broadcast_to(harm, (L,) + harm.shape)),
-                            np.empty((L, 0, 0, N_MAP)), np.arange(L, dtype=np.int64))
-        self._lane_state = (self._lane_Z, np.zeros((0, 6, L)), np.zeros((N_BLOCK_STATE, L)),
-                            self._lane_peak_memory)
-        self._lane_off = (np.empty((0, 0, L)), np.empty((0, L)), np.zeros(L, np.int64),
-                          np.empty((0, L)), np.empty((0, 6, L)))
+        self._tab, self._harm = self._lanes.tabs[0], self._lanes.harms[0]
 
     # -- filtering -----------------------------------------------------------------------
     def _process_noise(self, dt: float) -> NDArray[np.float64]:
@@ -396,30 +341,24 @@ class GearObserver:
 
     def _predict(self, omega: float, n_steps: int) -> None:
         """Propagate x and P by n_steps steps of the stepper at ``omega``."""
-        k0, every = self.step_index, self._record_every
         dt = n_steps * 2.0 * math.pi / (omega * self.N)
+        lanes = self._lanes
         if self.config.method == 'ekf':
-            steps = recorded_steps(k0, n_steps, every)
-            rec = np.empty((steps.size, 6, compiled_ekf.EKF_LANES))
-            P, Z = self._lane_P, self._lane_Z
-            P[P_OMEGA] = omega
-            P[P_B] = self.x[B_INDEX]
-            P[P_B, N_EST] += EPS
-            self._lane_h[:] = 2.0 * math.pi / (omega * self.N)
-            Z[:] = self.x[:6, None]
+            b = np.full(lanes.n_lanes, self.x[B_INDEX])
+            b[N_EST] += EPS
+            Z = np.repeat(self.x[:6, None], lanes.n_lanes, axis=1)
             Z[_DISPLACED] += EPS
-            self._lane_peak_memory[:] = np.nan
-            log_growth, peaks, peak_count, z5_range, reseed = self._lane_off
-            advance_serial(self._lane_state, self._lane_model,
-                           (k0, int(n_steps), self.N, every, reseed),
-                           (log_growth, rec, peaks, peak_count, z5_range))
-            compiled_ekf.ekf_covariance(Z, self.x, self.P, EPS, self._process_noise(dt))
-            self._records, self._record_steps = rec[:, :, 0], steps + 1
         else:
             X = self._sigma_points()
-            Y = self._lanes.propagate(X[:6], X[B_INDEX], omega, k0, n_steps, every)
-            self._records, self._record_steps = self._lanes.records, self._lanes.record_steps
-            X = np.vstack([Y, X[B_INDEX]])
+            b, Z = X[B_INDEX], X[:6]
+        lanes.set_operating_point(omega, b)
+        lanes.reseed(Z, self.step_index)
+        res = lanes.advance(n_steps, record_every=self._record_every)
+        self._records, self._record_steps = res.records[:, :, 0], res.record_steps
+        if self.config.method == 'ekf':
+            compiled_ekf.ekf_covariance(lanes.Z, self.x, self.P, EPS, self._process_noise(dt))
+        else:
+            X = np.vstack([lanes.Z, X[B_INDEX]])
             self.x = X @ self._wm
             d = X - self.x[:, None]
             self.P = (d * self._wc) @ d.T + self._process_noise(dt)
@@ -427,7 +366,7 @@ class GearObserver:
         self.step_index += n_steps
 
     def _sigma_points(self) -> NDArray[np.float64]:
-        """Return the 2 n + 1 sigma points (7, 15) of x, P (b kept positive)."""
+        """Return the 2 n + 1 sigma points (7, 15) of x, P (b kept in (0, the model's maximum])."""
         try:
             root = np.linalg.cholesky(self.P)
         except np.linalg.LinAlgError:
@@ -435,7 +374,7 @@ class GearObserver:
             root = v * np.sqrt(np.clip(w, 0.0, None))
         S = self._ukf_scale * root
         X = np.concatenate([self.x[:, None], self.x[:, None] + S, self.x[:, None] - S], axis=1)
-        X[B_INDEX] = np.clip(X[B_INDEX], 1e-9, None)
+        X[B_INDEX] = np.clip(X[B_INDEX], 1e-9, _BACKLASH_RANGE[1])
         return X
 
     def _measure(self, X: NDArray[np.float64], phase_rad: float,
@@ -489,7 +428,7 @@ class GearObserver:
         return innovation, nis, int(use.sum())
 
     def _healthy(self) -> str:
-        """Return '' or why the estimate is unusable (non-finite, beyond the limit, b <= 0)."""
+        """Return '' or why the estimate is unusable (not finite, too large, b out of range)."""
         x, P = self.x, self.P
         if not (np.isfinite(x).all() and np.isfinite(P).all()):
             return 'diverged: estimate not finite'
@@ -497,6 +436,8 @@ class GearObserver:
             return 'diverged: estimate beyond the divergence limit'
         if self.config.estimate_backlash and not x[B_INDEX] > 0:
             return 'diverged: backlash estimate not positive'
+        if self.config.estimate_backlash and x[B_INDEX] + EPS > _BACKLASH_RANGE[1]:
+            return f"diverged: backlash estimate beyond the model's {_BACKLASH_RANGE[1]:g}"
         if P.diagonal().min() < 0:
             return 'diverged: covariance not positive'
         return ''
@@ -564,6 +505,12 @@ class GearObserver:
             return self._result(nan_inn, math.nan, ERROR,
                                 f'rejected: operating point omega = {omega:g} (speed zero, '
                                 'negative or unknown)', False)
+        if not _OMEGA_RANGE[0] <= omega <= _OMEGA_RANGE[1]:
+            self.rejected += 1
+            return self._result(nan_inn, math.nan, ERROR,
+                                f'rejected: operating point omega = {omega:g} outside the '
+                                f"model's range [{_OMEGA_RANGE[0]:g}, {_OMEGA_RANGE[1]:g}]",
+                                False)
         if not math.isfinite(cycle):
             self.rejected += 1
             return self._result(nan_inn, math.nan, ERROR, 'rejected: phase not finite', False)
@@ -588,10 +535,13 @@ class GearObserver:
         self._omega = omega
         target = int(round(cycle * self.N))
         n_steps = max(0, target - self.step_index)
-        self._predict(omega, n_steps)
+        try:
+            self._predict(omega, n_steps)
+            why = self._healthy()
+        except ValueError as e:             # the lanes refuse a b outside the model's range
+            why = f'diverged: {e}'
         self.last_cycle = cycle
         self.samples_since_restart += 1
-        why = self._healthy()
         if why:
             self.restart(cycle, why)
             return self._result(nan_inn, math.nan, ERROR, why, True)

@@ -11,6 +11,7 @@ stays continuous because it is carried by the global step index, not by t.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any, Iterable, Optional, Sequence, Union
 
 import numba
@@ -21,7 +22,7 @@ from .integrate.batch import advance as advance_parallel, advance_serial
 from .integrate.forcing import forcing_table, harmonics_table
 from .integrate.layout import BLOCK_STEPS, MAX_MAP_STEPS, N_BLOCK_STATE, N_MAP, N_TANGENT
 from .integrate.maps import block_maps, block_maps_serial, step_maps, step_maps_serial
-from .params import GearParams, N_PARAMS, Z5, Z6
+from .params import FIELD_INFO, GearParams, N_PARAMS, P_B, P_OMEGA, Z5, Z6
 
 DEFAULT_STEPS_PER_PERIOD = 64
 """With the kinks located, 64 steps per period follow DOP853 (rtol 1e-12) to 5e-6 of the z5 range
@@ -58,6 +59,20 @@ def static_equilibrium(params: GearParams) -> NDArray[np.float64]:
     return np.array([pos[0], 0.0, pos[1], 0.0, z5, 0.0])
 
 
+@lru_cache(maxsize=None)
+def _unused_outputs(n_lanes: int) -> tuple[NDArray[np.float64], ...]:
+    """
+    Return the kernel's arguments for outputs a call does not want, for L = ``n_lanes`` lanes.
+
+    (records (0, 6, L), log growths (0, 0, L), peaks (0, L), peak counts (L,), z5 range (0, L),
+    reseeds (0, 6, L)): empty, so the kernel writes none of them, made once per L (an
+    ``advance`` of a few steps spends as long allocating them as stepping).
+    """
+    L = n_lanes
+    return (np.empty((0, 6, L)), np.empty((0, 0, L)), np.empty((0, L)), np.zeros(L, np.int64),
+            np.empty((0, L)), np.empty((0, 6, L)))
+
+
 def recorded_steps(k0: int, n_steps: int, record_every: int) -> NDArray[np.int64]:
     """
     Return the global steps k of k0 .. k0 + n_steps - 1 after which a call records the state.
@@ -89,15 +104,20 @@ class GearStepper:
     (``integrate.maps``) for every parameter set; off, every step is the stage evaluation (for
     a stepper whose parameters change every few steps, where a build, 3 N RK4 steps per lane,
     costs more than it saves; the states round differently, 2e-14 after 200 periods).
+    ``serial``: run on the calling thread whatever the number of lanes (for a stepper called
+    for a few steps thousands of times a second, where waking numba's threads costs more than
+    the steps; bit-identical either way). Fewer than SERIAL_BELOW lanes always run serially.
     """
 
     def __init__(self, params: Union[GearParams, Sequence[GearParams]],
                  steps_per_period: int = DEFAULT_STEPS_PER_PERIOD,
-                 state: Optional[ArrayLike] = None, use_step_maps: bool = True) -> None:
+                 state: Optional[ArrayLike] = None, use_step_maps: bool = True,
+                 serial: bool = False) -> None:
         if int(steps_per_period) != steps_per_period or steps_per_period < 4:
             raise ValueError(f'steps_per_period must be an integer >= 4, got {steps_per_period!r}')
         self.steps_per_period = int(steps_per_period)
         self.use_step_maps = bool(use_step_maps)
+        self.serial = bool(serial)
         self._set_lanes(params)
         self._tab_harmonics = None
         self._refresh()
@@ -111,10 +131,29 @@ class GearStepper:
         lanes = [params] if not isinstance(params, (list, tuple)) else list(params)
         if not lanes:
             raise ValueError('at least one lane is needed')
-        if hasattr(self, 'lane_params') and len(lanes) != self.n_lanes:
+        if hasattr(self, '_lane_params') and len(lanes) != self.n_lanes:
             raise ValueError(f'expected {self.n_lanes} parameter sets, got {len(lanes)}')
         self.lane_params = lanes
         self.n_lanes = len(lanes)
+
+    @property
+    def lane_params(self) -> list[GearParams]:
+        """Return each lane's parameters, a list of L GearParams."""
+        if self._operating_point is not None:     # made on demand after set_operating_point
+            omega, backlash = self._operating_point
+            backlash = np.broadcast_to(backlash, (self.n_lanes,))
+            self._lane_params = [p.with_changes(omega=omega, backlash=float(b))
+                                 for p, b in zip(self._lane_params, backlash)]
+            self._operating_point = None
+        return self._lane_params
+
+    @lane_params.setter
+    def lane_params(self, lanes: list[GearParams]) -> None:
+        self._lane_params, self._operating_point = list(lanes), None
+
+    @property
+    def _on_calling_thread(self) -> bool:
+        return self.serial or self.n_lanes < SERIAL_BELOW
 
     def _refresh(self):
         self.P = np.ascontiguousarray(np.stack([p.packed() for p in self.lane_params], axis=1))
@@ -141,7 +180,7 @@ class GearStepper:
         if self.steps_per_period > MAX_MAP_STEPS or not self.use_step_maps:  # stages only
             self.maps = np.empty((self.n_lanes, 0, 0, N_MAP))
             return
-        maps = step_maps if self.n_lanes >= SERIAL_BELOW else step_maps_serial
+        maps = step_maps_serial if self._on_calling_thread else step_maps
         self.maps = maps(self.P, self.h, self.tabs)
 
     def _close_blocks(self, lanes=slice(None)):
@@ -163,6 +202,36 @@ class GearStepper:
         """Change parameters; takes effect at the next ``advance``. State and phase are kept."""
         self._set_lanes(params)
         self._refresh()
+
+    def set_operating_point(self, omega: float, backlash: ArrayLike) -> None:
+        """
+        Set every lane's omega to ``omega`` and lane i's backlash to ``backlash[i]``, in place.
+
+        ``backlash``: (L,) or one value. The numbers are those of ``set_params`` with each lane's
+        parameters ``with_changes(omega=omega, backlash=...)``, bit for bit, without making the
+        GearParams (they are made when ``lane_params`` is read) or the forcing tables (which
+        depend on the phase only): for a stepper that follows an operating point changing at
+        every few steps, such as the state observer's filter lanes. The step maps are rebuilt
+        as by ``set_params``. ValueError outside GearParams' ranges of omega and backlash.
+        """
+        backlash = np.array(backlash, dtype=float)
+        if backlash.shape not in ((), (self.n_lanes,)):
+            raise ValueError(f'backlash must be one value or {self.n_lanes}, got shape '
+                             f'{backlash.shape}')
+        for name, low_value, high_value in (('omega', omega, omega),
+                                            ('backlash', backlash.min(), backlash.max())):
+            low, high = FIELD_INFO[name][1]
+            if not low <= low_value <= high_value <= high:             # NaN fails as well
+                bad = low_value if not low <= low_value <= high else high_value
+                raise ValueError(f'{name} must be in [{low:g}, {high:g}], got {float(bad):g}')
+        self._operating_point = (float(omega), backlash)
+        self.P[P_OMEGA] = omega
+        self.P[P_B] = backlash
+        self.h[:] = 2.0 * np.pi / (omega * self.steps_per_period)
+        if self.maps.shape[1]:
+            self._refresh_maps()
+        else:                                   # no maps to rebuild: the stage evaluation
+            self._close_blocks()
 
     # -- state ---------------------------------------------------------------------------
     def reset(self, state: Optional[ArrayLike] = None, step_index: int = 0) -> None:
@@ -259,6 +328,7 @@ class GearStepper:
         lanes = [int(i) for i in lanes]
         new = GearStepper.__new__(GearStepper)
         new.steps_per_period, new.use_step_maps = self.steps_per_period, self.use_step_maps
+        new.serial = self.serial
         new.lane_params, new.n_lanes = [self.lane_params[i] for i in lanes], len(lanes)
         new._tab_harmonics = [self._tab_harmonics[i] for i in lanes]
         new.P = np.ascontiguousarray(self.P[:, lanes])      # the lanes' own packed parameters
@@ -347,17 +417,16 @@ class GearStepper:
         k0 = self.step_index
         renorm_every = int(renorm_every or self.steps_per_period)
         L = self.n_lanes
+        no_rec, no_growth, no_peaks, no_count, no_range, no_reseed = _unused_outputs(L)
         rec_steps = recorded_steps(k0, n_steps, record_every)
-        rec = np.empty((rec_steps.size, 6, L))
+        rec = np.empty((rec_steps.size, 6, L)) if rec_steps.size else no_rec
         m = self.Q.shape[0]
         n_renorm = ((k0 + n_steps) // renorm_every - k0 // renorm_every) if m else 0
-        log_growth = np.empty((n_renorm, m, L))
-        if peaks is None:
-            peaks = (np.empty((0, L)), np.zeros(L, np.int64))
-        peak_values, peak_count = peaks
-        rng = z5_range if z5_range is not None else np.empty((0, L))
+        log_growth = np.empty((n_renorm, m, L)) if m else no_growth
+        peak_values, peak_count = peaks if peaks is not None else (no_peaks, no_count)
+        rng = z5_range if z5_range is not None else no_range
         if reseed is None:
-            reseed = np.empty((0, 6, L))
+            reseed = no_reseed
         else:
             if k0 % self.steps_per_period:
                 raise ValueError('reseeding needs the call to start on a forcing period')
@@ -365,7 +434,7 @@ class GearStepper:
             if reseed.ndim == 2:
                 reseed = np.repeat(reseed[:, :, None], L, axis=2)
             reseed = np.ascontiguousarray(reseed)
-        serial = self.n_lanes < SERIAL_BELOW
+        serial = self._on_calling_thread
         if m and not self._block_maps_ready:
             fill = block_maps_serial if serial else block_maps
             fill(self.maps, self.steps_per_period)

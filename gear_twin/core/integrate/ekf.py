@@ -3,16 +3,13 @@ The state observer's extended Kalman filter steps, compiled: prediction covarian
 
 The estimate is x = (z1 .. z6, b) (7,) with covariance C (7, 7), nondimensional
 (``core.observer``). A prediction propagates EKF_LANES lanes together: the mean and one lane per
-component of x displaced by ``eps`` (each state component, and b in the last lane), through
-``batch.advance_serial``, the twin's own phase-locked RK4 step with located kinks (the observer
-calls it: the stepper's compiled kernel, shared). The lanes run the stage evaluation without
-step maps: a prediction makes a few steps (steps_per_period / samples_per_period) at an omega
-and b that change with every sample, where a map build (3 N RK4 steps per lane) would cost more
-than the steps it serves. The state-transition matrix F is the forward difference over the
-lanes (``ekf_covariance``), so across a dead-zone crossing it holds the jump of the
-linearisation (the saltation matrix) that a product of branch maps misses; C becomes
-F C F^T + Q. A correction linearises the measurement the same way (``measurement``) and makes
-the Joseph-form update (``ekf_correct``).
+component of x displaced by ``eps`` (each state component, and b in the last lane), as the
+lanes of the observer's ``GearStepper`` (the twin's own phase-locked RK4 step with located
+kinks, ``batch.advance_serial``), without step maps (``core.observer``). The
+state-transition matrix F is the forward difference over the lanes (``ekf_covariance``), so
+across a dead-zone crossing it holds the jump of the linearisation (the saltation matrix) that
+a product of branch maps misses; C becomes F C F^T + Q. A correction linearises the
+measurement the same way (``measurement``) and makes the Joseph-form update (``ekf_correct``).
 
 References: A. H. Jazwinski, Stochastic Processes and Filtering Theory (1970), ch. 8 (the
 extended Kalman filter); R. S. Bucy, P. D. Joseph, Filtering for Stochastic Processes (1968)
@@ -41,7 +38,7 @@ def ekf_covariance(Z, x, C, eps, Q):
     """
     Finish a prediction: x (7,) and C (7, 7) in place from the propagated lanes Z (6, EKF_LANES).
 
-    Z: the lanes after the prediction's steps (``batch.advance_serial``), started from x (lane 0)
+    Z: the lanes after the prediction's steps (``GearStepper.Z``), started from x (lane 0)
     and from x with component j displaced by ``eps`` (lane j + 1; j = 6 is b, carried in the
     lane's parameters). F is their forward difference; C becomes F C F^T + Q, Q (7, 7) the
     process noise over the prediction (``GearObserver._process_noise``).

@@ -3,7 +3,7 @@ The regime from measured channels alone against the asset's full state: one line
 
 Run: ./run python bench/bench_measured.py           (reads the stored truth; a few minutes)
      ./run python bench/bench_measured.py --truth   (computes the truth first; ~6 min more)
-     ./run python bench/bench_measured.py --live-only   (the live cost goal alone, ~2 min)
+     ./run python bench/bench_measured.py --live-only   (the live cost goal alone, ~3 min)
      BENCH_MEASURED_CACHE=DIR keeps the emulator's records (and the window reads, DIR/reads.json)
      in DIR; ``--reads DIR/reads.json`` scores stored reads again without reading anything.
 
@@ -33,8 +33,9 @@ std_msgs/Float64MultiArray, as on asset/vibration, LIVE_BATCH_HZ a second) and t
 through a pipe; this process receives, deserializes, windows and analyses them as the node
 does. The CPU share is this process's CPU time (all threads) over the wall time between the
 first and the last window start of the transmission error's reader (whole intervals of the
-cost rule; the whole run's share, its first windows at once included, is printed too). The
-record
+cost rule; the whole run's share, its first windows at once included, is printed too, with
+what it is made of: each reader's analyses and intake, and this thread's receiving and
+deserializing, on the thread's clock, which no reader's rule counts). The record
 (LIVE_CYCLES mesh cycles of the seed's chaos at LIVE_OMEGA, the costliest windows: every test
 and the surrogates run) is looped; a window across a seam reads what it reads and costs what
 a non-periodic window costs.
@@ -81,9 +82,9 @@ LIVE_CYCLES = 1200
 LIVE_SPP = 16
 LIVE_BATCH_HZ = 50.0
 """The asset node's default publish rate (batches per wall s)."""
-LIVE_SECONDS = 100.0
-"""Wall s of the live run: about two and a half of the cost rule's intervals (a window of the
-seed's chaos costs ~1.5 s of CPU, at 4 % an interval of ~37 s)."""
+LIVE_SECONDS = 150.0
+"""Wall s of the live run: about three of the cost rule's intervals (a window of the seed's
+chaos costs ~1.5 s of CPU, with the reader's intake at 4 % an interval of ~45-60 s)."""
 LIVE_TARGET = 0.10
 TARGETS = {40.0: 95.0, 20.0: 90.0}
 
@@ -286,11 +287,12 @@ def live_cost(seconds=LIVE_SECONDS):
     feeder = ctx.Process(target=_live_feeder, args=(theirs, t, x, tach, seconds))
     feeder.start()
     windows = {r.channel: [] for r in readers}
-    lag = 0.0
+    lag = receive_s = 0.0
     first = None
     marks = []                      # (wall, CPU, windows started by the first reader)
     try:
         while True:
+            r0 = time.thread_time()
             item = ours.recv()
             if item is None:
                 break
@@ -298,6 +300,7 @@ def live_cost(seconds=LIVE_SECONDS):
             if first is None:
                 first, c0 = time.monotonic(), time.process_time()
             names, rows = read_batch(deserialize_message(raw, Float64MultiArray))
+            receive_s += time.thread_time() - r0
             for r in readers:
                 for p in pulses:
                     r.add_tach(float(p))
@@ -322,7 +325,9 @@ def live_cost(seconds=LIVE_SECONDS):
     return {'share': cpu / wall, 'wall_s': wall, 'lag_s': lag, 'steady': steady,
             'coverage': {r.channel: r.coverage for r in readers},
             'windows': {ch: [w.regime.name for w in ws] for ch, ws in windows.items()},
-            'analysis_cpu_s': {r.channel: r.cpu_s for r in readers}}
+            'analysis_cpu_s': {r.channel: r.cpu_s for r in readers},
+            'intake_cpu_s': {r.channel: r.intake_cpu_s for r in readers},
+            'receive_cpu_s': receive_s}
 
 
 def print_live(seconds=LIVE_SECONDS):
@@ -335,11 +340,13 @@ def print_live(seconds=LIVE_SECONDS):
           f'({span:.0f} s; coverage {cov}; largest receive lag {out["lag_s"]:.3f} s)',
           f'<= {100 * LIVE_TARGET:.0f} %', share <= LIVE_TARGET)
     print(f'info live_cost over the whole run, its first windows included: '
-          f'{100 * out["share"]:.1f} % of a core over {out["wall_s"]:.0f} s')
+          f'{100 * out["share"]:.1f} % of a core over {out["wall_s"]:.0f} s; receiving and '
+          f'deserializing the batches (this thread\'s clock, not in the readers\' rule) '
+          f'{out["receive_cpu_s"]:.1f} s')
     for ch, names in out['windows'].items():
         labels = {n: names.count(n) for n in sorted(set(names))}
         print(f'info live windows {ch}: {len(names)} analysed, {labels}, analysis CPU '
-              f'{out["analysis_cpu_s"][ch]:.1f} s')
+              f'{out["analysis_cpu_s"][ch]:.1f} s, intake CPU {out["intake_cpu_s"][ch]:.1f} s')
 
 
 def _line(name, measured, target, met):

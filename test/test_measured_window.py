@@ -98,7 +98,33 @@ def test_the_cost_rule_keeps_the_analysis_within_its_share_by_skipping_ahead():
     wall = (starts[-1] - starts[0]) / 0.01
     assert 0.5 * (len(got) - 1) / wall <= 0.05 * (1 + 1e-12)
     assert w.skipped > 0 and w.coverage < 0.5
-    assert w.analysed + w.skipped + w.dropped <= w.received
+    # each sample counted at most once; not counted: the buffer (under a window) and the part
+    # of a cycle before each window's first whole cycle
+    assert 0 <= w.received - (w.analysed + w.skipped + w.dropped) < (WINDOW + 4) * SPP
+
+
+def test_the_cost_rule_counts_the_readers_intake_with_its_analyses():
+    """
+    Each analysis costs 0.5 s, each batch at least 0.05 s, on fake clocks (5 %, time_scale 0.01).
+
+    Between the first and the last window start the reader's CPU, the analyses and the
+    batches' intake together, stays within 5 % of the wall time; counting the analyses alone,
+    the intake would come on top (2.3 % here).
+    """
+    calls, ticks = itertools.count(), itertools.count()
+    t, x, tach = synth(8000)
+    w = mw.MeasuredWindows('te', TEETH, WINDOW, cpu_share=0.05, time_scale=0.01,
+                           cpu_time=lambda: 0.5 * ((next(calls) + 1) // 2),
+                           intake_time=lambda: 0.05 * next(ticks))
+    feed(w, t, x, tach)
+    got = w.poll()
+    assert len(got) >= 4 and w.intake_cpu_s >= 0.05 * t.size / 2000
+    starts = np.array([r.t_start_s for r in got])
+    batch_ends = t[np.minimum(np.arange(2000, t.size + 2000, 2000), t.size) - 1]
+    # each batch is charged at least one tick (two when a window was analysed inside it)
+    batches = np.count_nonzero((batch_ends >= starts[0]) & (batch_ends < starts[-1]))
+    wall = (starts[-1] - starts[0]) / 0.01
+    assert (0.5 * (len(got) - 1) + 0.05 * (batches - 2)) / wall <= 0.05 * (1 + 1e-12)
 
 
 def test_the_worker_thread_reads_the_same_windows():

@@ -9,10 +9,13 @@ so the node (``nodes.monitor``), a replay and the tests use the same code.
 Cost. The analysis of a non-periodic window costs about 1.6 ms of CPU per mesh cycle (199
 IAAFT surrogates; a periodic one ~0.2 ms), the seed's mesh frequency is ~5.7 kHz at
 time_scale 1: every window would take 9 cores. So the reader cannot analyse every window live;
-it analyses one, then skips ahead: after a window whose analysis took c CPU s, the next
-window starts no earlier than ``c x time_scale / cpu_share`` s of asset time after the
-analysed window's start, so the analysis' mean CPU share stays at or below ``cpu_share`` of a
-core whatever the speed (``coverage``: the fraction of received samples analysed). With
+it analyses one, then skips ahead: after a window whose analysis took c CPU s, and whose
+reader has spent i CPU s on the batches since that window was cut (``add_batch``'s own time on
+its thread's clock, ``intake_cpu_s``: about 0.1 ms a batch of 1400 samples), the next window
+starts no earlier than ``(c + i) x time_scale / cpu_share`` s of asset time after the analysed
+window's start (i grows as the batches come, so the start moves with it), so the reader's mean
+CPU share, its intake included, stays at or below ``cpu_share`` of a core whatever the speed
+(``coverage``: the fraction of received samples analysed). With
 ``cpu_share`` 0 every window is analysed (a replay that must read all of them; it may fall
 behind live). With ``background`` the analysis runs in one worker thread and a window that
 completes while it is busy waits in the buffer (at most ``MAX_BUFFER_WINDOWS`` windows of
@@ -38,6 +41,7 @@ from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 import math
+import statistics
 import time
 from typing import Callable, Optional, Sequence
 
@@ -52,7 +56,8 @@ docs/measured_regime.md)."""
 DEFAULT_WINDOW_CYCLES = 400
 """Mesh cycles per window (the benchmark's windows)."""
 DEFAULT_CPU_SHARE = 0.04
-"""Mean share of a core the analysis of one channel may take (two channels: 8 %)."""
+"""Mean share of a core the reader of one channel may take, its analyses and intake (two
+channels: 8 %)."""
 TACH_TIMEOUT_REVS = 3.0
 """Samples this many revolutions (at the last pulse interval) beyond the last pulse: the shaft
 stopped or the tachometer is lost."""
@@ -66,6 +71,9 @@ MAX_BUFFER_WINDOWS = 4
 GAP_SAMPLES = 8
 """A silence longer than this many sample intervals between two samples is a gap in the
 stream: the window in progress is dropped (a window never spans a gap)."""
+DT_INTERVALS = 16
+"""The sample interval is the median of a batch's first this many intervals (the median of a
+few values in Python: numpy's costs ~30 us, a third of a batch's intake)."""
 PHASE_SOURCES = ('tach', 'joint')
 LEVELS = {'periodic': 'ok', 'quasi-periodic': 'warn', 'chaotic': 'error', 'noise': 'warn',
           'undecided': 'ok'}
@@ -118,13 +126,16 @@ class MeasuredWindows:
     analyses take turns); ``classify`` keywords go to ``classify_window``;
     ``cpu_time``: the clock of the analysis' cost (default the process's CPU time, all threads:
     a thread's own clock misses the BLAS threads, and the process's counts what else ran
-    meanwhile, so the rule errs on the cautious side).
+    meanwhile, so the rule errs on the cautious side); ``intake_time``: the clock of the
+    batches' own cost (default the calling thread's CPU time: the process's would count the
+    worker's analysis twice).
     """
 
     def __init__(self, channel: str, teeth_1: int, window_cycles: int = DEFAULT_WINDOW_CYCLES,
                  cpu_share: float = DEFAULT_CPU_SHARE, time_scale: float = 1.0,
                  phase_source: str = 'tach', background: bool = False,
                  cpu_time: Callable[[], float] = time.process_time,
+                 intake_time: Callable[[], float] = time.thread_time,
                  executor: Optional[ThreadPoolExecutor] = None, **classify) -> None:
         if phase_source not in PHASE_SOURCES:
             raise ValueError(f'phase_source must be one of {", ".join(PHASE_SOURCES)}, got '
@@ -139,7 +150,7 @@ class MeasuredWindows:
                              f'{cpu_share!r}, {time_scale!r}')
         self.channel, self.teeth_1, self.window_cycles = channel, teeth_1, int(window_cycles)
         self.cpu_share, self.time_scale, self.phase_source = cpu_share, time_scale, phase_source
-        self._classify, self._cpu_time = classify, cpu_time
+        self._classify, self._cpu_time, self._intake_time = classify, cpu_time, intake_time
         self._own_pool = background and executor is None
         self._pool = executor if executor is not None else \
             ThreadPoolExecutor(1, 'measured_regime') if background else None
@@ -149,6 +160,9 @@ class MeasuredWindows:
         self._pulses: deque = deque(maxlen=TACH_KEEP + 16 * self.window_cycles // teeth_1)
         self._joints: deque = deque(maxlen=4096)
         self._not_before = -math.inf          # asset s before which samples are skipped
+        self._rule: Optional[tuple[float, float]] = None  # the last analysed (start s, cpu s)
+        self._rule_intake = 0.0               # intake CPU s since the last window was cut
+        self._sync_analysis = 0.0             # analysis CPU s on the intake clock (no worker)
         self._done: list = []
         self._failing = ''                    # the reason of the last unread window
         self._last_time = -math.inf           # the last sample's time (s)
@@ -157,9 +171,13 @@ class MeasuredWindows:
         self.problem = ''
         """Why the latest samples could not be windowed ('' when they could)."""
         self.received = self.analysed = self.skipped = self.dropped = 0
-        """Samples received, analysed, skipped by the cost rule, dropped (buffer or input)."""
+        """Samples received, analysed (taken by a window), skipped by the cost rule, dropped
+        (buffer or input); each counted at most once (the part of a cycle before a window's
+        first whole cycle in none)."""
         self.windows = 0
         self.cpu_s = 0.0
+        self.intake_cpu_s = 0.0
+        """CPU s of the analyses and of the batches' intake (``add_batch``, analyses excluded)."""
 
     # -- input ---------------------------------------------------------------------------
     def add_tach(self, time_s: float) -> str:
@@ -186,7 +204,18 @@ class MeasuredWindows:
 
         Rows with a non-finite time or value, or a time not after the previous sample's, are
         dropped (the reason returned); a batch without ``time_s`` or the channel is refused.
+        The call's own CPU time counts in the cost rule (module doc).
         """
+        c0, analysis0 = self._intake_time(), self._sync_analysis
+        try:
+            return self._take_batch(names, rows)
+        finally:
+            spent = self._intake_time() - c0 - (self._sync_analysis - analysis0)
+            self.intake_cpu_s += spent
+            self._rule_intake += spent
+            self._set_not_before()
+
+    def _take_batch(self, names: Sequence[str], rows: np.ndarray) -> str:
         names = list(names)
         missing = [c for c in ('time_s', self.channel) if c not in names]
         if missing:
@@ -207,7 +236,7 @@ class MeasuredWindows:
             t_ok, x_ok = t_ok[keep], x_ok[keep]
         self.dropped += t.size - t_ok.size
         if t_ok.size >= 2:
-            self._dt = float(np.median(np.diff(t_ok)))
+            self._dt = statistics.median(np.diff(t_ok[:DT_INTERVALS + 1]).tolist())
         if t_ok.size and math.isfinite(last) and t_ok[0] - last > GAP_SAMPLES * self._dt:
             # a gap in the stream: no window spans it (samples and pulses before it go)
             why = why or (f'gap of {t_ok[0] - last:.3g} s in the samples: the window '
@@ -220,12 +249,25 @@ class MeasuredWindows:
             self._failing = ''
         if t_ok.size:
             self._last_time = float(t_ok[-1])
-        skip = t_ok < self._not_before
-        self.skipped += int(skip.sum())
-        self._t = np.concatenate([self._t, t_ok[~skip]])
-        self._x = np.concatenate([self._x, x_ok[~skip]])
+        self._t = np.concatenate([self._t, t_ok])
+        self._x = np.concatenate([self._x, x_ok])
+        self._skip_ahead()
         self._cut()
         return why
+
+    def _set_not_before(self) -> None:
+        """Place the cost rule's next window start (module doc) from the last analysed window."""
+        if self.cpu_share > 0 and self._rule is not None:
+            start, cost = self._rule
+            self._not_before = start + (cost + self._rule_intake) * self.time_scale \
+                / self.cpu_share
+
+    def _skip_ahead(self) -> None:
+        """Drop the buffered samples before the cost rule's next start (counted skipped)."""
+        n = int(np.searchsorted(self._t, self._not_before))
+        if n:
+            self.skipped += n
+            self._t, self._x = self._t[n:], self._x[n:]
 
     # -- windows -------------------------------------------------------------------------
     def _samples_per_cycle(self) -> float:
@@ -253,7 +295,7 @@ class MeasuredWindows:
             return self._joint_phase(t)
         pulses = np.array(self._pulses)
         if pulses.size >= 2:
-            interval = float(np.median(np.diff(pulses[-8:])))
+            interval = statistics.median(np.diff(pulses[-8:]).tolist())
             if interval > 0 and t[-1] - pulses[-1] > TACH_TIMEOUT_REVS * interval:
                 self._pulses.clear()                    # the next pulses start again
                 return None, (f'no tachometer pulse for {t[-1] - pulses[-1]:.3g} s of '
@@ -333,6 +375,9 @@ class MeasuredWindows:
         job = _Job(self._t[sl], self._x[sl], phase[sl], self.windows, missing,
                    self.phase_source)
         self._failing = ''
+        # the samples the window takes from the buffer are analysed (the last few stay as the
+        # next window's margin, counted with it)
+        self.analysed += hi - 2 - sl.start
         self._t, self._x = self._t[hi - 2:], self._x[hi - 2:]
         self._start(job)
 
@@ -368,21 +413,22 @@ class MeasuredWindows:
 
     def _start(self, job: _Job) -> None:
         self.windows += 1
+        self._rule_intake = 0.0
         if self._pool is None:
-            self._finish(self._run(job))
+            c0 = self._intake_time()
+            w = self._run(job)
+            self._sync_analysis += self._intake_time() - c0
+            self._finish(w)
             self._cut()
         else:
             self._future = self._pool.submit(self._run, job)
 
     def _finish(self, w: MeasuredWindow) -> None:
         """Account for an analysed window; set where the next may start (the cost rule)."""
-        self.analysed += w.samples
         self.cpu_s += w.cpu_s
-        if self.cpu_share > 0:
-            self._not_before = w.t_start_s + w.cpu_s * self.time_scale / self.cpu_share
-            skip = self._t < self._not_before
-            self.skipped += int(skip.sum())
-            self._t, self._x = self._t[~skip], self._x[~skip]
+        self._rule = (w.t_start_s, w.cpu_s)
+        self._set_not_before()
+        self._skip_ahead()
         self._done.append(w)
 
     def poll(self) -> list[MeasuredWindow]:

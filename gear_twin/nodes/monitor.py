@@ -59,10 +59,11 @@ interface (``asset/info``, ``asset/tach``, ``asset/joint_states``, ``asset/vibra
 reads the regime of one measured channel (``measured_channel``; default the transmission
 error where the asset has it) from the data alone, window by window
 (``core.measured_window``: order tracking and ``core.measured_regime``'s tests, no model). The
-analysis runs in a worker thread and skips ahead so that it takes at most
-``measured_cpu_share`` of a core on average (``coverage`` in the status: the fraction of the
-samples analysed). Outputs: ``gear/measured_regime`` (DiagnosticStatus per analysed window,
-transient_local depth 10, its own ``sequence``) and on /diagnostics
+analysis runs in a worker thread and skips ahead so that the reader, its analyses and its
+intake of the batches, takes at most ``measured_cpu_share`` of a core on average
+(``coverage`` in the status: the fraction of the samples analysed). Outputs:
+``gear/measured_regime`` (DiagnosticStatus per analysed window, transient_local depth 10, its
+own ``sequence``) and on /diagnostics
 ``<namespace>/gear_monitor: measured regime`` (OK periodic or undecided, WARN quasi-periodic,
 noise or a window that could not be read, with the reason: tachometer dropouts are counted,
 jittered, stopped or reversed pulses, a constant channel, NaN are named, never read as chaos;
@@ -555,8 +556,9 @@ class GearMonitor(Node):
             'mesh cycles per measured window', integer_range=(mw.mr.MIN_CYCLES + 4, 100000),
             read_only=True))
         self.declare_parameter('measured_cpu_share', mw.DEFAULT_CPU_SHARE, d(
-            'mean share of a core the measured analysis may take: it skips ahead after each '
-            'window to stay within it (0 = analyse every window, may fall behind)',
+            'mean share of a core the measured analysis may take, its intake of the batches '
+            'included: it skips ahead after each window to stay within it (0 = analyse every '
+            'window, may fall behind)',
             (0.0, 1.0), read_only=True))
         self.declare_parameter('measured_phase', 'tach', d(
             "mesh phase of the measured channel: 'tach' (the pulses) or 'joint' (the joint "
@@ -758,7 +760,8 @@ class GearMonitor(Node):
             values.update(channel=m.channel, windows=str(m.windows),
                           coverage=f'{m.coverage:.4g}', samples_received=str(m.received),
                           samples_skipped=str(m.skipped), samples_dropped=str(m.dropped),
-                          analysis_cpu_s=f'{m.cpu_s:.4g}', cpu_share=f'{m.cpu_share:g}',
+                          analysis_cpu_s=f'{m.cpu_s:.4g}',
+                          intake_cpu_s=f'{m.intake_cpu_s:.4g}', cpu_share=f'{m.cpu_share:g}',
                           problem=m.problem or streams.NONE_VALUE)
         if alert.latest is not None:
             values.update(mw.window_values(alert.latest))

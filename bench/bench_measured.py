@@ -34,8 +34,9 @@ through a pipe; this process receives, deserializes, windows and analyses them a
 does. The CPU share is this process's CPU time (all threads) over the wall time between the
 first and the last window start of the transmission error's reader (whole intervals of the
 cost rule; the whole run's share, its first windows at once included, is printed too, with
-what it is made of: each reader's analyses and intake, and this thread's receiving and
-deserializing, on the thread's clock, which no reader's rule counts). The record
+what it is made of: each reader's analyses and intake, the message's deserialization shared
+between the two as the node reports it to its reader, and this thread's receiving from the
+pipe, the stand-in for the transport, which no reader's rule counts). The record
 (LIVE_CYCLES mesh cycles of the seed's chaos at LIVE_OMEGA, the costliest windows: every test
 and the surrogates run) is looped; a window across a seam reads what it reads and costs what
 a non-periodic window costs.
@@ -299,12 +300,14 @@ def live_cost(seconds=LIVE_SECONDS):
             sent, raw, pulses = item
             if first is None:
                 first, c0 = time.monotonic(), time.process_time()
+            r1 = time.thread_time()
             names, rows = read_batch(deserialize_message(raw, Float64MultiArray))
-            receive_s += time.thread_time() - r0
+            decode_s = time.thread_time() - r1
+            receive_s += r1 - r0
             for r in readers:
                 for p in pulses:
                     r.add_tach(float(p))
-                r.add_batch(names, rows)
+                r.add_batch(names, rows, decode_s=decode_s / len(readers))
                 windows[r.channel] += r.poll()
             lag = max(lag, time.monotonic() - sent)
             marks.append((time.monotonic(), time.process_time(), readers[0].windows))
@@ -340,13 +343,14 @@ def print_live(seconds=LIVE_SECONDS):
           f'({span:.0f} s; coverage {cov}; largest receive lag {out["lag_s"]:.3f} s)',
           f'<= {100 * LIVE_TARGET:.0f} %', share <= LIVE_TARGET)
     print(f'info live_cost over the whole run, its first windows included: '
-          f'{100 * out["share"]:.1f} % of a core over {out["wall_s"]:.0f} s; receiving and '
-          f'deserializing the batches (this thread\'s clock, not in the readers\' rule) '
+          f'{100 * out["share"]:.1f} % of a core over {out["wall_s"]:.0f} s; receiving the '
+          f'batches from the pipe (this thread\'s clock, not in the readers\' rule) '
           f'{out["receive_cpu_s"]:.1f} s')
     for ch, names in out['windows'].items():
         labels = {n: names.count(n) for n in sorted(set(names))}
         print(f'info live windows {ch}: {len(names)} analysed, {labels}, analysis CPU '
-              f'{out["analysis_cpu_s"][ch]:.1f} s, intake CPU {out["intake_cpu_s"][ch]:.1f} s')
+              f'{out["analysis_cpu_s"][ch]:.1f} s, intake CPU (its half of the decoding '
+              f'included) {out["intake_cpu_s"][ch]:.1f} s')
 
 
 def _line(name, measured, target, met):

@@ -127,6 +127,13 @@ def test_the_cost_rule_counts_the_readers_intake_with_its_analyses():
     assert (0.5 * (len(got) - 1) + 0.05 * (batches - 2)) / wall <= 0.05 * (1 + 1e-12)
 
 
+def test_the_decoding_a_caller_reports_is_counted_as_intake():
+    t, x, _ = synth(10)
+    w = mw.MeasuredWindows('te', TEETH, WINDOW, intake_time=lambda: 0.0)
+    w.add_batch(['time_s', 'te'], np.column_stack([t, x]), decode_s=0.25)
+    assert w.intake_cpu_s == 0.25
+
+
 def test_the_worker_thread_reads_the_same_windows():
     t, x, tach = synth(3 * WINDOW + 50)
     w = mw.MeasuredWindows('te', TEETH, WINDOW, cpu_share=0.0, background=True)

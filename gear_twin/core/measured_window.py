@@ -11,7 +11,8 @@ IAAFT surrogates; a periodic one ~0.2 ms), the seed's mesh frequency is ~5.7 kHz
 time_scale 1: every window would take 9 cores. So the reader cannot analyse every window live;
 it analyses one, then skips ahead: after a window whose analysis took c CPU s, and whose
 reader has spent i CPU s on the batches since that window was cut (``add_batch``'s own time on
-its thread's clock, ``intake_cpu_s``: about 0.1 ms a batch of 1400 samples), the next window
+its thread's clock and the decoding of the batch's message that the caller reports,
+``intake_cpu_s``: about 0.2 ms a batch of 1400 samples of 4 channels), the next window
 starts no earlier than ``(c + i) x time_scale / cpu_share`` s of asset time after the analysed
 window's start (i grows as the batches come, so the start moves with it), so the reader's mean
 CPU share, its intake included, stays at or below ``cpu_share`` of a core whatever the speed
@@ -198,19 +199,20 @@ class MeasuredWindows:
         self._joints.append((float(time_s), float(angle_rad), float(speed_rad_s)))
         return ''
 
-    def add_batch(self, names: Sequence[str], rows: np.ndarray) -> str:
+    def add_batch(self, names: Sequence[str], rows: np.ndarray, decode_s: float = 0.0) -> str:
         """
         Take one vibration batch ``rows`` (n, c) laid out as ``names``; '' or why not used.
 
         Rows with a non-finite time or value, or a time not after the previous sample's, are
         dropped (the reason returned); a batch without ``time_s`` or the channel is refused.
-        The call's own CPU time counts in the cost rule (module doc).
+        The call's own CPU time, and ``decode_s`` (CPU s the caller spent decoding the batch's
+        message), count in the cost rule (module doc).
         """
         c0, analysis0 = self._intake_time(), self._sync_analysis
         try:
             return self._take_batch(names, rows)
         finally:
-            spent = self._intake_time() - c0 - (self._sync_analysis - analysis0)
+            spent = self._intake_time() - c0 - (self._sync_analysis - analysis0) + decode_s
             self.intake_cpu_s += spent
             self._rule_intake += spent
             self._set_not_before()

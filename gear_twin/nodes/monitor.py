@@ -676,8 +676,9 @@ class GearMonitor(Node):
                                'bytes skipped unread: more than max_batch_bytes')
             return
         try:
+            c0 = time.thread_time()
             names, rows = common.read_batch(deserialize_message(raw, Float64MultiArray))
-            why = self._measured.add_batch(names, rows)
+            why = self._measured.add_batch(names, rows, decode_s=time.thread_time() - c0)
         except Exception as exc:   # noqa: B902 - a CDR decoder raises anything on bad bytes
             why = f'asset/vibration batch skipped: {exc}'
         self._measured_rx = time.monotonic()

@@ -498,9 +498,11 @@ def test_every_message_fault_is_skipped_and_the_monitor_stays_up(twin):
     assert procs['monitor'].poll() is None
     # The plant is periodic: a NaN sample reset the window, it did not make a chaotic alert
     # (the fault publisher is a second publisher on gear/state while it lives: said as such).
+    # Until windows after the reset confirm it, the status says the alert is unconfirmed.
     status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t0)
                                if s.level == DiagnosticStatus.OK], 30, 'OK after the faults')[-1]
-    assert status.message == 'periodic'
+    assert status.message in ('periodic', 'periodic in the last window, unconfirmed since the '
+                              'window reset (periodic before it)'), status.message
     after = client.statuses(STATUS_NAME, t0)
     assert not [s for _, s in after
                 if s.level == DiagnosticStatus.ERROR and 'publishers on' not in s.message], (

@@ -178,7 +178,8 @@ class MeasuredWindows:
         self.windows = 0
         self.cpu_s = 0.0
         self.intake_cpu_s = 0.0
-        """CPU s of the analyses and of the batches' intake (``add_batch``, analyses excluded)."""
+        """CPU s of the batches' intake (``add_batch``'s own, with the decoding its callers
+        report; analyses excluded: those are ``cpu_s``)."""
 
     # -- input ---------------------------------------------------------------------------
     def add_tach(self, time_s: float) -> str:

@@ -81,6 +81,13 @@ fields' meaning and valid ranges: GearParams validates against it, the sim decla
 parameters from it. All nondimensional (lengths in b_c, t = omega_n tau)."""
 
 
+def check_range(name: str, value: float) -> None:
+    """Raise ValueError unless ``value`` lies in field ``name``'s range (FIELD_INFO); NaN fails."""
+    low, high = FIELD_INFO[name][1]
+    if not low <= value <= high:
+        raise ValueError(f'{name} must be in [{low:g}, {high:g}], got {value!r}')
+
+
 @dataclass(frozen=True)
 class GearParams:
     """
@@ -129,9 +136,7 @@ class GearParams:
                 raise ValueError(f'{f.name} must be a number, got {value!r}')
             if not math.isfinite(value):
                 raise ValueError(f'{f.name} must be finite, got {value!r}')
-            low, high = FIELD_INFO[f.name][1]
-            if not low <= value <= high:
-                raise ValueError(f'{f.name} must be in [{low:g}, {high:g}], got {value!r}')
+            check_range(f.name, value)
         harmonics = tuple(tuple(float(x) for x in pair) for pair in self.stiffness_harmonics)
         if len(harmonics) > MAX_HARMONICS or any(len(pair) != 2 for pair in harmonics):
             raise ValueError('stiffness_harmonics must be at most '

@@ -22,7 +22,7 @@ from .integrate.batch import advance as advance_parallel, advance_serial
 from .integrate.forcing import forcing_table, harmonics_table
 from .integrate.layout import BLOCK_STEPS, MAX_MAP_STEPS, N_BLOCK_STATE, N_MAP, N_TANGENT
 from .integrate.maps import block_maps, block_maps_serial, step_maps, step_maps_serial
-from .params import FIELD_INFO, GearParams, N_PARAMS, P_B, P_OMEGA, Z5, Z6
+from .params import check_range, GearParams, N_PARAMS, P_B, P_OMEGA, Z5, Z6
 
 DEFAULT_STEPS_PER_PERIOD = 64
 """With the kinks located, 64 steps per period follow DOP853 (rtol 1e-12) to 5e-6 of the z5 range
@@ -218,12 +218,9 @@ class GearStepper:
         if backlash.shape not in ((), (self.n_lanes,)):
             raise ValueError(f'backlash must be one value or {self.n_lanes}, got shape '
                              f'{backlash.shape}')
-        for name, low_value, high_value in (('omega', omega, omega),
-                                            ('backlash', backlash.min(), backlash.max())):
-            low, high = FIELD_INFO[name][1]
-            if not low <= low_value <= high_value <= high:             # NaN fails as well
-                bad = low_value if not low <= low_value <= high else high_value
-                raise ValueError(f'{name} must be in [{low:g}, {high:g}], got {float(bad):g}')
+        check_range('omega', float(omega))
+        for extreme in (backlash.min(), backlash.max()):               # NaN fails as well
+            check_range('backlash', float(extreme))
         self._operating_point = (float(omega), backlash)
         self.P[P_OMEGA] = omega
         self.P[P_B] = backlash

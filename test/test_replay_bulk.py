@@ -98,3 +98,44 @@ def test_a_long_run_of_batches_is_cut_into_blocks_with_the_same_windows(monkeypa
     monkeypatch.setattr(ingest, 'BLOCK_ROWS', 50)
     assert _ingest(p, batches, True)[0] == whole == _ingest(p, batches, False)[0]
     assert events
+
+
+def _state_log(path, p, periods):
+    """Write /gear/params and ``periods`` periods of /gear/state in batches of 4 periods."""
+    import json
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+    from gear_twin.io.bag import McapLogWriter
+    from gear_twin.io.batch import batch_message
+    from in_process import params_text
+    rows = stream_rows(p, periods, samples_per_period=SPP, steps=STEPS)
+    text = json.loads(params_text(p, since_cycle=300.0, samples_per_period=SPP, steps=STEPS))
+    with McapLogWriter(path) as writer:
+        writer.add_topic('/gear/params', 'std_msgs/msg/String')
+        writer.add_topic('/gear/state', streams.BATCH_TYPE)
+        writer.write('/gear/params', serialize_message(String(data=json.dumps(text))), 1)
+        for k, a in enumerate(range(0, rows.shape[0], 4 * SPP)):
+            msg = batch_message(streams.STATE.channels, rows[a:a + 4 * SPP])
+            writer.write('/gear/state', serialize_message(msg), k + 2)
+    return path
+
+
+def test_the_replay_keeps_no_rows_of_its_windows(tmp_path):
+    """The memory a replay needs grows with its windows' results, not with their rows."""
+    import tracemalloc
+    p = preset().with_changes(omega=2.52)
+    window, peaks, windows = 64, [], []
+    for periods in (300, 900):
+        path = str(_state_log(tmp_path / f'{periods}.mcap', p, periods))
+        replay(path, window_periods=window, hop_periods=1)      # compiled, caches filled
+        tracemalloc.start()
+        try:
+            before = tracemalloc.get_traced_memory()[0]
+            windows.append(replay(path, window_periods=window, hop_periods=1).windows)
+            peaks.append(tracemalloc.get_traced_memory()[1] - before)
+        finally:
+            tracemalloc.stop()
+    rows_bytes = (window * SPP + 1) * len(streams.STATE) * 8     # one window's rows
+    per_window = (peaks[1] - peaks[0]) / (windows[1] - windows[0])
+    assert windows[1] - windows[0] >= 500
+    assert per_window < rows_bytes / 4, (per_window, rows_bytes)

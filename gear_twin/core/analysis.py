@@ -7,8 +7,9 @@ omega (0.5 and 0.25 mark period doubling). None of this knows about the gear mod
 
 from __future__ import annotations
 
+import functools
 import math
-from typing import Optional
+from typing import NamedTuple, Optional
 
 import numba as nb
 import numpy as np
@@ -338,20 +339,47 @@ def zero_one_test(phi: ArrayLike, n_c: int = 100, seed: int = 0) -> float:
         return float('nan')
     if np.ptp(phi) == 0.0:
         return 0.0
+    f = _zero_one_factors(n_c, seed, N)
+    z = np.cumsum(phi * f.rotation, axis=1)
+    n_cut = f.lags.size
+    M = _shift_square_sums(z, n_cut) / (N - f.lags)
+    D = M - phi.mean() ** 2 * f.oscillation / f.oscillation_scale
+    Dc = D - D.mean(axis=1, keepdims=True)
+    denom = np.sqrt(f.lag_spread * (Dc ** 2).sum(axis=1))
+    K = np.where(denom > 0, (Dc * f.centred_lags).sum(axis=1) / np.where(denom > 0, denom, 1.0),
+                 0.0)
+    return float(np.median(K))
+
+
+class _ZeroOneFactors(NamedTuple):
+    """What the 0-1 test's K takes from (n_c, seed, N) alone (``_zero_one_factors``)."""
+
+    rotation: NDArray[np.complex128]        # (n_c, N): exp(i c j), j = 1 .. N
+    lags: NDArray[np.int64]                 # (n_cut,): n = 1 .. n_cut, n_cut = max(N // 10, 3)
+    oscillation: NDArray[np.float64]        # (n_c, n_cut): 1 - cos(c n)
+    oscillation_scale: NDArray[np.float64]  # (n_c, 1): 1 - cos(c)
+    centred_lags: NDArray[np.float64]       # (n_cut,): n - mean(n)
+    lag_spread: float                       # sum of centred_lags ** 2
+
+
+@functools.lru_cache(maxsize=4)
+def _zero_one_factors(n_c, seed, N):
+    """
+    Return the 0-1 test's factors that do not depend on the series (``zero_one_test``).
+
+    A sweep tests hundreds of series of one length with the same frequencies; the numbers are
+    those computed afresh (the same operations). Read-only arrays (shared by every call).
+    """
     c = np.random.default_rng(seed).uniform(np.pi / 5, 4 * np.pi / 5, n_c)
     # exp(i c j) for j = 1 .. N as running products of exp(i c) (rounding ~N eps, 1e-13 here).
-    z = np.cumsum(phi * np.cumprod(np.repeat(np.exp(1j * c)[:, None], N, axis=1), axis=1),
-                  axis=1)
-    n_cut = max(N // 10, 3)
-    ns = np.arange(1, n_cut + 1)
-    M = _shift_square_sums(z, n_cut) / (N - ns)
-    oscill = phi.mean() ** 2 * (1 - np.cos(np.outer(c, ns))) / (1 - np.cos(c))[:, None]
-    D = M - oscill
+    rotation = np.cumprod(np.repeat(np.exp(1j * c)[:, None], N, axis=1), axis=1)
+    ns = np.arange(1, max(N // 10, 3) + 1)
+    oscillation = 1 - np.cos(np.outer(c, ns))
+    scale = (1 - np.cos(c))[:, None]
     nc = ns - ns.mean()
-    Dc = D - D.mean(axis=1, keepdims=True)
-    denom = np.sqrt((nc ** 2).sum() * (Dc ** 2).sum(axis=1))
-    K = np.where(denom > 0, (Dc * nc).sum(axis=1) / np.where(denom > 0, denom, 1.0), 0.0)
-    return float(np.median(K))
+    for a in (rotation, ns, oscillation, scale, nc):
+        a.flags.writeable = False
+    return _ZeroOneFactors(rotation, ns, oscillation, scale, nc, float((nc ** 2).sum()))
 
 
 def _shift_square_sums(z, n_cut):

@@ -84,8 +84,10 @@ class Layout:
         Return the columns of ``rows`` (laid out as ``channels``) in this layout's order.
 
         A received batch may carry more channels, in any order; a missing one raises ValueError
-        naming it.
+        naming it. A batch laid out in this order already is returned as it is (no copy).
         """
+        if tuple(channels) == self.channels:
+            return rows
         missing = [c for c in self.channels if c not in channels]
         if missing:
             raise ValueError(f'batch lacks channel(s) {",".join(missing)} '

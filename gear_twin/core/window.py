@@ -273,9 +273,10 @@ def analyse_window(params: Union[GearParams, Sequence[GearParams]], steps_per_pe
     exps = exponents if exponents is not None else \
         window_exponents(params, steps_per_period, section, first_cycle, stepper)
     lo, hi = idx[0], idx[-1] + 1
-    scale = float(np.ptp(states[lo:hi, Z5]))
+    z5 = states[lo:hi, Z5]
+    scale = float(z5.max() - z5.min())          # np.ptp's numbers, without its wrapper
     lle, lle2 = exps.lle, exps.lle2
-    if not (np.all(np.isfinite(section)) and math.isfinite(lle)):
+    if not (np.isfinite(section).all() and math.isfinite(lle)):
         lle = lle2 = float('nan')
     first = params[0] if isinstance(params, (list, tuple)) else params
     ind = indicators_from_section(section[:, Z5:Z6 + 1], scale, lle, lle2, period_rtol, max_period,
@@ -361,7 +362,12 @@ Z_COLUMNS = (streams.STATE['z1'], streams.STATE['z6'] + 1)
 
 @dataclass
 class WindowEvent:
-    """One analysed window: its result, its rows (n, len(layout)), the alert after hysteresis."""
+    """
+    One analysed window: its result, its rows (n, len(layout)), the alert after hysteresis.
+
+    ``rows`` is a read-only view of the tracker's rows (which it never writes in place): it
+    stays valid after later ``add`` calls and costs no copy per window.
+    """
 
     result: WindowResult
     rows: NDArray[np.float64] = field(repr=False)
@@ -680,5 +686,7 @@ class WindowTracker:
         changed = confirmed and result.regime != self.alert
         if confirmed:
             self.alert, self.alert_current = result.regime, True
-        return WindowEvent(result, window.copy(), sec[end - W:end + 1] - sec[end - W],
-                           self.alert, changed)
+        window = window.view()
+        window.flags.writeable = False
+        return WindowEvent(result, window, sec[end - W:end + 1] - sec[end - W], self.alert,
+                           changed)

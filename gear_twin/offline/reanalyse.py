@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, field
 import json
 import math
 import time
-from typing import TYPE_CHECKING, Any, Mapping, Optional
+from typing import TYPE_CHECKING, Any, Mapping, NamedTuple, Optional
 
 
 from ..core import streams
@@ -73,6 +73,19 @@ class ReplayResult:
         """Return the timeline as JSON-ready dicts: start, end (s), regime, period, lle."""
         return [{k: v for k, v in asdict(s).items() if k not in ('windows', 'periods')}
                 for s in self.timeline]
+
+
+class _Window(NamedTuple):
+    """What the replay keeps of a ``WindowEvent``: not its rows, nor its residuals."""
+
+    t_end: float
+    alert: Optional[str]
+    alert_changed: bool
+    summary: dict[str, Any]             # ``WindowResult.summary``
+
+
+def _kept(event):
+    return _Window(event.t_end, event.alert, event.alert_changed, event.result.summary())
 
 
 def _params_announcement(text):
@@ -196,7 +209,7 @@ def replay(path: str, window_periods: int = 64, hop_periods: int = 16,
         if got.t_last is not None:
             t_first = got.t_first if t_first is None else t_first
             t_last = got.t_last
-        events.extend(got.events)
+        events.extend(_kept(e) for e in got.events)
 
     for msg in reader:
         first_log = msg.log_time_ns if first_log is None else first_log
@@ -253,14 +266,15 @@ def replay(path: str, window_periods: int = 64, hop_periods: int = 16,
         if e.alert_changed:
             if timeline:
                 timeline[-1].end = e.t_end * scale
-            timeline.append(Segment(e.t_end * scale, e.t_end * scale, e.alert, e.result.period,
-                                    e.result.lle, 0))
+            timeline.append(Segment(e.t_end * scale, e.t_end * scale, e.alert, e.summary['period'],
+                                    e.summary['lle'], 0))
         if timeline:                      # lle: the mean over the segment's windows
             seg = timeline[-1]
             seg.windows += 1
-            seg.lle += (e.result.lle - seg.lle) / seg.windows
-            if e.result.regime == seg.regime:
-                seg.periods[e.result.period] = seg.periods.get(e.result.period, 0) + 1
+            seg.lle += (e.summary['lle'] - seg.lle) / seg.windows
+            if e.summary['regime'] == seg.regime:
+                period = e.summary['period']
+                seg.periods[period] = seg.periods.get(period, 0) + 1
     for seg in timeline:
         found = Counter({p: n for p, n in seg.periods.items() if p is not None})
         seg.period = found.most_common(1)[0][0] if found else None
@@ -271,9 +285,9 @@ def replay(path: str, window_periods: int = 64, hop_periods: int = 16,
         sim_seconds=float((t_last - t_first) * scale) if t_first is not None else 0.0,
         log_seconds=(last_log - first_log) * 1e-9 if first_log is not None else 0.0,
         wall_seconds=time.perf_counter() - t0, live_windows=live,
-        offline_windows={e.t_end: e.result.regime for e in events},
+        offline_windows={e.t_end: e.summary['regime'] for e in events},
         state_rows=counts.analysed_rows, periods=periods,
-        window_summaries=[{'t_end': e.t_end, **e.result.summary()} for e in events])
+        window_summaries=[{'t_end': e.t_end, **e.summary} for e in events])
 
 
 def format_table(result: ReplayResult) -> str:

@@ -1,11 +1,11 @@
 """
 The regime from measured channels alone against the asset's full state: one line per goal.
 
-Run: ./run python bench/bench_measured.py           (reads the stored truth; a few minutes)
-     ./run python bench/bench_measured.py --truth   (computes the truth first; ~6 min more)
+Run: ./run python bench/bench_measured.py           (~13 min on 2 cores, the live run included)
      ./run python bench/bench_measured.py --live-only   (the live cost goal alone, ~3 min)
-     BENCH_MEASURED_CACHE=DIR keeps the emulator's records (and the window reads, DIR/reads.json)
-     in DIR; ``--reads DIR/reads.json`` scores stored reads again without reading anything.
+     BENCH_MEASURED_CACHE=DIR keeps the emulator's records with their truth (and the window
+     reads, DIR/reads.json) in DIR; ``--reads DIR/reads.json`` scores stored reads again
+     without reading anything.
 
 Setting: the seed preset on the asset emulator (``gear_twin.asset``) at 30 omega values in
 [2.2, 3.1], each from rest with WARMUP forcing periods before its record, sampled at
@@ -16,14 +16,15 @@ transmission error and on gear 1's bearing acceleration at 40 dB and 20 dB SNR (
 noise is the emulator's 40 dB noise times 10: the same seeded draw at the emulator's own
 rule), and on noise alone (white, the 20 dB channel's noise level, the same tachometer).
 
-Truth (``--truth``, stored in docs/results/measured_truth.json): the same trajectories (the
-same warm-up from the same rest state; the sample rate does not change the solver's steps,
-checked at three omegas: the states at time 0 agree) sampled at TRUTH_SPP samples per cycle,
-so every TRUTH_SPP-th sample is the section; per window, the full state z1..z6 is period n
-when every component repeats after n cycles within TRUTH_RTOL of its range over the window's
-trajectory, else chaotic
-when the 0-1 test on z5's section gives K > 1/2, else quasi-periodic; TAIL more periods give
-each omega's long-run label too.
+Truth (``truth_labels``), computed with each record on the same machine: the record's own
+trajectory, integrated again from its true state at time 0 by a second emulator without noise
+or warm-up (the same steps from the same state: the same states, bit for bit) and sampled at
+TRUTH_SPP samples per cycle, so every TRUTH_SPP-th sample is the section; per window, the full
+state z1..z6 is period n when every component repeats after n cycles within TRUTH_RTOL of its
+range over the window's trajectory, else chaotic when the 0-1 test on z5's section gives
+K > 1/2, else quasi-periodic. A truth stored from another machine does not describe these
+records: the warm-up runs through the seed's chaotic transients (up to ~2000 periods), where
+the last bits of the floating point decide when a transient ends.
 
 Live cost (``live_cost``): the monitor's measured mode (``core.measured_window``, two
 channels: the transmission error and gear 1's bearing acceleration, each a ``MeasuredWindows``
@@ -62,21 +63,16 @@ from gear_twin.core import order_tracking as ot
 from gear_twin.core.analysis import zero_one_test
 from gear_twin.core.presets import preset
 
-TRUTH = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'docs', 'results',
-                     'measured_truth.json')
 OMEGAS = np.round(np.linspace(2.2, 3.1, 30), 6)
 WARMUP = 2000
 WINDOW = 400
 WINDOWS = 3
 LEAD = 100
 """Cycles recorded beyond the windows (the tachometer's phase starts at the first pulse)."""
-TAIL = 1000
 SAMPLE_RATE_HZ = 102400.0
 TRUTH_SPP = 16
 TRUTH_RTOL = 1e-3
 SNR_DB = (40.0, 20.0)
-CHECKED = (OMEGAS[0], OMEGAS[15], OMEGAS[-1])
-"""Where the truth checks that the measured record's trajectory is its own (states at 0)."""
 CHANNELS = {'transmission_error': 2, 'bearing_accel_1': 0}
 LIVE_OMEGA = 2.3
 LIVE_CYCLES = 1200
@@ -113,40 +109,23 @@ def _truth_label(z, scale, rtol=TRUTH_RTOL, max_period=mr.MAX_PERIOD):
     return 'chaotic' if zero_one_test(z[:, 4]) > 0.5 else 'quasi-periodic'
 
 
-def truth_point(omega):
-    """Return the truth of one omega: window labels, long-run label, state check."""
-    p, asset = _emulator(omega, TRUTH_SPP * geometry.seed_scales(
-        k33=preset().k33).mesh_frequency_hz(omega))
-    span = WINDOWS * WINDOW + LEAD
-    run = asset.run((span + TAIL) * _period_s(p))
-    section = run.state[::TRUTH_SPP]
+def truth_labels(p, state_at_0):
+    """
+    Return the truth of each window (module docstring) of the record that starts at ``state_at_0``.
+
+    The record's omega ``p``; a second emulator without noise or warm-up from the record's
+    true state at time 0, sampled at TRUTH_SPP per cycle.
+    """
+    rate = TRUTH_SPP * geometry.seed_scales(k33=p.k33).mesh_frequency_hz(p.omega)
+    truth = AssetEmulator(p, sample_rate_hz=rate, initial_state=state_at_0, warmup_periods=0)
+    state = truth.run((WINDOWS * WINDOW + LEAD) * _period_s(p)).state
+    section = state[::TRUTH_SPP]
     labels = []
     for w in range(WINDOWS):
         a, b = w * WINDOW, (w + 1) * WINDOW + 1
-        scale = np.ptp(run.state[a * TRUTH_SPP:b * TRUTH_SPP], axis=0)
-        labels.append(_truth_label(section[a:b], scale))
-    out = {'omega': float(omega), 'windows': labels,
-           'long_run': _truth_label(section[-TAIL:],
-                                    np.ptp(run.state[-TAIL * TRUTH_SPP:], axis=0))}
-    if omega in CHECKED:
-        _, check = _emulator(omega, SAMPLE_RATE_HZ)
-        first = check.run(0.5 / SAMPLE_RATE_HZ).state[0]
-        out['state_at_0_diff'] = float(np.max(np.abs(first - run.state[0])))
-    return out
-
-
-def compute_truth(path=TRUTH, processes=2):
-    """Compute the truth of every omega and write it to ``path`` (JSON)."""
-    t0 = time.perf_counter()
-    with multiprocessing.Pool(processes) as pool:
-        points = pool.map(truth_point, OMEGAS)
-    out = {'omegas': [float(w) for w in OMEGAS], 'warmup': WARMUP, 'window': WINDOW,
-           'windows': WINDOWS, 'tail': TAIL, 'truth_spp': TRUTH_SPP, 'rtol': TRUTH_RTOL,
-           'command': './run python bench/bench_measured.py --truth', 'points': points,
-           'seconds': round(time.perf_counter() - t0, 1)}
-    with open(path, 'w') as f:
-        json.dump(out, f, indent=1)
-    return out
+        labels.append(_truth_label(section[a:b], np.ptp(state[a * TRUTH_SPP:b * TRUTH_SPP],
+                                                        axis=0)))
+    return labels
 
 
 def _nolds_lle(s):
@@ -163,30 +142,34 @@ def _nolds_lle(s):
 
 def _record(omega):
     """
-    Return (time_s, mesh phase, clean channels, 40 dB noise, noise std) where the phase exists.
+    Return (time_s, mesh phase, clean channels, 40 dB noise, noise std, truth) of one omega.
 
-    With BENCH_MEASURED_CACHE set to a folder, the arrays are kept there and read back.
+    The samples where the phase exists; truth: ``truth_labels`` of the record's windows. With
+    BENCH_MEASURED_CACHE set to a folder, they are kept there and read back.
     """
     cache = os.environ.get('BENCH_MEASURED_CACHE')
-    path = cache and os.path.join(cache, f'omega_{omega:.6f}.npz')
+    path = cache and os.path.join(cache, f'omega_{omega:.6f}_truth.npz')
     if path and os.path.exists(path):
         d = np.load(path)
-        return d['t'], d['ph'], d['clean'], d['noise40'], d['noise_std']
+        return d['t'], d['ph'], d['clean'], d['noise40'], d['noise_std'], list(d['truth'])
     p, asset = _emulator(omega, SAMPLE_RATE_HZ)
     run = asset.run((WINDOWS * WINDOW + LEAD) * _period_s(p))
+    if run.time_s[0] != 0.0:
+        raise RuntimeError('the record does not start at time 0')
     phase = ot.mesh_phase_from_tach(run.time_s, run.tach_s, geometry.seed_design().teeth_1)
     ok = np.isfinite(phase)
     out = (run.time_s[ok], phase[ok], run.clean[ok], (run.channels - run.clean)[ok],
-           asset.noise_std)
+           asset.noise_std, truth_labels(p, run.state[0]))
     if path:
         os.makedirs(cache, exist_ok=True)
-        np.savez(path, t=out[0], ph=out[1], clean=out[2], noise40=out[3], noise_std=out[4])
+        np.savez(path, t=out[0], ph=out[1], clean=out[2], noise40=out[3], noise_std=out[4],
+                 truth=np.array(out[5]))
     return out
 
 
 def measure_point(omega):
     """Return the window reads of one omega: a list of dicts (channel, snr, window, ...)."""
-    t, ph, clean, noise40, noise_std = _record(omega)
+    t, ph, clean, noise40, noise_std, truth = _record(omega)
     chunks = mr.window_chunks(ph, WINDOW)[:WINDOWS]
     rng = np.random.default_rng(int(round(omega * 1000)) + 1)
     out = []
@@ -206,9 +189,9 @@ def measure_point(omega):
             ts = ts[(ts > t[idx][1]) & (ts < t[idx][-3])]
             s, _ = ot.sample_at(t[idx], x[idx], ts)
             out.append({'omega': float(omega), 'channel': name, 'snr': snr, 'window': w,
-                        'label': r.name, 'confidence': r.confidence, 'p_signal': r.p_signal,
-                        'p_det': r.p_det, 'p_div': r.p_div, 'p_regular': r.p_regular,
-                        'k01': r.k01,
+                        'truth': truth[w], 'label': r.name, 'confidence': r.confidence,
+                        'p_signal': r.p_signal, 'p_det': r.p_det, 'p_div': r.p_div,
+                        'p_regular': r.p_regular, 'k01': r.k01,
                         'lle': mr.section_lle(s)[0], 'nolds_lle': _nolds_lle(s),
                         'cycles': r.cycles, 'seconds': cost})
     return out
@@ -359,7 +342,6 @@ def _line(name, measured, target, met):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[1])
-    ap.add_argument('--truth', action='store_true', help='compute the stored truth first')
     ap.add_argument('--processes', type=int, default=2)
     ap.add_argument('--reads', help='score the window reads stored in this JSON instead')
     ap.add_argument('--live-only', action='store_true', help='measure the live cost alone')
@@ -369,8 +351,6 @@ def main():
     if args.live_only:
         print_live(args.live_seconds)
         return
-    if args.truth:
-        compute_truth(processes=args.processes)
     if args.reads:
         with open(args.reads) as f:
             reads = json.load(f)
@@ -381,11 +361,6 @@ def main():
     if cache:
         with open(os.path.join(cache, 'reads.json'), 'w') as f:
             json.dump(reads, f)
-    with open(TRUTH) as f:
-        truth = json.load(f)
-    by_omega = {round(pt['omega'], 6): pt for pt in truth['points']}
-    for r in reads:
-        r['truth'] = by_omega[round(r['omega'], 6)]['windows'][r['window']]
     for name in CHANNELS:
         for snr in SNR_DB:
             sel = [r for r in reads if r['channel'] == name and r['snr'] == snr]

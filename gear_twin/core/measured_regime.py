@@ -63,6 +63,7 @@ from dataclasses import dataclass, field
 import math
 from typing import Optional
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -234,7 +235,9 @@ def iaaft(x: ArrayLike, count: int, rng: np.random.Generator,
     s = np.stack([rng.permutation(x) for _ in range(count)])
     for _ in range(iterations):
         spec = np.fft.rfft(s, axis=1)
-        spec = amp * np.exp(1j * np.angle(spec))
+        # amp exp(i angle(spec)) as amp spec / |spec| (amp where spec is 0, angle 0 there)
+        spec = amp * np.divide(spec, np.abs(spec), out=np.ones_like(spec),
+                               where=spec != 0)
         s = np.fft.irfft(spec, n=x.size, axis=1)
         order = np.argsort(s, axis=1)
         np.put_along_axis(s, order, np.broadcast_to(sorted_x, s.shape), axis=1)
@@ -249,13 +252,29 @@ def _embed(s, emb_dim):
     return np.stack([s[i:i + n] for i in range(emb_dim)], axis=1)
 
 
+@nb.njit(cache=True)
 def _neighbours(Y, min_tsep):
-    """Return each row's nearest neighbour at least ``min_tsep`` rows away, and all distances."""
-    from scipy.spatial.distance import cdist
-    D = cdist(Y, Y)
-    idx = np.arange(Y.shape[0])
-    D[np.abs(idx[:, None] - idx[None, :]) < min_tsep] = np.inf
-    return np.argmin(D, axis=1), D
+    """
+    Return each row's nearest neighbour (Euclidean) at least ``min_tsep`` rows away, (n,).
+
+    The first of equally near rows (by squared distance); row 0 when none is far enough.
+    Compiled: the brute-force search without the n x n distance matrix (a window's 400
+    points, 200 times per window).
+    """
+    n, m = Y.shape
+    nn = np.zeros(n, np.int64)
+    for i in range(n):
+        best = np.inf
+        for j in range(n):
+            if abs(i - j) < min_tsep:
+                continue
+            d = 0.0
+            for k in range(m):
+                t = Y[i, k] - Y[j, k]
+                d += t * t
+            if d < best:
+                best, nn[i] = d, j
+    return nn
 
 
 def prediction_error(s: NDArray[np.float64], emb_dim: int = EMB_DIM,
@@ -267,7 +286,7 @@ def prediction_error(s: NDArray[np.float64], emb_dim: int = EMB_DIM,
     point's successor is predicted by its nearest neighbour's successor.
     """
     Y = _embed(s, emb_dim)
-    nn, _ = _neighbours(Y[:-1], min_tsep)
+    nn = _neighbours(np.ascontiguousarray(Y[:-1]), min_tsep)
     err = Y[1:] - Y[1:][nn]
     spread = float(np.sum(Y.var(axis=0)))
     return float(np.sqrt(np.mean(np.sum(err * err, axis=1)) / spread)) if spread > 0 \
@@ -277,7 +296,7 @@ def prediction_error(s: NDArray[np.float64], emb_dim: int = EMB_DIM,
 def _pair_logs(s, emb_dim, min_tsep, steps):
     """Return the log distances (steps, n) of each nearest-neighbour pair k cycles on (NaN)."""
     Y = _embed(s, emb_dim)
-    nn, _ = _neighbours(Y, min_tsep)
+    nn = _neighbours(np.ascontiguousarray(Y), min_tsep)
     n = Y.shape[0]
     idx = np.arange(n)
     logs = np.full((steps, n), np.nan)

@@ -16,7 +16,10 @@ integrated once with its tangent vectors, as the live monitor does), the step-ma
 (``step_maps_serial`` and ``block_maps_serial``: one per parameter set, so one per omega of a
 ramp), and the rest (reading, decoding, ingest checks, window analysis). The kernel and the
 map builds are the live monitor's own work on the same stream (bit-identical windows), so
-periods / (kernel + maps) bounds the rate of this design.
+periods / (kernel + maps) bounds the rate of this design. Beside them, the shadow kernel
+alone on one trajectory with and without step maps (``stage_bound``): without them (the stage
+evaluation, which rounds differently from the live monitor's windows) no map is built, so
+that rate bounds a replay of a log whose parameters change every batch by any rounding.
 """
 
 import contextlib
@@ -79,6 +82,24 @@ def physical_rate_log(path, seconds=2.0, omega=2.52, transient=300):
     return path
 
 
+def stage_bound(omega=2.52, periods=2000, transient=300):
+    """Return {use_step_maps: periods per s} of ``GearStepper.shadow`` on the seed, best of 3."""
+    p = preset().with_changes(omega=omega)
+    out = {}
+    for maps in (True, False):
+        s = GearStepper(p, STEPS, use_step_maps=maps, serial=True)
+        s.advance_periods(transient)
+        section = s.advance_periods(periods, record_every=STEPS).records[:, :, 0]
+        s.shadow(section[:10], transient)                     # compiled, tangents on
+        best = np.inf
+        for _ in range(3):
+            t = time.perf_counter()
+            s.shadow(section, transient)
+            best = min(best, time.perf_counter() - t)
+        out[maps] = periods / best
+    return out
+
+
 @contextlib.contextmanager
 def timed_kernels():
     """Yield {'kernel': s, 'maps': s, 'builds': n}, filled while the body runs."""
@@ -132,6 +153,10 @@ def main(paths):
                   f'{spent["builds"]} step-map builds {spent["maps"] * 1e3:.1f} ms, '
                   f'the rest {(run.wall_seconds - compiled) * 1e3:.1f} ms; kernel and maps '
                   f'alone: {bounds[-1]:.0f} periods/s')
+    bound = stage_bound()
+    print(f'shadow kernel alone, {STEPS} steps per period, omega 2.52: {bound[True]:.0f} '
+          f'periods/s with step maps, {bound[False]:.0f} without (the stage evaluation: no '
+          'map builds, other rounding than the live monitor)')
     low = min(rates)
     print(f'replay_periods_per_s: {low:.0f} (slowest log) to {max(rates):.0f}; kernel and '
           f'step maps alone: {min(bounds):.0f} to {max(bounds):.0f}')

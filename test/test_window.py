@@ -88,6 +88,23 @@ def test_tracker_is_data_driven_and_resets_on_gaps():
     assert all(np.allclose(np.diff(e.rows[:, streams.STATE['cycle']]), 1 / 8) for e in with_gap)
 
 
+def test_a_window_event_holds_its_rows_read_only_and_unchanged_by_later_batches():
+    from gear_twin.core.window import WindowTracker
+    p = preset().with_changes(omega=2.21)
+    rows = _rows(p, 100)
+    tr = WindowTracker(window_periods=30, hop_periods=10, hysteresis_windows=2)
+    tr.set_params(p, 256, 8, epoch=0, since_cycle=0.0)
+    events = [e for chunk in np.array_split(rows, 23) for e in tr.add(chunk)]
+    assert len(events) == 1 + (100 - 30) // 10
+    t = streams.STATE['t']
+    for e in events:                            # each window's own rows, after every batch
+        first = int(np.searchsorted(rows[:, t], e.rows[0, t]))
+        np.testing.assert_array_equal(e.rows, rows[first:first + e.rows.shape[0]])
+        assert e.rows.shape[0] == 30 * 8 + 1
+        with pytest.raises(ValueError, match='read-only'):
+            e.rows[0, t] = 0.0
+
+
 @pytest.mark.parametrize('omega, regime', [(2.4, 'chaotic'), (3.0, 'periodic')])
 def test_data_mode_from_z5_alone(omega, regime):
     from gear_twin.core.window import analyse_series

@@ -686,7 +686,6 @@ class WindowTracker:
         changed = confirmed and result.regime != self.alert
         if confirmed:
             self.alert, self.alert_current = result.regime, True
-        window = window.view()
-        window.flags.writeable = False
+        window.flags.writeable = False          # a view of the rows: theirs stay writable
         return WindowEvent(result, window, sec[end - W:end + 1] - sec[end - W], self.alert,
                            changed)

@@ -151,7 +151,8 @@ def _record(omega):
     path = cache and os.path.join(cache, f'omega_{omega:.6f}_truth.npz')
     if path and os.path.exists(path):
         d = np.load(path)
-        return d['t'], d['ph'], d['clean'], d['noise40'], d['noise_std'], list(d['truth'])
+        return (d['t'], d['ph'], d['clean'], d['noise40'], d['noise_std'],
+                [str(label) for label in d['truth']])
     p, asset = _emulator(omega, SAMPLE_RATE_HZ)
     run = asset.run((WINDOWS * WINDOW + LEAD) * _period_s(p))
     if run.time_s[0] != 0.0:

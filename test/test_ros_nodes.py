@@ -492,14 +492,16 @@ def test_every_message_fault_is_skipped_and_the_monitor_stays_up(twin):
     odd = rows.copy()
     odd[:, streams.STATE['omega']] = -3.0
     log = sent(pub_state, common.batch_message(streams.STATE, odd), 'rejected by the model')
+    t_last = time.monotonic()                     # the last fault's reset is in the log
     client.node.destroy_publisher(pub_state)
     client.node.destroy_publisher(pub_params)
     assert 'Traceback' not in log
     assert procs['monitor'].poll() is None
-    # The plant is periodic: a NaN sample reset the window, it did not make a chaotic alert
+    # The plant is periodic: the faults reset the window, they did not make a chaotic alert
     # (the fault publisher is a second publisher on gear/state while it lives: said as such).
-    # Until windows after the reset confirm it, the status says the alert is unconfirmed.
-    status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t0)
+    # Until windows after the last reset confirm it, the status says the alert is unconfirmed;
+    # an OK status after the last fault (not one between two faults) needs a window since.
+    status = wait_for(lambda: [s for _, s in client.statuses(STATUS_NAME, t_last)
                                if s.level == DiagnosticStatus.OK], 30, 'OK after the faults')[-1]
     assert status.message in ('periodic', 'periodic in the last window, unconfirmed since the '
                               'window reset (periodic before it)'), status.message

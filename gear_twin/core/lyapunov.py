@@ -124,6 +124,36 @@ def block_statistics(g: NDArray[np.float64], interval: float, block_len: int,
     return exps, stderr
 
 
+def nearest_neighbours(Y: ArrayLike, min_tsep: int) -> NDArray[np.int64]:
+    """
+    Return each row's nearest neighbour (Euclidean) among the rows ``min_tsep`` or more away.
+
+    ``Y`` (n, m) embedded points in time order; returns (n,) row indices: the first of equally
+    near rows (by squared distance), row 0 when no row is far enough. The brute-force search,
+    compiled, without the n x n distance matrix (Rosenstein's method and the model-free tests'
+    surrogates run it on every window).
+    """
+    return _nearest(np.ascontiguousarray(Y, dtype=float), int(min_tsep))
+
+
+@nb.njit(cache=True)
+def _nearest(Y, min_tsep):
+    n, m = Y.shape
+    nn = np.zeros(n, np.int64)
+    for i in range(n):
+        best = np.inf
+        for j in range(n):
+            if abs(i - j) < min_tsep:
+                continue
+            d = 0.0
+            for k in range(m):
+                t = Y[i, k] - Y[j, k]
+                d += t * t
+            if d < best:
+                best, nn[i] = d, j
+    return nn
+
+
 def rosenstein_lle(x: ArrayLike, dt: float, emb_dim: int = 6, lag: int = 1, min_tsep: int = 1,
                    fit_len: int = 16) -> float:
     """
@@ -150,7 +180,7 @@ def rosenstein_lle(x: ArrayLike, dt: float, emb_dim: int = 6, lag: int = 1, min_
         lambda_1 per unit of the time ``dt`` is in: the least-squares slope of the mean log
         divergence (NaN when fewer than two steps have pairs). A time-series estimate: on
         periodic orbits it reads small positive values, so its sign must be decided by other
-        evidence (the period test). scipy computes the distances.
+        evidence (the period test).
 
     Raises
     ------
@@ -163,17 +193,14 @@ def rosenstein_lle(x: ArrayLike, dt: float, emb_dim: int = 6, lag: int = 1, min_
     ChaosTools.jl ``lyapunov_from_data``.
 
     """
-    from scipy.spatial.distance import cdist
     x = np.asarray(x, dtype=float)
     n = x.size - (emb_dim - 1) * lag
     if n <= min_tsep + fit_len:
         raise ValueError(f'series too short for emb_dim {emb_dim}, lag {lag}, min_tsep '
                          f'{min_tsep}, fit_len {fit_len}')
     Y = np.stack([x[i * lag:i * lag + n] for i in range(emb_dim)], axis=1)
-    D = cdist(Y, Y)
     idx = np.arange(n)
-    D[np.abs(idx[:, None] - idx[None, :]) < min_tsep] = np.inf
-    nn = np.argmin(D, axis=1)
+    nn = nearest_neighbours(Y, min_tsep)
     mean_log = np.empty(fit_len)
     for k in range(fit_len):
         ok = (idx + k < n) & (nn + k < n)

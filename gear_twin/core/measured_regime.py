@@ -63,11 +63,11 @@ from dataclasses import dataclass, field
 import math
 from typing import Optional
 
-import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .analysis import zero_one_test
+from .lyapunov import nearest_neighbours
 from .order_tracking import check_phase, resample_angle, sample_at, section_times, TWO_PI
 
 LABELS = ('periodic', 'quasi-periodic', 'chaotic', 'noise', 'undecided')
@@ -252,31 +252,6 @@ def _embed(s, emb_dim):
     return np.stack([s[i:i + n] for i in range(emb_dim)], axis=1)
 
 
-@nb.njit(cache=True)
-def _neighbours(Y, min_tsep):
-    """
-    Return each row's nearest neighbour (Euclidean) at least ``min_tsep`` rows away, (n,).
-
-    The first of equally near rows (by squared distance); row 0 when none is far enough.
-    Compiled: the brute-force search without the n x n distance matrix (a window's 400
-    points, 200 times per window).
-    """
-    n, m = Y.shape
-    nn = np.zeros(n, np.int64)
-    for i in range(n):
-        best = np.inf
-        for j in range(n):
-            if abs(i - j) < min_tsep:
-                continue
-            d = 0.0
-            for k in range(m):
-                t = Y[i, k] - Y[j, k]
-                d += t * t
-            if d < best:
-                best, nn[i] = d, j
-    return nn
-
-
 def prediction_error(s: NDArray[np.float64], emb_dim: int = EMB_DIM,
                      min_tsep: int = MIN_TSEP) -> float:
     """
@@ -286,7 +261,7 @@ def prediction_error(s: NDArray[np.float64], emb_dim: int = EMB_DIM,
     point's successor is predicted by its nearest neighbour's successor.
     """
     Y = _embed(s, emb_dim)
-    nn = _neighbours(np.ascontiguousarray(Y[:-1]), min_tsep)
+    nn = nearest_neighbours(Y[:-1], min_tsep)
     err = Y[1:] - Y[1:][nn]
     spread = float(np.sum(Y.var(axis=0)))
     return float(np.sqrt(np.mean(np.sum(err * err, axis=1)) / spread)) if spread > 0 \
@@ -296,7 +271,7 @@ def prediction_error(s: NDArray[np.float64], emb_dim: int = EMB_DIM,
 def _pair_logs(s, emb_dim, min_tsep, steps):
     """Return the log distances (steps, n) of each nearest-neighbour pair k cycles on (NaN)."""
     Y = _embed(s, emb_dim)
-    nn = _neighbours(np.ascontiguousarray(Y), min_tsep)
+    nn = nearest_neighbours(Y, min_tsep)
     n = Y.shape[0]
     idx = np.arange(n)
     logs = np.full((steps, n), np.nan)

@@ -6,14 +6,14 @@ pulses, joint states, all in the asset's time in s) and cuts one channel into wi
 ``window_cycles`` whole mesh cycles, each read by ``measured_regime.classify_window``. ROS-free,
 so the node (``nodes.monitor``), a replay and the tests use the same code.
 
-Cost. The analysis of a non-periodic window costs about 2.5 ms of CPU per mesh cycle (199
-IAAFT surrogates; a periodic one ~0.4 ms; bench_measured.py's medians), the seed's mesh
-frequency is ~5.7 kHz at time_scale 1: every window would take 14 cores. So the reader cannot analyse every window live;
-it analyses one, then skips ahead: after a window whose analysis took c CPU s, and whose
-reader has spent i CPU s on the batches since that window was cut (``add_batch``'s own time on
-its thread's clock and the decoding of the batch's message that the caller reports,
-``intake_cpu_s``: about 0.2 ms a batch of 1400 samples of 4 channels), the next window
-starts no earlier than ``(c + i) x time_scale / cpu_share`` s of asset time after the analysed
+Cost. The analysis of a non-periodic window costs about 2.5 ms of CPU per mesh cycle (199 IAAFT
+surrogates; a periodic one ~0.4 ms; bench_measured.py's medians), the seed's mesh frequency is
+~5.7 kHz at time_scale 1: every window would take 14 cores. So the reader cannot analyse every
+window live; it analyses one, then skips ahead: after a window whose analysis took c CPU s, and
+whose reader has spent i CPU s on the batches since that window was cut (``add_batch``'s own
+time on its thread's clock and the decoding of the batch's message that the caller reports,
+``intake_cpu_s``: about 0.2 ms a batch of 1400 samples of 4 channels), the next window starts
+no earlier than ``(c + i) x time_scale / cpu_share`` s of asset time after the analysed
 window's start (i grows as the batches come, so the start moves with it), so the reader's mean
 CPU share, its intake included, stays at or below ``cpu_share`` of a core whatever the speed
 (``coverage``: the fraction of received samples analysed). With

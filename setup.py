@@ -19,7 +19,7 @@ setup(
         # a pip install puts only `gear-twin` there).
         ('lib/' + package_name, sorted(glob('scripts/*'))),
     ],
-    install_requires=['setuptools', 'numpy', 'numba', 'scipy', 'matplotlib', 'tqdm', 'mcap',
+    install_requires=['setuptools', 'numpy', 'numba', 'scipy>=1.13', 'matplotlib', 'tqdm', 'mcap',
                       'mcap-ros2-support', 'rosbags', 'zstandard', 'pyyaml', 'rerun-sdk', 'dask',
                       'distributed'],
     zip_safe=True,

@@ -140,6 +140,26 @@ def test_a_chaotic_asset_reads_chaotic_at_40_db():
                for r in chaotic)
 
 
+def test_the_section_tests_read_the_longest_fast_fft_length_of_the_points():
+    """
+    398 cycle snapshots (398 = 2 x 199) are read as their first 396 (2^2 3^2 11), every statistic.
+
+    The points: a noisy logistic map's snapshots (deterministic, divergent), so the exponent
+    and the p-values are finite and depend on every row.
+    """
+    assert [mr.fft_rows(n) for n in (398, 397, 400, 101, 1)] == [396, 396, 400, 100, 1]
+    rng = np.random.default_rng(3)
+    x = np.empty(398 * 4)
+    x[0] = 0.3
+    for i in range(1, x.size):
+        x[i] = 3.9 * x[i - 1] * (1.0 - x[i - 1])
+    s = (x + 1e-3 * rng.standard_normal(x.size)).reshape(398, 4)
+    whole = mr.section_tests(s, surrogates=19, seed=1)
+    cut = mr.section_tests(s[:396], surrogates=19, seed=1)
+    assert math.isfinite(whole['lle_per_cycle'])
+    np.testing.assert_equal(whole, cut)
+
+
 def test_the_determinism_p_value_is_uniform_on_a_linear_stochastic_process():
     """
     AR(1) series (a linear Gaussian process, the IAAFT null): p_det about uniform.

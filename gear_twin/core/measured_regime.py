@@ -22,9 +22,9 @@ their surrogates), never a tolerance fixed as a fraction of the range:
 3. **Non-periodic.** On once-per-cycle points (default: cycle snapshots, the channel at
    SNAPSHOT_POINTS phases 2 pi (k + j / SNAPSHOT_POINTS) of cycle k by
    ``order_tracking.resample_angle``, a function of the state at the cycle's start; or a
-   delay-embedded scalar series, ``cycle_projection`` or the point section at phase 2 pi k),
-   three statistics with rank p-values (1 + #resamples at least as extreme) /
-   (resamples + 1):
+   delay-embedded scalar series, ``cycle_projection`` or the point section at phase 2 pi k;
+   the first ``fft_rows`` of them, a length the FFT is fast on), three statistics with rank
+   p-values (1 + #resamples at least as extreme) / (resamples + 1):
 
    - determinism: the nearest-neighbour one-step prediction error against ``surrogates``
      iterated amplitude-adjusted Fourier transform surrogates (IAAFT: the same values and
@@ -65,6 +65,7 @@ from typing import Optional
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import fft as sp_fft
 
 from .analysis import zero_one_test
 from .lyapunov import nearest_neighbours
@@ -364,6 +365,18 @@ def _rank_p(data, surr, larger):
     return float((1 + np.count_nonzero(worse)) / (surr.size + 1))
 
 
+def fft_rows(rows: int) -> int:
+    """
+    Return the most rows, at most ``rows``, whose count has no prime factor above 11.
+
+    The IAAFT's FFTs (numpy's pocketfft) are 4-5 times slower on a length with a large prime
+    factor: 199 surrogates of 398 cycle snapshots, 1592 = 2^3 x 199 points, 12.4 ms an rfft
+    and irfft against 2.7 at 396 x 4 = 1584 (``scipy.fft.prev_fast_len``, the complex
+    transform's rule: at most a few cycles of a few hundred are left out).
+    """
+    return int(sp_fft.prev_fast_len(rows)) if rows > 1 else rows
+
+
 def section_tests(s: NDArray[np.float64], surrogates: int = SURROGATES,
                   seed: int = 0) -> dict:
     """
@@ -371,7 +384,9 @@ def section_tests(s: NDArray[np.float64], surrogates: int = SURROGATES,
 
     Keys: p_det, p_div, p_regular, lle_per_cycle, scaling, k01 (module docstring); the
     divergence's p-value is the bootstrap's of ``section_lle`` (1 without a scaling region).
+    Every statistic reads the first ``fft_rows(K)`` points of ``s`` (or rows of (K, m)).
     """
+    s = s[:fft_rows(s.shape[0])]
     rng = np.random.default_rng(seed)
     surr = iaaft(s, surrogates, rng)
     err = prediction_error(s)

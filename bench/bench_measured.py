@@ -17,14 +17,14 @@ noise is the emulator's 40 dB noise times 10: the same seeded draw at the emulat
 rule), and on noise alone (white, the 20 dB channel's noise level, the same tachometer).
 
 Truth (``truth_labels``), computed with each record on the same machine: the record's own
-trajectory, integrated again from its true state at time 0 by a second emulator without noise
-or warm-up (the same steps from the same state: the same states, bit for bit) and sampled at
-TRUTH_SPP samples per cycle, so every TRUTH_SPP-th sample is the section; per window, the full
-state z1..z6 is period n when every component repeats after n cycles within TRUTH_RTOL of its
-range over the window's trajectory, else chaotic when the 0-1 test on z5's section gives
-K > 1/2, else quasi-periodic. A truth stored from another machine does not describe these
-records: the warm-up runs through the seed's chaotic transients (up to ~2000 periods), where
-the last bits of the floating point decide when a transient ends.
+trajectory, its true state at TRUTH_SPP forcing phases per cycle (``AssetEmulator.run``'s
+``section_points``: the dense output of the record's own steps), so every TRUTH_SPP-th
+state is the section; per window, the full state z1..z6 is period n when every component
+repeats after n cycles within TRUTH_RTOL of its range over the window's trajectory, else
+chaotic when the 0-1 test on z5's section gives K > 1/2, else quasi-periodic. A truth stored
+from another machine does not describe these records: the warm-up runs through the seed's
+chaotic transients (up to ~2000 periods), where the last bits of the floating point decide
+when a transient ends.
 
 Live cost (``live_cost``): the monitor's measured mode (``core.measured_window``, two
 channels: the transmission error and gear 1's bearing acceleration, each a ``MeasuredWindows``
@@ -109,16 +109,13 @@ def _truth_label(z, scale, rtol=TRUTH_RTOL, max_period=mr.MAX_PERIOD):
     return 'chaotic' if zero_one_test(z[:, 4]) > 0.5 else 'quasi-periodic'
 
 
-def truth_labels(p, state_at_0):
+def truth_labels(state):
     """
-    Return the truth of each window (module docstring) of the record that starts at ``state_at_0``.
+    Return the truth of each window (module docstring) from the record's true states.
 
-    The record's omega ``p``; a second emulator without noise or warm-up from the record's
-    true state at time 0, sampled at TRUTH_SPP per cycle.
+    ``state`` (n, 6): the record's ``section_state`` at TRUTH_SPP phases per cycle from time
+    0 (``AssetEmulator.run``'s ``section_points``).
     """
-    rate = TRUTH_SPP * geometry.seed_scales(k33=p.k33).mesh_frequency_hz(p.omega)
-    truth = AssetEmulator(p, sample_rate_hz=rate, initial_state=state_at_0, warmup_periods=0)
-    state = truth.run((WINDOWS * WINDOW + LEAD) * _period_s(p)).state
     section = state[::TRUTH_SPP]
     labels = []
     for w in range(WINDOWS):
@@ -154,13 +151,13 @@ def _record(omega):
         return (d['t'], d['ph'], d['clean'], d['noise40'], d['noise_std'],
                 [str(label) for label in d['truth']])
     p, asset = _emulator(omega, SAMPLE_RATE_HZ)
-    run = asset.run((WINDOWS * WINDOW + LEAD) * _period_s(p))
-    if run.time_s[0] != 0.0:
+    run = asset.run((WINDOWS * WINDOW + LEAD) * _period_s(p), section_points=TRUTH_SPP)
+    if run.time_s[0] != 0.0 or run.section_t_s[0] != 0.0:
         raise RuntimeError('the record does not start at time 0')
     phase = ot.mesh_phase_from_tach(run.time_s, run.tach_s, geometry.seed_design().teeth_1)
     ok = np.isfinite(phase)
     out = (run.time_s[ok], phase[ok], run.clean[ok], (run.channels - run.clean)[ok],
-           asset.noise_std, truth_labels(p, run.state[0]))
+           asset.noise_std, truth_labels(run.section_state))
     if path:
         os.makedirs(cache, exist_ok=True)
         np.savez(path, t=out[0], ph=out[1], clean=out[2], noise40=out[3], noise_std=out[4],

@@ -132,6 +132,39 @@ def test_a_seed_fixes_every_number_and_calls_do_not_cut_the_trajectory():
     assert not np.array_equal(other.channels, one.channels)
 
 
+def test_the_section_states_are_the_runs_own_trajectory_at_the_forcing_phases():
+    """
+    ``section_points``: the state at phases 2 pi j / 16, without changing a sample.
+
+    At constant speed a second emulator sampled at 16 per forcing period samples those phases
+    (up to the rounding of k / rate); on a ramp the samples are bit-identical with and without
+    the sections, and runs cut into calls give the sections of one call.
+    """
+    p = preset().with_changes(omega=2.52)                      # chaotic: any difference grows
+    on_phases = AssetEmulator(p, sample_rate_hz=_rate(p, 16), warmup_periods=20)
+    truth = on_phases.run(_periods_s(p, 40))
+    other_rate = AssetEmulator(p, sample_rate_hz=_rate(p, 7), warmup_periods=20)
+    run = other_rate.run(_periods_s(p, 40), section_points=16)
+    assert run.section_state.shape == truth.state.shape
+    scale = np.ptp(truth.state, axis=0)
+    assert np.all(np.abs(run.section_state - truth.state) <= 1e-9 * scale)
+    assert np.allclose(run.section_t_s, truth.time_s, rtol=0, atol=1e-12)
+    kwargs = dict(sample_rate_hz=_rate(p), snr_db=25.0, warmup_periods=20,
+                  profile=Profile.ramp(2.52, 2.5, _periods_s(p, 20)))
+    plain = AssetEmulator(p, seed=7, **kwargs).run(_periods_s(p, 40))
+    one = AssetEmulator(p, seed=7, **kwargs).run(_periods_s(p, 40), section_points=4)
+    for name in ('time_s', 'channels', 'state', 'phase', 'tach_s'):
+        assert np.array_equal(getattr(plain, name), getattr(one, name)), name
+    assert plain.section_state.shape == (0, 6)
+    cut = AssetEmulator(p, seed=7, **kwargs)
+    parts = [cut.run(_periods_s(p, d), section_points=4) for d in (13, 0.5, 26.5)]
+    for name in ('section_t_s', 'section_state'):
+        assert np.array_equal(getattr(one, name),
+                              np.concatenate([getattr(r, name) for r in parts])), name
+    assert one.section_t_s.size in (159, 160, 161)     # 40 periods of 4, ends to rounding
+    assert np.all(np.diff(one.section_t_s) > 0)
+
+
 def test_a_speed_ramp_drives_the_phase_as_the_integral_of_omega():
     p = preset().with_changes(omega=3.0)
     design, scales = geometry.seed_design(), geometry.seed_scales(k33=p.k33)
@@ -253,8 +286,11 @@ def test_bad_profiles_are_refused(times, values):
         Profile(times, values)
 
 
-def test_run_refuses_a_bad_duration():
+def test_run_refuses_a_bad_duration_or_section_count():
     asset = AssetEmulator(preset(), warmup_periods=0)
     for bad in (-1.0, math.nan, 'x'):
         with pytest.raises(ValueError, match='duration_s'):
             asset.run(bad)
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match='section_points'):
+            asset.run(1e-3, section_points=bad)

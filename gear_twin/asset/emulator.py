@@ -24,7 +24,7 @@ flange are far better than the vibration sensors).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 from typing import Mapping, Optional, Sequence, Union
 
@@ -133,7 +133,9 @@ class AssetRun:
     true z1..z6; ``omega``, ``phase`` (rad, the integral of omega), ``backlash`` (b / b_c),
     ``f_m`` (n,): the true operating point, nondimensional; ``shaft_angle_rad``,
     ``shaft_speed_rad_s``, ``load_torque_n_m`` (n,): the driving shaft; ``tach_s`` (m,): the
-    times (s) at which the shaft angle passed 2 pi k.
+    times (s) at which the shaft angle passed 2 pi k; ``section_t_s`` (K,) and
+    ``section_state`` (K, 6): with ``run(..., section_points=p)``, the true state at the
+    forcing phases 2 pi (k + j / p) in the same interval (p = 0: none).
     """
 
     time_s: np.ndarray
@@ -150,6 +152,24 @@ class AssetRun:
     load_torque_n_m: np.ndarray
     tach_s: np.ndarray
     channel_names: tuple = MEASURED_CHANNELS
+    section_t_s: np.ndarray = field(default_factory=lambda: np.empty(0))
+    section_state: np.ndarray = field(default_factory=lambda: np.empty((0, 6)))
+
+
+def _phase_grid(seg, t_lo, t_hi, points):
+    """
+    Return the times (m,) in [t_lo, t_hi) of segment ``seg`` at the forcing phases 2 pi i / points.
+
+    Nondimensional times; none for ``points`` = 0 or an empty interval.
+    """
+    lo, hi = max(t_lo, seg.t0), t_hi
+    if not points or hi <= lo:
+        return np.empty(0)
+    scale = points / (2.0 * math.pi)
+    ks = np.arange(math.ceil(float(seg.phase(lo)) * scale),
+                   math.ceil(float(seg.phase(hi)) * scale))
+    times = seg.phase_times(ks / scale)
+    return times[(times >= lo) & (times < hi)]
 
 
 def rest_state(params: GearParams) -> NDArray[np.float64]:
@@ -315,16 +335,23 @@ class AssetEmulator:
         """Return the asset's time (s) at the end of the last ``run``."""
         return self._time_s
 
-    def run(self, duration_s: float) -> AssetRun:
+    def run(self, duration_s: float, section_points: int = 0) -> AssetRun:
         """
         Emulate ``duration_s`` more seconds of the asset's time; return its samples and pulses.
 
         The samples are those at k / sample_rate_hz in [time_s, time_s + duration_s); the
-        tachometer pulses those in the same interval. RuntimeError if the asset diverged.
+        tachometer pulses those in the same interval. ``section_points`` p > 0: also the true
+        state at every forcing phase 2 pi (k + j / p) in the interval, read from the same
+        steps' dense output (the samples are the same, bit for bit, with or without). A
+        RuntimeError if the asset diverged.
         """
         if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s)
                 and duration_s >= 0):
             raise ValueError(f'duration_s must be a finite number >= 0, got {duration_s!r}')
+        if isinstance(section_points, bool) or not isinstance(section_points, int) \
+                or section_points < 0:
+            raise ValueError(f'section_points must be an integer >= 0, got '
+                             f'{section_points!r}')
         w_n = self.scales.omega_n_rad_s
         start_s, end_s = self._time_s, self._time_s + duration_s
         k_end = max(math.ceil(end_s * self.sample_rate_hz - 1e-9), self._next_sample)
@@ -335,18 +362,28 @@ class AssetEmulator:
         state, dz = np.empty((n, 6)), np.empty((n, 6))
         omega, phase, backlash, f_m = (np.empty(n) for _ in range(4))
         flow, i = self._flow, 0
-        while i < n:
+        t_lo, t_hi = start_s * w_n, end_s * w_n
+        section_t, section_state = [], []
+        while True:
             seg = flow.segment
             j = int(np.searchsorted(times, seg.t1, side='left'))
-            if j > i:
-                flow.advance_to(times[j - 1])
-                state[i:j] = flow.state_at(times[i:j])
+            extra = _phase_grid(seg, t_lo, min(seg.t1, t_hi), section_points)
+            if j > i or extra.size:
+                both = np.concatenate([times[i:j], extra])
+                order = np.argsort(both, kind='stable')
+                flow.advance_to(float(both.max()))
+                states = np.empty((both.size, 6))
+                states[order] = flow.state_at(both[order])
+                state[i:j] = states[:j - i]
                 dz[i:j] = flow.derivatives(times[i:j], state[i:j])
                 omega[i:j], phase[i:j] = seg.omega(times[i:j]), seg.phase(times[i:j])
                 backlash[i:j], f_m[i:j] = seg.backlash(times[i:j]), seg.f_m(times[i:j])
+                section_t.append(extra)
+                section_state.append(states[j - i:])
                 i = j
-            if i < n:
-                self._next_segment()
+            if not (i < n or (section_points and seg.t1 < t_hi)):
+                break
+            self._next_segment()
         if n and not (np.all(np.isfinite(state)) and np.max(np.abs(state)) < STATE_LIMIT):
             raise RuntimeError(f'the asset diverged before t = {times[-1]:.6g}')
         clean = geometry.measured_channels(state, dz, phase, self.params.epsilon, self.scales)
@@ -357,7 +394,9 @@ class AssetEmulator:
             omega=omega, phase=phase, backlash=backlash, f_m=f_m,
             shaft_angle_rad=geometry.shaft_angle_from_forcing_phase(phase, self.design),
             shaft_speed_rad_s=geometry.shaft_speed_from_omega(omega, self.design, self.scales),
-            load_torque_n_m=self.load(time_s), tach_s=self._pulses(start_s, end_s))
+            load_torque_n_m=self.load(time_s), tach_s=self._pulses(start_s, end_s),
+            section_t_s=np.concatenate([np.empty(0)] + section_t) / w_n,
+            section_state=np.concatenate([np.empty((0, 6))] + section_state))
 
     def _next_segment(self):
         """Integrate to the end of the segment in force and go on in the next one."""

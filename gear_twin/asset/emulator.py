@@ -315,6 +315,7 @@ class AssetEmulator:
         fixed = Segment(t_start, 0.0, start.omega0, 0.0, 0.0, start.b0, 0.0, start.f_m0, 0.0)
         flow = self._flow
         flow.start(fixed, t_start, z)
+        flow.keep_from = -reference * period
         rms = np.zeros(len(MEASURED_CHANNELS))
         if reference:
             w_n = self.scales.omega_n_rad_s

@@ -219,6 +219,9 @@ class KinkedFlow:
         self.rtol, self.atol = rtol, atol
         self._active = np.array([True, True] + [self.m[M_B1] > 0] * 2 + [self.m[M_B2] > 0] * 2)
         self._pieces = []         # (t_start, t_end, dense output) of the steps not yet read
+        self.keep_from = -math.inf
+        """Steps ending before this time keep no dense output (``state_at`` cannot read them):
+        a warm-up's, which no sample reads (its dense output is a fifth of a step's cost)."""
         self._solver = None
 
     def start(self, segment: Segment, t: float, z: ArrayLike) -> None:
@@ -253,14 +256,16 @@ class KinkedFlow:
         message = s.step()
         if s.status == 'failed':
             raise RuntimeError(f'DOP853 failed at t = {t_old:.9g}: {message}')
-        dense = s.dense_output()
         values = _kinks(s.t, s.y, self.m, self._seg)
         crossed = self._active & (np.sign(values) != np.sign(self._kink_values)) \
             & (values != 0.0)
+        keep = s.t >= self.keep_from
         if not crossed.any():
-            self._pieces.append((t_old, s.t, dense))
+            if keep:
+                self._pieces.append((t_old, s.t, s.dense_output()))
             self._kink_values = values
             return
+        dense = s.dense_output()
         t_kink = s.t
         for i in np.flatnonzero(crossed):
             def h(time, i=i):
@@ -269,7 +274,8 @@ class KinkedFlow:
                 continue           # started on the boundary (just restarted there)
             xtol = 4 * np.spacing(max(abs(s.t), 1.0))
             t_kink = min(t_kink, brentq(h, t_old, s.t, xtol=xtol, rtol=1e-15))
-        self._pieces.append((t_old, t_kink, dense))
+        if keep:
+            self._pieces.append((t_old, t_kink, dense))
         # Restart just past the kink: the step's polynomial carried that far is off by about
         # (64 ulp)^2 times the jump of the right-hand side's slope.
         past = min(t_kink + 64 * np.spacing(max(abs(t_kink), 1.0)), self.segment.t1)

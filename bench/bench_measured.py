@@ -26,6 +26,9 @@ from another machine does not describe these records: the warm-up runs through t
 chaotic transients (up to ~2000 periods), where the last bits of the floating point decide
 when a transient ends.
 
+Each agreement carries its binomial standard error sqrt(a (1 - a) / n) over its n windows (a
+lower bound: the three windows of one record are not independent).
+
 Live cost (``live_cost``): the monitor's measured mode (``core.measured_window``, two
 channels: the transmission error and gear 1's bearing acceleration, each a ``MeasuredWindows``
 sharing one worker thread, the default cost rule) fed in real time at time_scale 1.0 with 16
@@ -362,9 +365,11 @@ def main():
     for name in CHANNELS:
         for snr in SNR_DB:
             sel = [r for r in reads if r['channel'] == name and r['snr'] == snr]
-            agree = 100.0 * np.mean([r['label'] == r['truth'] for r in sel])
-            _line(f'agreement_{snr:.0f}db[{name}]', f'{agree:.1f} % of {len(sel)} windows',
-                  f'>= {TARGETS[snr]:.0f} %', agree >= TARGETS[snr])
+            hit = np.mean([r['label'] == r['truth'] for r in sel])
+            agree, err = 100.0 * hit, 100.0 * math.sqrt(hit * (1.0 - hit) / len(sel))
+            _line(f'agreement_{snr:.0f}db[{name}]',
+                  f'{agree:.1f} +- {err:.1f} % of {len(sel)} windows', f'>= {TARGETS[snr]:.0f} %',
+                  agree >= TARGETS[snr])
     periodic20 = [r for r in reads if r['snr'] == 20.0 and r['truth'].startswith('period')
                   and r['channel'] in CHANNELS]
     noise = [r for r in reads if r['channel'] == 'noise_only']

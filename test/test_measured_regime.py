@@ -140,6 +140,21 @@ def test_a_chaotic_asset_reads_chaotic_at_40_db():
                for r in chaotic)
 
 
+def test_the_waveform_fit_is_the_least_squares_one():
+    """The period-n residual equals numpy's lstsq residual, on long classes and short ones."""
+    rng = np.random.default_rng(5)
+    theta = rng.uniform(0.0, 2 * np.pi, 3000)
+    cycle = np.arange(3000) // 20
+    x = np.cos(3 * theta) + np.sign(np.sin(theta)) + 0.1 * rng.standard_normal(3000)
+    for n, size in ((3, 3000), (1, 80)):                # 80 < 2 x 49 terms: the SVD's path
+        res = mr.fold_residual(theta[:size], cycle[:size], x[:size], n)
+        for r in range(n):
+            m = cycle[:size] % n == r
+            B = mr._basis(theta[:size][m], mr.HARMONICS)
+            ref = x[:size][m] - B @ np.linalg.lstsq(B, x[:size][m], rcond=None)[0]
+            assert np.allclose(res[m], ref, rtol=0, atol=1e-12)
+
+
 def test_the_section_tests_read_the_longest_fast_fft_length_of_the_points():
     """
     398 cycle snapshots (398 = 2 x 199) are read as their first 396 (2^2 3^2 11), every statistic.

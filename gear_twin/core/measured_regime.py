@@ -66,6 +66,7 @@ from typing import Optional
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import fft as sp_fft
+from scipy.linalg import cho_factor, cho_solve
 
 from .analysis import zero_one_test
 from .lyapunov import nearest_neighbours
@@ -147,20 +148,39 @@ def _basis(theta, harmonics):
     return np.concatenate([np.ones((theta.size, 1)), np.cos(arg), np.sin(arg)], axis=1)
 
 
+def _least_squares(B, y):
+    """
+    Return the least-squares coefficients (p,) of ``y`` (N,) on the columns of ``B`` (N, p).
+
+    The normal equations by Cholesky: a Fourier basis at the cycles' drifting sample phases is
+    near-orthogonal (condition number 1.4-1.5 on bench_measured's windows at 48 harmonics, so
+    squaring it loses nothing), and numpy's lstsq (an SVD) costs 7-12 times as much on
+    (8000, 49) and (8000, 97); lstsq where the equations are short of samples or singular.
+    """
+    if B.shape[0] >= 2 * B.shape[1]:
+        try:
+            factor = cho_factor(B.T @ B, check_finite=False)
+            return cho_solve(factor, B.T @ y, check_finite=False)
+        except np.linalg.LinAlgError:
+            pass
+    return np.linalg.lstsq(B, y, rcond=None)[0]
+
+
 def fold_residual(theta: NDArray[np.float64], cycle: NDArray[np.intp], x: NDArray[np.float64],
-                  n: int, harmonics: int = HARMONICS) -> NDArray[np.float64]:
+                  n: int, harmonics: int = HARMONICS,
+                  basis: Optional[NDArray[np.float64]] = None) -> NDArray[np.float64]:
     """
     Return x less its period-n waveforms (n,) -> residual (N,), in the samples' order.
 
     ``theta`` (N,) phase within the cycle (rad), ``cycle`` (N,) cycle numbers, ``x`` (N,).
-    Each class cycle mod n gets its own least-squares Fourier series of ``harmonics`` terms.
+    Each class cycle mod n gets its own least-squares Fourier series of ``harmonics`` terms;
+    ``basis`` (N, 2 harmonics + 1): those terms at ``theta`` when the caller has them.
     """
+    B = _basis(theta, harmonics) if basis is None else basis
     res = np.empty_like(x)
     for r in range(n):
         m = (cycle % n) == r
-        B = _basis(theta[m], harmonics)
-        coef, *_ = np.linalg.lstsq(B, x[m], rcond=None)
-        res[m] = x[m] - B @ coef
+        res[m] = x[m] - B[m] @ _least_squares(B[m], x[m])
     return res
 
 
@@ -181,10 +201,10 @@ def whiteness_p(residual: NDArray[np.float64]) -> float:
 
 
 def signal_p(theta: NDArray[np.float64], x: NDArray[np.float64],
-             harmonics: int = HARMONICS) -> float:
+             harmonics: int = HARMONICS, basis: Optional[NDArray[np.float64]] = None) -> float:
     """Return the F-test p-value of a phase-locked waveform in ``x`` against a constant."""
     from scipy.stats import f as f_dist
-    res1 = fold_residual(theta, np.zeros(theta.size, np.intp), x, 1, harmonics)
+    res1 = fold_residual(theta, np.zeros(theta.size, np.intp), x, 1, harmonics, basis)
     rss1 = float(np.dot(res1, res1))
     rss0 = float(np.sum((x - x.mean()) ** 2))
     dof1, dof2 = 2 * harmonics, x.size - 2 * harmonics - 1
@@ -462,14 +482,15 @@ def classify_window(time_s: ArrayLike, x: ArrayLike, phase: ArrayLike,
     if x.size < 4 * (2 * harmonics + 1) * max_period:
         harmonics = max(1, x.size // (8 * max_period) - 1)
     out = MeasuredRegime('undecided', cycles=int(ts.size))
-    out.p_signal = signal_p(theta, x, harmonics)
+    basis = _basis(theta, harmonics)
+    out.p_signal = signal_p(theta, x, harmonics, basis)
     locked = out.p_signal < alpha
     if not locked and whiteness_p(x) >= alpha:
         out.label, out.confidence = 'noise', 1.0 - alpha
         return out
     if locked:
         for n in range(1, max_period + 1):
-            out.p_period[n] = whiteness_p(fold_residual(theta, cycle, x, n, harmonics))
+            out.p_period[n] = whiteness_p(fold_residual(theta, cycle, x, n, harmonics, basis))
             if out.p_period[n] >= alpha:
                 out.label, out.period = 'periodic', n
                 below = [out.p_period[m] for m in range(1, n)]

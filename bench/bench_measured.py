@@ -1,7 +1,7 @@
 """
 The regime from measured channels alone against the asset's full state: one line per goal.
 
-Run: ./run python bench/bench_measured.py           (~13 min on 2 cores, the live run included)
+Run: ./run python bench/bench_measured.py           (~9 min on 2 cores, the live run included)
      ./run python bench/bench_measured.py --live-only   (the live cost goal alone, ~3 min)
      BENCH_MEASURED_CACHE=DIR keeps the emulator's records with their truth (and the window
      reads, DIR/reads.json) in DIR; ``--reads DIR/reads.json`` scores stored reads again

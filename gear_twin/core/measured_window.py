@@ -6,9 +6,9 @@ pulses, joint states, all in the asset's time in s) and cuts one channel into wi
 ``window_cycles`` whole mesh cycles, each read by ``measured_regime.classify_window``. ROS-free,
 so the node (``nodes.monitor``), a replay and the tests use the same code.
 
-Cost. The analysis of a non-periodic window costs about 2.5 ms of CPU per mesh cycle (199 IAAFT
-surrogates; a periodic one ~0.4 ms; bench_measured.py's medians), the seed's mesh frequency is
-~5.7 kHz at time_scale 1: every window would take 14 cores. So the reader cannot analyse every
+Cost. The analysis of a non-periodic window costs about 2.0 ms of CPU per mesh cycle (199 IAAFT
+surrogates; a periodic one ~0.1 ms; bench_measured.py's medians), the seed's mesh frequency is
+~5.7 kHz at time_scale 1: every window would take 12 cores. So the reader cannot analyse every
 window live; it analyses one, then skips ahead: after a window whose analysis took c CPU s, and
 whose reader has spent i CPU s on the batches since that window was cut (``add_batch``'s own
 time on its thread's clock and the decoding of the batch's message that the caller reports,

@@ -156,19 +156,20 @@ class AssetRun:
     section_state: np.ndarray = field(default_factory=lambda: np.empty((0, 6)))
 
 
-def _phase_grid(seg, t_lo, t_hi, points):
+def _phase_grid(seg, t_lo, t_hi, step):
     """
-    Return the times (m,) in [t_lo, t_hi) of segment ``seg`` at the forcing phases 2 pi i / points.
+    Return the times (m,) in [t_lo, t_hi) of segment ``seg`` where the forcing phase is k step.
 
-    Nondimensional times; none for ``points`` = 0 or an empty interval.
+    Nondimensional times, ``t_hi`` finite, ``step`` > 0 in rad; none for an empty interval.
+    The candidates k run one beyond each end and are kept by their times, so a rounding of the
+    phase at an end neither loses nor doubles one.
     """
     lo, hi = max(t_lo, seg.t0), t_hi
-    if not points or hi <= lo:
+    if hi <= lo:
         return np.empty(0)
-    scale = points / (2.0 * math.pi)
-    ks = np.arange(math.ceil(float(seg.phase(lo)) * scale),
-                   math.ceil(float(seg.phase(hi)) * scale))
-    times = seg.phase_times(ks / scale)
+    ks = np.arange(math.floor(float(seg.phase(lo)) / step),
+                   math.floor(float(seg.phase(hi)) / step) + 1)
+    times = seg.phase_times(ks * step)
     return times[(times >= lo) & (times < hi)]
 
 
@@ -368,7 +369,8 @@ class AssetEmulator:
         while True:
             seg = flow.segment
             j = int(np.searchsorted(times, seg.t1, side='left'))
-            extra = _phase_grid(seg, t_lo, min(seg.t1, t_hi), section_points)
+            extra = _phase_grid(seg, t_lo, min(seg.t1, t_hi), 2.0 * math.pi / section_points) \
+                if section_points else np.empty(0)
             if j > i or extra.size:
                 both = np.concatenate([times[i:j], extra])
                 order = np.argsort(both, kind='stable')
@@ -415,9 +417,6 @@ class AssetEmulator:
         while t < t_end:                              # the phase is analytic: from t = 0
             seg = self._segment(t, phase)
             t1 = min(seg.t1, t_end)
-            p0, p1 = phase, float(seg.phase(t1))
-            ks = np.arange(math.ceil(p0 / rev - 1e-12), math.floor(p1 / rev) + 1)
-            hits = seg.phase_times(ks * rev)
-            out.extend(h for h in hits if start_s * w_n <= h < t_end and h >= t)
-            t, phase = t1, p1
-        return np.array(out) / w_n
+            out.append(_phase_grid(seg, start_s * w_n, t1, rev))
+            t, phase = t1, float(seg.phase(t1))
+        return np.concatenate([np.empty(0)] + out) / w_n

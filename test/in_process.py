@@ -72,6 +72,27 @@ def deliver_params(node, text):
     node._on_params(String(data=text))
 
 
+def state_log(path, text, batches, t0_ns=1, step_ns=1):
+    """
+    Write an MCAP log of /gear/params ``text`` at t0_ns, then /gear/state ``batches`` (rows).
+
+    Batch k is logged at t0_ns + (k + 1) step_ns; returns ``path``.
+    """
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    from gear_twin.io.bag import McapLogWriter
+    from gear_twin.io.batch import batch_message
+    with McapLogWriter(path) as writer:
+        writer.add_topic('/gear/params', 'std_msgs/msg/String')
+        writer.add_topic('/gear/state', streams.BATCH_TYPE)
+        writer.write('/gear/params', serialize_message(String(data=text)), t0_ns)
+        for k, batch in enumerate(batches):
+            writer.write('/gear/state', serialize_message(batch_message(streams.STATE, batch)),
+                         t0_ns + (k + 1) * step_ns)
+    return path
+
+
 def changing_rows(segments, samples_per_period=8, steps=256, transient=300):
     """
     Return [(rows, since_cycle)], one per segment of a stream whose parameters change.

@@ -13,7 +13,8 @@ from gear_twin.core import streams
 from gear_twin.core.ingest import StreamIngest
 from gear_twin.core.presets import preset
 from gear_twin.core.window import WindowTracker
-from in_process import deliver_params, deliver_state, monitors, params_text, stream_rows
+from in_process import (deliver_params, deliver_state, monitors, params_text, state_log,
+                        stream_rows)
 
 SPP, STEPS = 8, 256
 WINDOW, HOP = 30, 10
@@ -65,11 +66,6 @@ def monitor():
 
 def test_the_monitor_and_the_replay_find_the_same_windows(monitor, tmp_path):
     pytest.importorskip('rclpy')
-    from rclpy.serialization import serialize_message
-    from std_msgs.msg import String
-
-    from gear_twin.io.bag import McapLogWriter
-    from gear_twin.nodes import common
     from gear_twin.offline.reanalyse import replay
     p = preset().with_changes(omega=2.21)
     batches = faulty_batches(stream_rows(p, 240))
@@ -78,16 +74,8 @@ def test_the_monitor_and_the_replay_find_the_same_windows(monitor, tmp_path):
     for batch in batches:
         deliver_state(node, batch)
     live = {e.t_end: e.result.regime for e in node.published}
-    path = tmp_path / 'faulty.mcap'
-    with McapLogWriter(path) as writer:
-        writer.add_topic('/gear/params', 'std_msgs/msg/String')
-        writer.add_topic('/gear/state', streams.BATCH_TYPE)
-        t = 1_700_000_000 * 10 ** 9
-        writer.write('/gear/params', serialize_message(String(data=params_text(p))), t)
-        for k, batch in enumerate(batches):
-            writer.write('/gear/state', serialize_message(common.batch_message(streams.STATE,
-                                                                               batch)),
-                         t + (k + 1) * 10 ** 6)
+    path = state_log(tmp_path / 'faulty.mcap', params_text(p), batches,
+                     t0_ns=1_700_000_000 * 10 ** 9, step_ns=10 ** 6)
     offline = replay(path, WINDOW, HOP, 2)
     assert len(live) == len(node.published) == offline.windows > 0
     assert live == offline.offline_windows

@@ -18,7 +18,7 @@ from gear_twin.core.ingest import StreamIngest
 from gear_twin.core.presets import preset
 from gear_twin.core.window import WindowTracker
 from gear_twin.offline.reanalyse import replay
-from in_process import stream_rows
+from in_process import params_text, state_log, stream_rows
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BAGS = sorted(glob.glob(os.path.join(ROOT, 'bags', '*')))
@@ -102,21 +102,9 @@ def test_a_long_run_of_batches_is_cut_into_blocks_with_the_same_windows(monkeypa
 
 def _state_log(path, p, periods):
     """Write /gear/params and ``periods`` periods of /gear/state in batches of 4 periods."""
-    from rclpy.serialization import serialize_message
-    from std_msgs.msg import String
-    from gear_twin.io.bag import McapLogWriter
-    from gear_twin.io.batch import batch_message
-    from in_process import params_text
     rows = stream_rows(p, periods, samples_per_period=SPP, steps=STEPS)
     text = params_text(p, since_cycle=300.0, samples_per_period=SPP, steps=STEPS)
-    with McapLogWriter(path) as writer:
-        writer.add_topic('/gear/params', 'std_msgs/msg/String')
-        writer.add_topic('/gear/state', streams.BATCH_TYPE)
-        writer.write('/gear/params', serialize_message(String(data=text)), 1)
-        for k, a in enumerate(range(0, rows.shape[0], 4 * SPP)):
-            msg = batch_message(streams.STATE.channels, rows[a:a + 4 * SPP])
-            writer.write('/gear/state', serialize_message(msg), k + 2)
-    return path
+    return state_log(path, text, [rows[a:a + 4 * SPP] for a in range(0, rows.shape[0], 4 * SPP)])
 
 
 def test_the_replay_keeps_no_rows_of_its_windows(tmp_path):

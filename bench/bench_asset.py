@@ -7,8 +7,10 @@ operating point from the shaft's angle, speed, torque and tachometer. The hidden
 below the twin's prior at the start. Goals:
 
 - ``z5_<channels>_omega_<w>``: RMS error of z5 over periods 200-250, relative to the asset's z5
-  range (target <= 3 %), from both bearing accelerations or from the transmission error alone.
-- ``backlash_<channels>_1000``: |b - b_true| / b_true after 1000 periods at omega 2.3 (<= 2 %).
+  range (target <= 3 %), from both bearing accelerations or from the transmission error alone,
+  on each of the sensor-noise seeds NOISE_SEEDS (met when every one meets it).
+- ``backlash_<channels>_1000``: |b - b_true| / b_true after 1000 periods at omega 2.3 (<= 2 %),
+  on the same seeds.
 - ``backlash_drift_5000``: the largest |b - b_true| / b_true over the last 1000 of 5000 periods
   while the hidden backlash drifts by 5 % (transmission error; <= 2 %).
 - ``mismatch_warn_omega_<w>``: periods to the first mismatch WARN with the asset's mesh
@@ -30,8 +32,9 @@ below the twin's prior at the start. Goals:
 - ``cost_two_accel_16_per_period_time_scale_1``: the observer's CPU load at time scale 1 with
   two accelerometers at 16 samples per period (<= 25 % of one core).
 
-Then ``compare`` lines: the extended and the unscented Kalman filter on the same runs (z5 RMS
-error, backlash error, mean NIS per channel, ms per update). Run: ``./run python
+Then ``compare`` lines: the default filter (``observer.DEFAULT_METHOD``, the unscented Kalman
+filter) and the other one on the same runs (z5 RMS error, backlash error, mean NIS per channel,
+ms per update). Run: ``./run python
 bench/bench_asset.py`` (``--only`` a few sections).
 """
 
@@ -47,12 +50,13 @@ from gear_twin.asset.emulator import AssetEmulator, Profile
 from gear_twin.core import geometry, stepper as stepper_module
 from gear_twin.core.asset_observer import AssetObserver
 from gear_twin.core.integrate import ekf as compiled_ekf
-from gear_twin.core.observer import B_INDEX, GearObserver, ObserverConfig, run_filter
+from gear_twin.core.observer import (B_INDEX, DEFAULT_METHOD, GearObserver, METHODS,
+                                     ObserverConfig, run_filter)
 from gear_twin.core.operating_point import OperatingPointFollower
 from gear_twin.core.params import Z5
 from gear_twin.core.presets import preset
 from gear_twin.core.window import WindowTracker
-from gear_twin.offline.tracking import track
+from gear_twin.offline.tracking import observer_windows, track
 
 ACCEL = ('bearing_accel_1_m_s2', 'bearing_accel_2_m_s2')
 TE = ('transmission_error_m',)
@@ -81,9 +85,14 @@ deviations (of z5 - b) of the backlash or beyond."""
 CUSUM_INFLATION = 0.5
 """The CUSUM on the NIS tests the innovation variance against 1 + this (a 50 % larger one)."""
 REGIME_OMEGAS = (2.3, 2.52, 2.57, 3.0)
-REGIME_PERIODS = 256
-"""Forcing periods of each regime run: 11 windows of 64 periods every 16 (the first ends at
-period 64 after the observer's start, the last at 224)."""
+REGIME_PERIODS = 1024
+"""Forcing periods of each regime run: 59 windows of 64 periods every 16 (the first ends at
+period 64 after the observer's start, the last at 992), 15 of them disjoint."""
+NOISE_SEEDS = (0, 1, 2, 3)
+"""The emulator's sensor-noise seeds of the z5 and backlash goals (every one must meet a goal:
+one seed's figure from the accelerations moved between 0.5 and 51 %)."""
+WINDOW_PERIODS, HOP_PERIODS = 64, 16
+"""The monitor's default window and hop (forcing periods)."""
 SETTLE_PERIODS = 20.0
 """The mismatch statistics are read from this period on (the filter's own settle_periods)."""
 DEMO_TIME_SCALE = 0.004
@@ -243,41 +252,26 @@ def regime_windows(omega, periods, snr_db=30.0, warmup=1000, batch=64):
     The observer node's work (``AssetObserver``) on the emulated asset's published samples in
     batches of ``batch``, its gear/state rows through the monitor's ``WindowTracker`` (64
     periods every 16, hysteresis 2, the monitor's defaults); the asset's true state on the same
-    phase grid (a second emulator with the same start, sampled at 16 per period, no noise)
-    through another, with the asset's true parameters. Windows are paired by their end cycle.
+    phase grid (the record's own ``section_state`` at the observer's samples per period: the
+    trajectory the samples came from, not a second integration, which a chaotic asset leaves
+    within a few dozen periods) through another, with the asset's true parameters. Windows are
+    paired by their end cycle.
     """
     asset, twin = pair(omega)
     design = geometry.seed_design()
     scales = geometry.seed_scales(design, twin.k33)
     period_s = 2 * math.pi / (omega * scales.omega_n_rad_s)
     emu = AssetEmulator(asset, design, scales, snr_db=snr_db, warmup_periods=warmup)
-    data = emu.run(periods * period_s)
     ao = AssetObserver(twin, TE, [emu.noise_std[2]], design, scales)
-    names = ['time_s'] + list(geometry.MEASURED_CHANNELS)
-    table = np.column_stack([data.time_s, data.channels])
-    pulses = list(data.tach_s)[::-1]
-    tracker, events, epoch = WindowTracker(64, 16, 2), [], None
-    for start in range(0, data.time_s.size, batch):
-        for i in range(start, min(start + batch, data.time_s.size)):
-            while pulses and pulses[-1] <= data.time_s[i]:
-                ao.tach(float(pulses.pop()))
-            ao.joint_state(float(data.time_s[i]), data.shaft_angle_rad[i],
-                           data.shaft_speed_rad_s[i], data.load_torque_n_m[i])
-        res = ao.vibration(names, table[start:start + batch])
-        if ao.observer is not None and ao.epoch != epoch:
-            epoch = ao.epoch
-            tracker.set_params(ao.current_params(), ao.config.steps_per_period,
-                               ao.config.samples_per_period, epoch=epoch,
-                               since_cycle=ao.since_cycle)
-        if res.state_rows.shape[0]:
-            events += tracker.add(res.state_rows)
     spp = ao.config.samples_per_period
-    grid = AssetEmulator(asset, design, scales, snr_db=None, warmup_periods=warmup,
-                         sample_rate_hz=spp * scales.mesh_frequency_hz(omega))
-    truth = grid.run(periods * period_s)
-    k = np.arange(truth.time_s.size)
-    rows = np.column_stack([truth.t, truth.state, k / spp, truth.omega, truth.backlash])
-    true_tracker = WindowTracker(64, 16, 2)
+    data = emu.run(periods * period_s, section_points=spp)
+    tracker = WindowTracker(WINDOW_PERIODS, HOP_PERIODS, 2)
+    events = observer_windows(ao, data, tracker, batch)
+    k = np.arange(data.section_t_s.size)
+    rows = np.column_stack([scales.nondimensional_time(data.section_t_s), data.section_state,
+                            k / spp, np.full(k.size, asset.omega),
+                            np.full(k.size, asset.backlash)])
+    true_tracker = WindowTracker(WINDOW_PERIODS, HOP_PERIODS, 2)
     true_tracker.set_params(asset, ao.config.steps_per_period, spp, epoch=0,
                             since_cycle=tracker.since_cycle)
     by_end = {round(e.rows[-1, 7]): e for e in true_tracker.add(rows)}
@@ -291,20 +285,30 @@ def counts(names):
     return ', '.join(f'{k} {names.count(k)}' for k in keys)
 
 
+def regime_label(result):
+    """Return a window's regime, 'undecided' for a periodic one without a period (rule 4)."""
+    return 'undecided' if result.regime == 'periodic' and result.period is None \
+        else result.regime
+
+
 def regime_goals():
     """Print the monitor's regime on the observer's gear/state against that on the asset's."""
     for omega in REGIME_OMEGAS:
         pairs, ao = regime_windows(omega, REGIME_PERIODS)
         n = len(pairs)
-        equal = sum(o.result.regime == t.result.regime for _, o, t in pairs)
+        observed = [regime_label(o.result) for _, o, _ in pairs]
+        true = [regime_label(t.result) for _, _, t in pairs]
+        equal = sum(a == b for a, b in zip(observed, true))
         period = sum(o.result.period == t.result.period for _, o, t in pairs)
         share = equal / n if n else 0.0
+        disjoint = max(n * HOP_PERIODS // WINDOW_PERIODS, 1)
+        se = math.sqrt(share * (1.0 - share) / disjoint)
         goal(f'regime_omega_{omega}',
-             f'{equal}/{n} windows equal ({100 * share:.0f} %; observer: '
-             f'{counts([o.result.regime for _, o, _ in pairs])}; asset: '
-             f'{counts([t.result.regime for _, _, t in pairs])}; the period equal in '
-             f'{period}/{n}; {ao.reseeds} re-seeds of the published trajectory in '
-             f'{REGIME_PERIODS} periods)', '>= 95 %', n > 0 and share >= 0.95)
+             f'{equal}/{n} windows equal ({100 * share:.1f} +- {100 * se:.1f} %, the error '
+             f'binomial over the {disjoint} disjoint windows; observer: {counts(observed)}; '
+             f'asset: {counts(true)}; the period equal in {period}/{n}; {ao.reseeds} re-seeds '
+             f'of the published trajectory in {REGIME_PERIODS} periods)', '>= 95 %',
+             n > 0 and share >= 0.95)
     omega = 3.0
     pairs, ao = regime_windows(omega, REGIME_PERIODS, snr_db=20.0)
     chaos = sum(o.alert == 'chaotic' for _, o, _ in pairs)
@@ -361,8 +365,8 @@ def observer_cpu_per_sample(periods=24, omega=2.3, split=False):
     samples per forcing period, timed in CPU seconds of the process (``time.process_time``,
     all threads) after a first, untimed stretch of 8 periods (compilation). With ``split``, the
     calls of the compiled filter steps (the prediction's ``batch.advance_serial`` on its lanes,
-    and ``integrate.ekf``: single-threaded) are also timed by the wall clock around them (NaN
-    without).
+    and for the extended filter ``integrate.ekf``: single-threaded) are also timed by the wall
+    clock around them (NaN without).
     """
     asset, twin = pair(omega)
     scales = geometry.seed_scales()
@@ -382,7 +386,7 @@ def observer_cpu_per_sample(periods=24, omega=2.3, split=False):
     def clocked(kernel):
         def call(*args):
             if kernel is originals[stepper_module, 'advance_serial'] \
-                    and args[0][0].shape[1] != compiled_ekf.EKF_LANES:
+                    and args[0][0].shape[1] == 1:
                 return kernel(*args)            # the published trajectory's stepper: not timed
             t0 = time.perf_counter()
             try:
@@ -445,8 +449,9 @@ def cost_goal():
           f'{100 * per_sample * rate:.0f} % of one core at time scale 1 '
           f'({per_sample * rate / 0.25:.0f} x the target)', flush=True)
     per_sample, _, kernels = observer_cpu_per_sample(split=True)
-    print(f'compare cost split: the compiled filter steps (the prediction\'s lanes, its '
-          f'covariance, the correction; their calls included) {1e6 * kernels:.0f} us of the '
+    print(f'compare cost split ({DEFAULT_METHOD}): the compiled filter steps (the prediction\'s '
+          f'lanes; the extended filter\'s covariance and correction; their calls included) '
+          f'{1e6 * kernels:.0f} us of the '
           f'{1e6 * per_sample:.0f} us per sample; the rest is Python around them', flush=True)
 
 
@@ -484,35 +489,42 @@ def main(argv=None):
 
 
 def tracking_goals():
-    """Print the z5 and backlash goals; return (matched runs' WARNs, periods, EKF runs)."""
+    """Print the z5 and backlash goals; return (matched runs' WARNs, periods, the runs)."""
     matched_periods, matched_warns = 0.0, []
     compare = {}
     for channels, label in ((ACCEL, 'accel'), (TE, 'te')):
         for omega in (3.0, 2.3, 2.52):
             asset, twin = pair(omega)
-            t0 = time.perf_counter()
-            run = track(asset, twin, channels, 250)
-            wall = time.perf_counter() - t0
-            rms = run.z5_rms(200, 250)
-            goal(f'z5_{label}_omega_{omega}', f'{100 * rms:.2f} % (own std '
-                 f'{100 * run.z5_std(200, 250):.2f} %)', '<= 3 %', rms <= 0.03)
-            if label == 'te':
-                matched_periods += 250
-                if run.first_warn() is not None:
-                    matched_warns.append(f'z5_te omega {omega} at period {run.first_warn():.1f}')
-            if omega in (2.3, 2.52):
-                compare[('ekf', label, omega)] = (run, wall)
+            rms, std = [], []
+            for seed in NOISE_SEEDS:
+                t0 = time.perf_counter()
+                run = track(asset, twin, channels, 250, seed=seed)
+                wall = time.perf_counter() - t0
+                rms.append(run.z5_rms(200, 250))
+                std.append(run.z5_std(200, 250))
+                if label == 'te':
+                    matched_periods += 250
+                    if run.first_warn() is not None:
+                        matched_warns.append(f'z5_te omega {omega} seed {seed} at period '
+                                             f'{run.first_warn():.1f}')
+                if seed == NOISE_SEEDS[0]:
+                    compare[(label, omega)] = (run, wall)
+            goal(f'z5_{label}_omega_{omega}', f'{_percents(rms)} on noise seeds '
+                 f'{_seeds()} (own std {_percents(std)})', '<= 3 %', max(rms) <= 0.03)
     for channels, label in ((TE, 'te'), (ACCEL, 'accel')):
         asset, twin = pair(2.3)
-        run = track(asset, twin, channels, 1000)
-        err = abs(run.run.estimate[-1, B_INDEX] / run.backlash[-1] - 1)
-        sd = math.sqrt(run.run.cov_diag[-1, B_INDEX]) / run.backlash[-1]
-        goal(f'backlash_{label}_1000', f'{100 * err:.2f} % (own std {100 * sd:.2f} %)',
-             '<= 2 %', err <= 0.02)
-        if label == 'te':
-            matched_periods += 1000
-            if run.first_warn() is not None:
-                matched_warns.append(f'backlash_te_1000 at period {run.first_warn():.1f}')
+        errs, sds = [], []
+        for seed in NOISE_SEEDS:
+            run = track(asset, twin, channels, 1000, seed=seed)
+            errs.append(abs(run.run.estimate[-1, B_INDEX] / run.backlash[-1] - 1))
+            sds.append(math.sqrt(run.run.cov_diag[-1, B_INDEX]) / run.backlash[-1])
+            if label == 'te':
+                matched_periods += 1000
+                if run.first_warn() is not None:
+                    matched_warns.append(f'backlash_te_1000 seed {seed} at period '
+                                         f'{run.first_warn():.1f}')
+        goal(f'backlash_{label}_1000', f'{_percents(errs)} on noise seeds {_seeds()} (own std '
+             f'{_percents(sds)})', '<= 2 %', max(errs) <= 0.02)
     asset, twin = pair(2.3)
     period_s = 2 * math.pi / (2.3 * geometry.seed_scales().omega_n_rad_s)
     drift = Profile.ramp(asset.backlash, 1.05 * asset.backlash, 5000 * period_s)
@@ -527,14 +539,25 @@ def tracking_goals():
     return matched_warns, matched_periods, compare
 
 
+def _percents(values):
+    """Return 'a / b / c %' of fractions."""
+    return ' / '.join(f'{100 * v:.2f}' for v in values) + ' %'
+
+
+def _seeds():
+    """Return the noise seeds as 'a-b'."""
+    return f'{NOISE_SEEDS[0]}-{NOISE_SEEDS[-1]}'
+
+
 def compare_filters(compare):
-    """Print the EKF against the UKF on the same runs."""
-    for (_, label, omega), (run, wall) in sorted(compare.items()):
+    """Print the default filter against the other one (``METHODS``) on the same runs."""
+    other, = (m for m in METHODS if m != DEFAULT_METHOD)
+    for (label, omega), (run, wall) in sorted(compare.items()):
         asset, twin = pair(omega)
         t0 = time.perf_counter()
-        ukf = track(asset, twin, ACCEL if label == 'accel' else TE, 250, method='ukf')
-        ukf_wall = time.perf_counter() - t0
-        for name, r, w in (('ekf', run, wall), ('ukf', ukf, ukf_wall)):
+        alt = track(asset, twin, ACCEL if label == 'accel' else TE, 250, method=other)
+        alt_wall = time.perf_counter() - t0
+        for name, r, w in ((DEFAULT_METHOD, run, wall), (other, alt, alt_wall)):
             m = r.run.innovation.shape[1]
             b_err = abs(r.run.estimate[-1, B_INDEX] / r.backlash[-1] - 1)
             print(f'compare {name} {label} omega {omega}: z5 rms {100 * r.z5_rms(200, 250):.2f} '

@@ -19,18 +19,51 @@ from gear_twin.offline.tracking import track
 TE = ('transmission_error_m',)
 
 
-@pytest.mark.parametrize('omega', [2.3, 2.52])
-def test_transmission_error_alone_tracks_the_asset_with_the_backlash_off(omega):
+@pytest.mark.parametrize('omega, warmup', [(2.3, 300), (2.52, 300), (3.0, 1000)])
+def test_transmission_error_alone_tracks_the_asset_with_the_backlash_off(omega, warmup):
+    """
+    z5 to its own uncertainty and the backlash learned, from a prior 5 % high.
+
+    At omega 3.0 the asset is on its period-1 orbit (1000 periods after its start), whose
+    contact reaches only z5 = 1.107: a filter whose own trajectory stays out of contact below
+    its prior b = 1.05 never learns b (its variance stays the prior's).
+    """
     asset = preset('seed').with_changes(omega=omega)
     twin = asset.with_changes(backlash=1.05 * asset.backlash)
-    run = track(asset, twin, TE, periods=150)
+    run = track(asset, twin, TE, periods=150, warmup_periods=warmup)
     # A consistent filter's mean squared error is its mean variance: the bound of 3 standard
     # deviations leaves room for the errors' correlation over a 50-period window.
     assert run.z5_rms(100) <= 3.0 * run.z5_std(100)
     assert run.z5_rms(100) <= 0.03
     b_sd = math.sqrt(run.run.cov_diag[-1, B_INDEX])
+    assert b_sd <= ObserverConfig.settle_backlash_std * run.backlash[-1]
     assert abs(run.run.estimate[-1, B_INDEX] - run.backlash[-1]) <= 4.0 * b_sd
     assert not [r for r in run.run.reason if r.startswith('model mismatch')]
+
+
+def test_the_published_trajectory_of_a_periodic_asset_reads_its_period():
+    """
+    The monitor's windows on the observer node's gear/state at omega 3.0 read period 1.
+
+    The asset on its period-1 orbit, the transmission error at 30 dB, the prior backlash 5 %
+    high: once the filter has settled (from period 100 on) every window of the monitor's
+    defaults on the published trajectory reads period-1, as the asset's own state does; a
+    re-seed of that trajectory from the estimate is a jump the period test reads.
+    """
+    from gear_twin.core.asset_observer import AssetObserver
+    from gear_twin.core.window import TIME_COLUMN, WindowTracker
+    from gear_twin.offline.tracking import observer_windows
+    asset = preset('seed').with_changes(omega=3.0)
+    scales = geometry.seed_scales()
+    emu = AssetEmulator(asset, snr_db=30.0, warmup_periods=1000)
+    ao = AssetObserver(asset.with_changes(backlash=1.05 * asset.backlash), TE,
+                       [emu.noise_std[2]])
+    data = emu.run(400 * 2 * math.pi / (3.0 * scales.omega_n_rad_s))
+    events = observer_windows(ao, data, WindowTracker(64, 16, 2))
+    t_settled = scales.nondimensional_time(data.time_s[0]) + 100 * 2 * math.pi / 3.0
+    late = [e for e in events if e.rows[0, TIME_COLUMN] >= t_settled]
+    assert len(late) >= 2
+    assert [(e.result.regime, e.result.period) for e in late] == [('periodic', 1)] * len(late)
 
 
 def _asset_samples(periods=40, omega=2.3):
@@ -102,9 +135,9 @@ def test_the_regular_grid_holds_every_grid_point_once_in_order():
 
 
 def test_the_prediction_jacobian_is_the_product_of_the_step_maps_inside_one_branch():
-    """In the dead zone the model is affine: the lanes' Jacobian is the branch's maps' product."""
+    """In the dead zone the model is affine: the EKF lanes' Jacobian is the maps' product."""
     params = preset('seed').with_changes(omega=2.3)
-    obs = GearObserver(params, ObserverConfig(channels=TE, noise_std=(0.01,)))
+    obs = GearObserver(params, ObserverConfig(channels=TE, noise_std=(0.01,), method='ekf'))
     z = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])                # free flight: |z5| < b
     obs.x[:6] = z
     obs.step_index, obs.P = 0, np.eye(7)

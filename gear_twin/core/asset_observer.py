@@ -23,6 +23,7 @@ import math
 from typing import Optional, Sequence
 
 import numpy as np
+from scipy import special
 
 from . import geometry, streams
 from .geometry import GearPairDesign, MEASURED_CHANNELS, Scales
@@ -31,9 +32,16 @@ from .operating_point import FollowerConfig, OperatingPointFollower
 from .params import GearParams
 from .stepper import GearStepper
 
-DISPLAY_SIGMAS = 3.0
+DISPLAY_FALSE_RESEED = 1e-6
+"""Probability per grid point that an estimate whose errors follow its own covariance strays
+beyond DISPLAY_SIGMAS from an exact trajectory of the asset (a needless re-seed): at 16 grid
+points per period, one in about 60 000 periods."""
+DISPLAY_SIGMAS = float(-special.ndtri(DISPLAY_FALSE_RESEED / (2 * 6)))
 """The published trajectory is the twin's own, re-seeded from the estimate where it strays more
-than this many of the estimate's standard deviations from it (any component)."""
+than this many of the estimate's standard deviations from it (any of z1..z6; 5.23: both
+Gaussian tails of six components at DISPLAY_FALSE_RESEED). A 3-sigma bound re-seeded the seed's
+period-1 orbit at omega 3.0 42 times in 1024 periods on the estimate's own scatter (0.27 % per
+component and grid point), each a jump the monitor's period test reads (docs/observer.md)."""
 LEVEL_ORDER = {OK: 0, WARN: 1, ERROR: 2}
 OVERRUN_LOAD = 1.0
 """A load (processing time over the wall time the data span) above this is an overrun: the

@@ -15,15 +15,16 @@ lanes run without step maps: a prediction makes a few steps (steps_per_period /
 samples_per_period) at an omega and b that change with every sample, where a map build (3 N
 RK4 steps per lane) would cost more than the steps it serves.
 
+``ukf``
+    Unscented Kalman filter (scaled sigma points, 2 n + 1 lanes), the default
+    (``DEFAULT_METHOD``: why, there).
 ``ekf``
     Extended Kalman filter, compiled (``integrate.ekf``): the state-transition matrix of each
     prediction is the forward difference over lanes (one lane per state component and one for
     b). Inside one dead-zone branch it equals the product of the branch's step maps
     (``integrate.maps``); across a contact change it also holds the jump of the
-    linearisation there (the saltation matrix), which a product of branch maps misses.
-``ukf``
-    Unscented Kalman filter (scaled sigma points, 2 n + 1 lanes), the alternative it was
-    compared with (docs/observer.md).
+    linearisation there (the saltation matrix), which a product of branch maps misses. The
+    alternative compared (docs/observer.md).
 
 Each ``GearObserver.update`` returns an ``ObserverUpdate``: the estimate, the covariance
 diagonal, the innovations, the normalised innovation squared (NIS) and the windowed chi-square
@@ -58,6 +59,13 @@ b_c omega_n^2) and the transmission error z5 + epsilon cos(phase), i.e. p + e (m
 _UNIT_SCALES = Scales(1.0, 1.0, 1.0)
 """omega_n = b_c = m_c = 1: ``geometry.measured_channels`` then gives nondimensional values."""
 METHODS = ('ekf', 'ukf')
+DEFAULT_METHOD = 'ukf'
+"""The estimator a config names by default: from the transmission error at omega 3.0 (the
+seed's period-1 orbit, contact only up to z5 = 1.107) the extended filter never learns a prior
+backlash 5 % high: its own trajectory stays out of contact below b = 1.05, so every forward
+difference in b is zero and b's variance never moves, where the unscented filter's sigma points
+reach the contact and b comes within 1.1e-4 of the asset's on four noise seeds
+(docs/observer.md). It costs about 2.5 times the extended filter per sample."""
 EPS = 1e-6
 """The displacement of the extended Kalman filter's forward differences (b_c, per unit t)."""
 _OMEGA_RANGE, _BACKLASH_RANGE = FIELD_INFO['omega'][1], FIELD_INFO['backlash'][1]
@@ -149,7 +157,7 @@ class ObserverConfig:
 
     channels: tuple = MEASURED_CHANNELS[:2]
     noise_std: tuple = (0.01, 0.01)
-    method: str = 'ekf'
+    method: str = DEFAULT_METHOD
     steps_per_period: int = 128
     samples_per_period: int = 16
     estimate_backlash: bool = True

@@ -7,7 +7,7 @@ driving shaft: angle, speed, load torque), ``asset/tach`` (once-per-revolution p
 ``asset/vibration`` (batches of the measured channels). The operating point follows the shaft
 (``core.operating_point``: omega from the speed, the forcing phase locked to the shaft angle and
 the pulses, f_m from the torque); the state z1..z6 and the backlash are estimated by the
-observer (``core.observer``, an extended Kalman filter over the twin's own stepper) from the
+observer (``core.observer``, an unscented Kalman filter over the twin's own stepper) from the
 channels named by ``channels`` alone. Nothing numerical lives here: ``core.asset_observer``
 does the work, batch by batch.
 
@@ -51,7 +51,7 @@ from std_msgs.msg import Float64MultiArray, String
 from ..core import streams
 from ..core.asset_observer import AssetObserver, LEVEL_ORDER, LoadMeter, OVERRUN_LOAD
 from ..core.geometry import MEASURED_CHANNELS
-from ..core.observer import compile_kernels, ERROR, OK, ObserverConfig, WARN
+from ..core.observer import compile_kernels, DEFAULT_METHOD, ERROR, OK, ObserverConfig, WARN
 from ..core.presets import PRESET_NAMES, preset
 from . import common, runtime
 
@@ -82,7 +82,7 @@ class GearObserverNode(Node):
         self.declare_parameter('noise_std', [0.0], d(
             'noise standard deviation of each channel in its unit (m/s^2, m); 0 or an empty '
             'list: asset/info\'s noise_std', read_only=True))
-        self.declare_parameter('method', 'ekf', d("'ekf' or 'ukf'", read_only=True))
+        self.declare_parameter('method', DEFAULT_METHOD, d("'ekf' or 'ukf'", read_only=True))
         self.declare_parameter('steps_per_period', 128, d(
             'RK4 steps per forcing period of the observer\'s stepper', integer_range=(8, 4096),
             read_only=True))

@@ -4,22 +4,28 @@ The observer against the asset emulator, offline: the twin following a rig it ca
 ``track`` runs an ``asset.AssetEmulator`` (its own DOP853 integration, sensor noise at an SNR)
 and feeds what a rig would publish, in physical units, to an ``OperatingPointFollower`` and a
 ``GearObserver``, as the observer node does; the emulator's hidden truth is kept beside the
-estimate for the comparison. The bench (``bench/bench_asset.py``) and the tests use it.
+estimate for the comparison. ``observer_windows`` feeds such a record to the observer node's
+own ``AssetObserver`` and its gear/state to the monitor's ``WindowTracker``. The bench
+(``bench/bench_asset.py``) and the tests use them.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Optional, Sequence
+from typing import Optional, Sequence, TYPE_CHECKING
 
 import numpy as np
 
-from ..asset.emulator import AssetEmulator, Profile
+from ..asset.emulator import AssetEmulator, AssetRun, Profile
 from ..core import geometry
-from ..core.observer import FilterRun, GearObserver, ObserverConfig, run_filter
+from ..core.observer import DEFAULT_METHOD, FilterRun, GearObserver, ObserverConfig, run_filter
 from ..core.operating_point import OperatingPointFollower
 from ..core.params import GearParams, Z5
+
+if TYPE_CHECKING:
+    from ..core.asset_observer import AssetObserver
+    from ..core.window import WindowEvent, WindowTracker
 
 
 @dataclass
@@ -67,7 +73,7 @@ class Tracking:
 
 
 def track(asset_params: GearParams, twin_params: GearParams, channels: Sequence[str],
-          periods: float, snr_db: float = 30.0, method: str = 'ekf', seed: int = 0,
+          periods: float, snr_db: float = 30.0, method: str = DEFAULT_METHOD, seed: int = 0,
           backlash_drift: Optional[Profile] = None, warmup_periods: int = 300,
           config: Optional[ObserverConfig] = None, **config_changes) -> Tracking:
     """
@@ -111,3 +117,35 @@ def track(asset_params: GearParams, twin_params: GearParams, channels: Sequence[
     run = run_filter(observer, cycle, Y, omega)
     return Tracking(run, data.state, data.backlash, cycle, data.omega, omega,
                     float(np.ptp(data.state[:, Z5])))
+
+
+def observer_windows(observer: AssetObserver, data: AssetRun, tracker: WindowTracker,
+                     batch: int = 64) -> list[WindowEvent]:
+    """
+    Feed an emulated record to ``observer`` as the observer node receives it; return windows.
+
+    Per vibration batch of ``batch`` samples: each sample's joint state (and the tachometer
+    pulses up to it) first, then the batch (``AssetObserver.vibration``); the batch's
+    gear/state rows go to ``tracker`` (the monitor's ``WindowTracker``), which takes the
+    observer's model (estimated backlash, followed omega) at each new epoch, as the monitor
+    takes it from /gear/params. Returns the tracker's window events in order.
+    """
+    names = ['time_s'] + list(geometry.MEASURED_CHANNELS)
+    table = np.column_stack([data.time_s, data.channels])
+    pulses = list(data.tach_s)[::-1]
+    events, epoch = [], None
+    for start in range(0, data.time_s.size, batch):
+        for i in range(start, min(start + batch, data.time_s.size)):
+            while pulses and pulses[-1] <= data.time_s[i]:
+                observer.tach(float(pulses.pop()))
+            observer.joint_state(float(data.time_s[i]), data.shaft_angle_rad[i],
+                                 data.shaft_speed_rad_s[i], data.load_torque_n_m[i])
+        res = observer.vibration(names, table[start:start + batch])
+        if observer.observer is not None and observer.epoch != epoch:
+            epoch = observer.epoch
+            tracker.set_params(observer.current_params(), observer.config.steps_per_period,
+                               observer.config.samples_per_period, epoch=epoch,
+                               since_cycle=observer.since_cycle)
+        if res.state_rows.shape[0]:
+            events += tracker.add(res.state_rows)
+    return events

@@ -1,9 +1,10 @@
 """
 The observer from both bearing accelerations alone: what its z5 error is made of.
 
-The runs are ``bench_asset.py``'s (``offline.tracking.track``, the seed at omega 3.0, 2.3, 2.52,
-the twin's prior backlash 5 % above the asset's, 30 dB, 250 periods, noise seed 0), read over
-periods 200-250:
+The runs are ``bench_asset.py``'s ``compare`` runs of the extended Kalman filter
+(``offline.tracking.track`` with ``method='ekf'``, the seed at omega 3.0, 2.3, 2.52, the twin's
+prior backlash 5 % above the asset's, 30 dB, 250 periods, noise seed 0), read over periods
+200-250:
 
 - ``shift``: the z5 error against the backlash error. From accelerations alone (z5, b) ->
   (z5 + c, b + c) is unobservable while the impacts are one-sided; the line gives the mean z5
@@ -33,12 +34,15 @@ from gear_twin.offline.tracking import track
 ACCEL = ('bearing_accel_1_m_s2', 'bearing_accel_2_m_s2')
 PRIOR = 1.05
 """The twin's prior backlash over the asset's (bench_asset's)."""
+METHOD = 'ekf'
+"""The filter read here: the extended one, whose acceleration runs docs/observer.md takes apart."""
 
 
 def shift_and_nis(omega):
     """Print the z5 error against b_est - b_true and the NIS on contact samples at ``omega``."""
     asset = preset('seed').with_changes(omega=omega)
-    run = track(asset, asset.with_changes(backlash=PRIOR * asset.backlash), ACCEL, 250)
+    run = track(asset, asset.with_changes(backlash=PRIOR * asset.backlash), ACCEL, 250,
+                method=METHOD)
     rows = run._rows(200, 250)
     rng, b = run.z5_range, run.backlash
     err = run.run.estimate[rows, Z5] - run.truth[rows, Z5]
@@ -77,7 +81,7 @@ def model_check(omega, periods=20):
 def known_b(omega):
     """Print z5 RMS error / NIS per channel per 25 periods with b known exactly."""
     asset = preset('seed').with_changes(omega=omega)
-    run = track(asset, asset, ACCEL, 250, estimate_backlash=False)
+    run = track(asset, asset, ACCEL, 250, method=METHOD, estimate_backlash=False)
     blocks = []
     for a in range(0, 250, 25):
         rows = run._rows(a, a + 25)

@@ -48,7 +48,7 @@ from scipy import stats
 
 from gear_twin.asset.emulator import AssetEmulator, Profile
 from gear_twin.core import geometry, stepper as stepper_module
-from gear_twin.core.asset_observer import AssetObserver
+from gear_twin.core.asset_observer import AssetObserver, to_model_units
 from gear_twin.core.integrate import ekf as compiled_ekf
 from gear_twin.core.observer import (B_INDEX, DEFAULT_METHOD, GearObserver, METHODS,
                                      ObserverConfig, run_filter)
@@ -90,7 +90,7 @@ REGIME_PERIODS = 1024
 period 64 after the observer's start, the last at 992), 15 of them disjoint."""
 NOISE_SEEDS = (0, 1, 2, 3)
 """The emulator's sensor-noise seeds of the z5 and backlash goals (every one must meet a goal:
-one seed's figure from the accelerations moved between 0.5 and 51 %)."""
+one seed's backlash from the accelerations read 0.65 %, another's 56 %)."""
 WINDOW_PERIODS, HOP_PERIODS = 64, 16
 """The monitor's default window and hop (forcing periods)."""
 SETTLE_PERIODS = 20.0
@@ -119,8 +119,7 @@ def stream(asset, twin, periods, channels=TE, snr_db=30.0, seed=0, warmup=300):
     emu = AssetEmulator(asset, design, scales, snr_db=snr_db, seed=seed, warmup_periods=warmup)
     data = emu.run(periods * 2 * math.pi / (asset.omega * scales.omega_n_rad_s))
     index = [geometry.MEASURED_CHANNELS.index(c) for c in channels]
-    to_model = np.array([1.0 / (scales.b_c_m * scales.omega_n_rad_s ** 2)] * 2
-                        + [1.0 / scales.b_c_m])[index]
+    to_model = to_model_units(scales)[index]
     follower = OperatingPointFollower(design, scales)
     cycles, omega = np.empty(data.time_s.size), np.empty(data.time_s.size)
     pulses = list(data.tach_s)[::-1]

@@ -26,6 +26,7 @@ import numpy as np
 
 from gear_twin.asset.emulator import AssetEmulator
 from gear_twin.core import geometry
+from gear_twin.core.asset_observer import to_model_units
 from gear_twin.core.observer import B_INDEX, measure
 from gear_twin.core.params import Z5
 from gear_twin.core.presets import preset
@@ -68,7 +69,7 @@ def model_check(omega, periods=20):
     scales = geometry.seed_scales(design, asset.k33)
     emu = AssetEmulator(asset, design, scales, snr_db=30.0, seed=0, warmup_periods=300)
     data = emu.run(periods * 2 * math.pi / (omega * scales.omega_n_rad_s))
-    to_model = 1.0 / (scales.b_c_m * scales.omega_n_rad_s ** 2)
+    to_model = to_model_units(scales)[:2]
     clean = data.clean[:, :2] * to_model
     noise = emu.noise_std[:2] * to_model
     pred = np.array([measure(asset.with_changes(omega=float(data.omega[i])), ACCEL,

@@ -151,6 +151,43 @@ def test_the_prediction_jacobian_is_the_product_of_the_step_maps_inside_one_bran
     np.testing.assert_allclose(F, M @ M.T, atol=1e-6)
 
 
+def test_the_unscented_steps_are_the_kalman_filter_on_a_linear_model():
+    """
+    The unscented transform is exact for a linear map (Julier and Uhlmann 2004).
+
+    The compiled prediction's moments of linearly mapped sigma points are A C A^T + Q, and the
+    correction with the transmission error at a grid phase (z5 + epsilon cos(phase): linear in
+    x) is the Kalman filter's update with H = e5.
+    """
+    from gear_twin.core.integrate import ukf
+    params = preset('seed').with_changes(omega=2.3)
+    obs = GearObserver(params, ObserverConfig(channels=TE, noise_std=(0.01,), method='ukf'))
+    rng = np.random.default_rng(5)
+    G = rng.normal(0.0, 0.05, (7, 7))
+    x0, C0 = np.array([0.1, -0.2, 0.05, 0.3, 0.8, -0.4, 1.0]), G @ G.T + 1e-4 * np.eye(7)
+    obs.x[:], obs.P[:, :] = x0, C0
+    X = obs._sigma_points()
+    A = np.eye(7) + rng.normal(0.0, 0.1, (7, 7))
+    A[6] = np.eye(7)[6]                          # b is a lane's parameter: the steps keep it
+    Q = 1e-3 * np.eye(7)
+    x, C = np.empty(7), np.empty((7, 7))
+    ukf.ukf_moments(np.ascontiguousarray((A @ X)[:6]), X[6].copy(), obs._wm, obs._wc, Q, x, C)
+    np.testing.assert_allclose(x, A @ x0, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(C, A @ C0 @ A.T + Q, rtol=0, atol=1e-13)
+
+    y, noise_var, nu = np.array([0.9]), np.array([1e-4]), np.empty(1)
+    x1, C1 = x0.copy(), C0.copy()
+    nis = ukf.ukf_correct(X, obs._wm, obs._wc, obs._packed, obs._tab, obs._harm, params.omega,
+                          0, 0.0, y, np.array([2], dtype=np.int64), noise_var, x1, C1, nu)
+    S = C0[4, 4] + noise_var[0]
+    innovation = y[0] - x0[4] - params.epsilon          # cos(phase) = 1 at grid step 0
+    K = C0[:, 4] / S
+    np.testing.assert_allclose(nu, [innovation], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(x1, x0 + K * innovation, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(C1, C0 - np.outer(K, K) * S, rtol=0, atol=1e-13)
+    assert nis == pytest.approx(innovation ** 2 / S, rel=1e-12)
+
+
 @pytest.mark.parametrize('offset_steps', [0.0, 0.4, -0.5])
 def test_the_compiled_measurement_is_the_measurement_model(offset_steps):
     """

@@ -16,8 +16,8 @@ samples_per_period) at an omega and b that change with every sample, where a map
 RK4 steps per lane) would cost more than the steps it serves.
 
 ``ukf``
-    Unscented Kalman filter (scaled sigma points, 2 n + 1 lanes), the default
-    (``DEFAULT_METHOD``: why, there).
+    Unscented Kalman filter (scaled sigma points, 2 n + 1 lanes), compiled
+    (``integrate.ukf``), the default (``DEFAULT_METHOD``: why, there).
 ``ekf``
     Extended Kalman filter, compiled (``integrate.ekf``): the state-transition matrix of each
     prediction is the forward difference over lanes (one lane per state component and one for
@@ -43,7 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import special
 
 from .geometry import MEASURED_CHANNELS, measured_channels, Scales
-from .integrate import ekf as compiled_ekf
+from .integrate import ekf as compiled_ekf, ukf as compiled_ukf
 from .observables import dead_zone
 from .params import FIELD_INFO, GearParams, STATE_NAMES
 from .stepper import DIVERGENCE_LIMIT, GearStepper, static_equilibrium
@@ -65,7 +65,7 @@ seed's period-1 orbit, contact only up to z5 = 1.107) the extended filter never 
 backlash 5 % high: its own trajectory stays out of contact below b = 1.05, so every forward
 difference in b is zero and b's variance never moves, where the unscented filter's sigma points
 reach the contact and b comes within 1.1e-4 of the asset's on four noise seeds
-(docs/observer.md). It costs about 2.5 times the extended filter per sample."""
+(docs/observer.md). It costs about 1.25 times the extended filter per sample."""
 EPS = 1e-6
 """The displacement of the extended Kalman filter's forward differences (b_c, per unit t)."""
 _OMEGA_RANGE, _BACKLASH_RANGE = FIELD_INFO['omega'][1], FIELD_INFO['backlash'][1]
@@ -83,9 +83,9 @@ def model_rhs(params: GearParams, Z: NDArray[np.float64], b: ArrayLike,
     """
     Return dz/dt (6, L) of the model (``params`` docstring) at states Z (6, L), backlash b (L,).
 
-    Vectorised over columns for the measurement model (the accelerations are rows 1 and 3);
-    ``phase_rad`` is the forcing phase omega t (rad). numpy, not the compiled kernel: the
-    measurement needs many columns at one phase, the kernel steps one lane in time.
+    Vectorised over columns (the accelerations are rows 1 and 3); ``phase_rad`` is the forcing
+    phase omega t (rad). numpy: with ``measure``, the written-out measurement model that the
+    filters' compiled one (``integrate.ekf.measurement``) is checked against (test_observer).
     """
     z1, z2, z3, z4, z5, z6 = Z
     g = float(params.stiffness_variation(phase_rad))
@@ -262,7 +262,6 @@ class GearObserver:
         self.N = self.config.steps_per_period
         self._record_every = self.N // self.config.samples_per_period
         self.m = len(self.config.channels)
-        self.R = np.diag(np.square(self.config.noise_std))
         n = N_EST
         self._channel_codes = np.array([MEASUREMENTS.index(c) for c in self.config.channels],
                                        dtype=np.int64)
@@ -366,11 +365,8 @@ class GearObserver:
         if self.config.method == 'ekf':
             compiled_ekf.ekf_covariance(lanes.Z, self.x, self.P, EPS, self._process_noise(dt))
         else:
-            X = np.vstack([lanes.Z, X[B_INDEX]])
-            self.x = X @ self._wm
-            d = X - self.x[:, None]
-            self.P = (d * self._wc) @ d.T + self._process_noise(dt)
-            self.P = 0.5 * (self.P + self.P.T)
+            compiled_ukf.ukf_moments(lanes.Z, b, self._wm, self._wc, self._process_noise(dt),
+                                     self.x, self.P)
         self.step_index += n_steps
 
     def _sigma_points(self) -> NDArray[np.float64]:
@@ -384,18 +380,6 @@ class GearObserver:
         X = np.concatenate([self.x[:, None], self.x[:, None] + S, self.x[:, None] - S], axis=1)
         X[B_INDEX] = np.clip(X[B_INDEX], 1e-9, _BACKLASH_RANGE[1])
         return X
-
-    def _measure(self, X: NDArray[np.float64], phase_rad: float,
-                 dt: float, use: NDArray[np.bool_]) -> NDArray[np.float64]:
-        """Return the used channels (m_used, L) of columns X (7, L), dt past the grid point."""
-        Z = X[:6]
-        if dt:
-            Z = Z + dt * model_rhs(self.params.with_changes(omega=self._omega), Z, X[B_INDEX],
-                                   phase_rad)
-        channels = [c for c, u in zip(self.config.channels, use) if u]
-        params = self.params if self.params.omega == self._omega else \
-            self.params.with_changes(omega=self._omega)
-        return measure(params, channels, Z, X[B_INDEX], phase_rad + dt * self._omega)
 
     def _correct(self, y: NDArray[np.float64], use: NDArray[np.bool_],
                  offset_steps: float) -> tuple[NDArray[np.float64], float, int]:
@@ -411,25 +395,16 @@ class GearObserver:
             if not math.isfinite(nis):
                 return innovation, math.nan, 0
         else:
-            Ru = self.R[np.ix_(use, use)]
-            phase = 2.0 * math.pi * (self.step_index % self.N) / self.N
-            dt = offset_steps * 2.0 * math.pi / (self._omega * self.N)
-            X = self._sigma_points()
-            Hy = self._measure(X, phase, dt, use)
-            y_pred = Hy @ self._wm
-            dy = Hy - y_pred[:, None]
-            S = (dy * self._wc) @ dy.T + Ru
-            PHt = ((X - self.x[:, None]) * self._wc) @ dy.T
-            nu = yu - y_pred
+            nu = np.empty(yu.size)
             try:
-                S_inv_nu = np.linalg.solve(S, nu)
-                K = np.linalg.solve(S, PHt.T).T
+                nis = compiled_ukf.ukf_correct(
+                    self._sigma_points(), self._wm, self._wc, self._packed, self._tab,
+                    self._harm, self._omega, self.step_index % self.N, float(offset_steps), yu,
+                    self._channel_codes[use], self._noise_var[use], self.x, self.P, nu)
             except np.linalg.LinAlgError:
                 return innovation, math.nan, 0
-            nis = float(nu @ S_inv_nu)
-            self.x = self.x + K @ nu
-            self.P = self.P - K @ S @ K.T
-            self.P = 0.5 * (self.P + self.P.T)
+            if not math.isfinite(nis):
+                return innovation, math.nan, 0
         if not self.config.estimate_backlash:
             self.x[B_INDEX] = self.prior_backlash
         innovation[use] = nu

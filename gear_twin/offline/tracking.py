@@ -19,12 +19,12 @@ import numpy as np
 
 from ..asset.emulator import AssetEmulator, AssetRun, Profile
 from ..core import geometry
+from ..core.asset_observer import AssetObserver, to_model_units
 from ..core.observer import DEFAULT_METHOD, FilterRun, GearObserver, ObserverConfig, run_filter
 from ..core.operating_point import OperatingPointFollower
 from ..core.params import GearParams, Z5
 
 if TYPE_CHECKING:
-    from ..core.asset_observer import AssetObserver
     from ..core.window import WindowEvent, WindowTracker
 
 
@@ -93,8 +93,7 @@ def track(asset_params: GearParams, twin_params: GearParams, channels: Sequence[
     period_s = 2.0 * math.pi / (asset_params.omega * scales.omega_n_rad_s)
     data = emu.run(periods * period_s)
     index = [geometry.MEASURED_CHANNELS.index(c) for c in channels]
-    to_model = np.array([1.0 / (scales.b_c_m * scales.omega_n_rad_s ** 2)] * 2
-                        + [1.0 / scales.b_c_m])[index]
+    to_model = to_model_units(scales)[index]
     Y = data.channels[:, index] * to_model
     if config is None:
         config = ObserverConfig(channels=tuple(channels),

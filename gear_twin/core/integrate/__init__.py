@@ -25,6 +25,9 @@ forcing period the step is h = 2 pi / (omega N) and the phase after k steps is e
 ``ekf``
     the state observer's extended Kalman filter steps (a prediction over lanes of ``batch``,
     a correction through the measurement model).
+``ukf``
+    its unscented Kalman filter steps (the sigma points' moments, a correction through the
+    same measurement model).
 ``jit``
     the numba decorator of the cached kernels (their cache keyed on all of these files).
 

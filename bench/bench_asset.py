@@ -25,7 +25,8 @@ below the twin's prior at the start. Goals:
   not met unless that many were run).
 - ``regime_omega_<w>``: windows (64 periods every 16, the monitor's ``WindowTracker``) whose
   regime on the observer's gear/state equals that on the asset's true state on the same phase
-  grid (>= 95 %), at omega 2.3, 2.52, 2.57, 3.0, 1000 periods after the asset's start;
+  grid (>= 95 %; a periodic window without a period is 'undecided'), at omega 2.3, 2.52, 2.57,
+  3.0, 1000 periods after the asset's start, with the binomial error over disjoint windows;
   ``no_chaos_alert_20db_omega_3.0``: no chaos alert on the periodic asset at 20 dB.
 - ``operating_point_ramp_3.0_2.3_60s``: the follower's omega against the asset's on the demo's
   ramp (60 s of wall time at time scale 0.004, joint states at 50 wall Hz), <= 0.1 %.
@@ -87,7 +88,7 @@ CUSUM_INFLATION = 0.5
 REGIME_OMEGAS = (2.3, 2.52, 2.57, 3.0)
 REGIME_PERIODS = 1024
 """Forcing periods of each regime run: 59 windows of 64 periods every 16 (the first ends at
-period 64 after the observer's start, the last at 992), 15 of them disjoint."""
+period 64 after the observer's start, the last at 992), 14 of them disjoint."""
 NOISE_SEEDS = (0, 1, 2, 3)
 """The emulator's sensor-noise seeds of the z5 and backlash goals (every one must meet a goal:
 one seed's backlash from the accelerations read 0.65 %, another's 56 %)."""

@@ -9,8 +9,9 @@ below the twin's prior at the start. Goals:
 - ``z5_<channels>_omega_<w>``: RMS error of z5 over periods 200-250, relative to the asset's z5
   range (target <= 3 %), from both bearing accelerations or from the transmission error alone,
   on each of the sensor-noise seeds NOISE_SEEDS (met when every one meets it).
-- ``backlash_<channels>_1000``: |b - b_true| / b_true after 1000 periods at omega 2.3 (<= 2 %),
-  on the same seeds.
+- ``backlash_<channels>_1000_omega_<w>``: |b - b_true| / b_true after 1000 periods (<= 2 %),
+  on the same seeds, at the periodic point omega 3.0 (the asset 1000 periods after its start:
+  on its period-1 orbit) and at the chaotic 2.3.
 - ``backlash_drift_5000``: the largest |b - b_true| / b_true over the last 1000 of 5000 periods
   while the hidden backlash drifts by 5 % (transmission error; <= 2 %).
 - ``mismatch_warn_omega_<w>``: periods to the first mismatch WARN with the asset's mesh
@@ -40,6 +41,7 @@ bench/bench_asset.py`` (``--only`` a few sections).
 """
 
 import argparse
+import itertools
 import math
 import time
 
@@ -89,6 +91,9 @@ REGIME_OMEGAS = (2.3, 2.52, 2.57, 3.0)
 REGIME_PERIODS = 1024
 """Forcing periods of each regime run: 59 windows of 64 periods every 16 (the first ends at
 period 64 after the observer's start, the last at 992), 14 of them disjoint."""
+BACKLASH_POINTS = ((3.0, 1000), (2.3, 300))
+"""(omega, the asset's warm-up periods) of the backlash goals: the period-1 orbit at 3.0 with
+the asset on it (the goal's periodic point), and the chaotic 2.3 of the other goals."""
 NOISE_SEEDS = (0, 1, 2, 3)
 """The emulator's sensor-noise seeds of the z5 and backlash goals (every one must meet a goal:
 one seed's backlash from the accelerations read 0.65 %, another's 56 %)."""
@@ -511,19 +516,21 @@ def tracking_goals():
                     compare[(label, omega)] = (run, wall)
             goal(f'z5_{label}_omega_{omega}', f'{_percents(rms)} on noise seeds '
                  f'{_seeds()} (own std {_percents(std)})', '<= 3 %', max(rms) <= 0.03)
-    for channels, label in ((TE, 'te'), (ACCEL, 'accel')):
-        asset, twin = pair(2.3)
+    for (omega, warmup), (channels, label) in itertools.product(
+            BACKLASH_POINTS, ((TE, 'te'), (ACCEL, 'accel'))):
+        asset, twin = pair(omega)
         errs, sds = [], []
+        name = f'backlash_{label}_1000_omega_{omega}'
         for seed in NOISE_SEEDS:
-            run = track(asset, twin, channels, 1000, seed=seed)
+            run = track(asset, twin, channels, 1000, seed=seed, warmup_periods=warmup)
             errs.append(abs(run.run.estimate[-1, B_INDEX] / run.backlash[-1] - 1))
             sds.append(math.sqrt(run.run.cov_diag[-1, B_INDEX]) / run.backlash[-1])
             if label == 'te':
                 matched_periods += 1000
                 if run.first_warn() is not None:
-                    matched_warns.append(f'backlash_te_1000 seed {seed} at period '
+                    matched_warns.append(f'{name} seed {seed} at period '
                                          f'{run.first_warn():.1f}')
-        goal(f'backlash_{label}_1000', f'{_percents(errs)} on noise seeds {_seeds()} (own std '
+        goal(name, f'{_percents(errs)} on noise seeds {_seeds()} (own std '
              f'{_percents(sds)})', '<= 2 %', max(errs) <= 0.02)
     asset, twin = pair(2.3)
     period_s = 2 * math.pi / (2.3 * geometry.seed_scales().omega_n_rad_s)

@@ -58,6 +58,7 @@ from gear_twin.core.observer import (B_INDEX, DEFAULT_METHOD, GearObserver, METH
 from gear_twin.core.operating_point import OperatingPointFollower
 from gear_twin.core.params import Z5
 from gear_twin.core.presets import preset
+from gear_twin.core.regime import decided
 from gear_twin.core.window import WindowTracker
 from gear_twin.offline.tracking import observer_windows, track
 
@@ -290,19 +291,13 @@ def counts(names):
     return ', '.join(f'{k} {names.count(k)}' for k in keys)
 
 
-def regime_label(result):
-    """Return a window's regime, 'undecided' for a periodic one without a period (rule 4)."""
-    return 'undecided' if result.regime == 'periodic' and result.period is None \
-        else result.regime
-
-
 def regime_goals():
     """Print the monitor's regime on the observer's gear/state against that on the asset's."""
     for omega in REGIME_OMEGAS:
         pairs, ao = regime_windows(omega, REGIME_PERIODS)
         n = len(pairs)
-        observed = [regime_label(o.result) for _, o, _ in pairs]
-        true = [regime_label(t.result) for _, _, t in pairs]
+        observed = [decided(o.result.regime, o.result.period) for _, o, _ in pairs]
+        true = [decided(t.result.regime, t.result.period) for _, _, t in pairs]
         equal = sum(a == b for a, b in zip(observed, true))
         period = sum(o.result.period == t.result.period for _, o, t in pairs)
         share = equal / n if n else 0.0

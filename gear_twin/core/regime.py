@@ -144,6 +144,11 @@ class Regime:
     reason: str
 
 
+def decided(regime: str, period: Optional[int]) -> str:
+    """Return ``regime``, or 'undecided' for a periodic one without a period (rule 4)."""
+    return 'undecided' if regime == 'periodic' and period is None else regime
+
+
 def _agreement(k, chaotic):
     """1 where the 0-1 test agrees with the call, 0.5 when unknown, less when it disagrees."""
     if not math.isfinite(k):

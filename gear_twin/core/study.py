@@ -19,7 +19,7 @@ from .analysis import (DEFAULT_PERIOD_RTOL, MAX_PERIOD, detect_period, detect_pe
                        settle_test)
 from .lyapunov import windowed_exponents
 from .params import FIELD_INFO, STUDY_PARAMETERS, Z5, Z6
-from .regime import ZERO_SIGMAS, classify, indicators_from_section, zero_floor
+from .regime import ZERO_SIGMAS, classify, decided, indicators_from_section, zero_floor
 from .stepper import DEFAULT_STEPS_PER_PERIOD, GearStepper, static_equilibrium
 
 if TYPE_CHECKING:
@@ -521,9 +521,7 @@ def _result(stepper, s, lane, i, peaks, z5_range, interval, floor, diverged=Fals
     ind = indicators_from_section(span[:, SECTION_Z5Z6], scale, exps[0], exps[1], s.period_rtol,
                                   s.max_period, err[0], err[1], floor)
     reg = classify(ind)
-    regime, confidence, reason = reg.regime, reg.confidence, reg.reason
-    if regime == 'periodic' and reg.period is None:
-        regime = 'undecided'
+    regime, confidence, reason = decided(reg.regime, reg.period), reg.confidence, reg.reason
     ended = None
     if lane.discarded:
         ended = lane.settle_periods + s.tangent_transient_periods + sum(

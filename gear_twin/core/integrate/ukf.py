@@ -30,7 +30,8 @@ def ukf_moments(Z, b, wm, wc, Q, x, C):
     Z (6, L): the lanes after the prediction's steps (``GearStepper.Z``); b (L,): each sigma
     point's backlash (a parameter of its lane, unchanged by the steps); wm, wc (L,): the
     weights of the mean and of the covariance; Q (7, 7): the process noise over the
-    prediction. x becomes sum_k wm_k X_k, C sum_k wc_k (X_k - x)(X_k - x)^T + Q.
+    prediction (symmetric; its lower triangle is read). x becomes sum_k wm_k X_k, C becomes
+    sum_k wc_k (X_k - x)(X_k - x)^T + Q.
     """
     L = Z.shape[1]
     X = np.empty((7, L))
@@ -50,7 +51,7 @@ def ukf_moments(Z, b, wm, wc, Q, x, C):
             s = 0.0
             for k in range(L):
                 s += wc[k] * D[i, k] * D[j, k]
-            C[i, j] = s + 0.5 * (Q[i, j] + Q[j, i])
+            C[i, j] = s + Q[i, j]
             C[j, i] = C[i, j]
 
 

@@ -124,7 +124,9 @@ def compute_truth():
 
 def score_sweep(truth):
     values = truth['omega']
-    sweep(preset(), 'omega', values[:4], StudySettings(transient_periods=1, record_periods=20))
+    # Warm-up: the default settings on every 90th point reach every compiled function the
+    # timed sweep calls (a 20-period record left the 0-1 test's out, timing their first calls).
+    sweep(preset(), 'omega', values[::90])
     t0 = time.perf_counter()
     res = sweep(preset(), 'omega', values)
     wall = time.perf_counter() - t0

@@ -39,7 +39,9 @@ def main():
     fixed = StudySettings(transient_periods=1000, min_transient_periods=1000,
                           stationary_periods=1, tangent_transient_periods=0, record_periods=200,
                           steps_per_period=256)
-    sweep(preset(), 'omega', values[:4], StudySettings(transient_periods=1, record_periods=20))
+    # Warm-up: the default settings on every 90th point reach every compiled function the
+    # timed sweep calls (a 20-period record left the 0-1 test's out, timing their first calls).
+    sweep(preset(), 'omega', values[::90])
     threads = numba.get_num_threads()
     wall_n = wall_fixed = wall_1 = np.inf
     for _ in range(args.repeat):        # interleaved, best of each: the VM's neighbours vary

@@ -5,8 +5,8 @@ import pytest
 
 from scipy import signal
 
-from gear_twin.core.analysis import _shift_square_sums, detect_period, laminar_mask, run_lengths, \
-    spectrum, zero_one_test
+from gear_twin.core.analysis import _shift_square_sums, _translations, detect_period, \
+    laminar_mask, run_lengths, spectrum, zero_one_test
 from gear_twin.core.regime import Indicators, classify
 
 
@@ -53,6 +53,16 @@ def test_spectrum_shows_the_subharmonic_of_period_doubling():
     assert peaks[0.5] == pytest.approx(0.3, rel=1e-3)
 
 
+@pytest.mark.parametrize('where', [0, 7, 19])
+@pytest.mark.parametrize('bad', [np.nan, np.inf])
+def test_a_non_finite_sample_has_no_period(where, bad):
+    x = np.tile([0.0, 1.0], 10)
+    assert detect_period(x, 1.0) == 2
+    x[where] = bad
+    assert detect_period(x, 1.0) is None
+    assert detect_period(np.stack([x, x], axis=1), 1.0) is None
+
+
 def test_zero_one_test_separates_chaos_from_regular_motion():
     assert zero_one_test(_logistic(3.97, 2000)) > 0.9
     assert abs(zero_one_test(_logistic(3.5, 2000))) < 0.1
@@ -63,11 +73,16 @@ def test_zero_one_test_separates_chaos_from_regular_motion():
 @pytest.mark.parametrize('N', [20, 97, 1000])
 def test_zero_one_mean_square_displacement_equals_the_direct_sums(N):
     rng = np.random.default_rng(N)
-    z = np.cumsum(rng.standard_normal((3, N)) + 1j * rng.standard_normal((3, N)), axis=1)
+    phi = rng.standard_normal(N)
+    c = rng.uniform(np.pi / 5, 4 * np.pi / 5, 3)
+    j = np.arange(1, N + 1)
+    z = np.cumsum(phi * np.exp(1j * np.outer(c, j)), axis=1)
     n_cut = max(N // 10, 3)
     direct = np.array([[np.sum(np.abs(row[n:] - row[:-n]) ** 2) for n in range(1, n_cut + 1)]
                        for row in z])
-    np.testing.assert_allclose(_shift_square_sums(z, n_cut), direct, rtol=1e-10)
+    fast = _shift_square_sums(*_translations(phi, np.cos(np.outer(c, j)),
+                                             np.sin(np.outer(c, j)), N + n_cut), n_cut)
+    np.testing.assert_allclose(fast, direct, rtol=1e-10)
 
 
 def test_laminar_runs_of_an_intermittent_signal():

@@ -51,10 +51,11 @@ def detect_period(section: ArrayLike, scale: float, rtol: float = DEFAULT_PERIOD
     ChaosTools.jl ``orbitdiagram``.
 
     """
-    x = _as_2d(section)
-    if not np.all(np.isfinite(x)) or not np.isfinite(scale):
+    if not math.isfinite(scale):
         return None
-    return _first_period(x, rtol * max(scale, 1e-12), int(max_period)) or None
+    # A period n is accepted only where every pair (x_j, x_{j+n}) agrees, and with at least 2 n
+    # samples every sample is in a pair: a non-finite one fails them all (no separate check).
+    return _first_period(_as_2d(section), rtol * max(scale, 1e-12), int(max_period)) or None
 
 
 def _as_2d(section):
@@ -299,10 +300,18 @@ def spectrum(x: ArrayLike,
 
     """
     x = np.asarray(x, dtype=float)
-    window = signal.windows.hann(x.size, sym=False)
+    window = _hann(x.size)
     amp = np.abs(np.fft.rfft((x - x.mean()) * window)) * 2.0 / window.sum()
     freq = np.fft.rfftfreq(x.size, d=1.0 / samples_per_period)
     return freq, amp
+
+
+@functools.lru_cache(maxsize=8)
+def _hann(n):
+    """Return the periodic Hann window of n samples (read-only: shared by every call)."""
+    window = signal.windows.hann(n, sym=False)
+    window.flags.writeable = False
+    return window
 
 
 def zero_one_test(phi: ArrayLike, n_c: int = 100, seed: int = 0) -> float:
@@ -340,9 +349,9 @@ def zero_one_test(phi: ArrayLike, n_c: int = 100, seed: int = 0) -> float:
     if np.ptp(phi) == 0.0:
         return 0.0
     f = _zero_one_factors(n_c, seed, N)
-    z = np.cumsum(phi * f.rotation, axis=1)
     n_cut = f.lags.size
-    M = _shift_square_sums(z, n_cut) / (N - f.lags)
+    padded = sp_fft.next_fast_len(N + n_cut, real=True)
+    M = _shift_square_sums(*_translations(phi, f.cos_cj, f.sin_cj, padded), n_cut) / (N - f.lags)
     D = M - phi.mean() ** 2 * f.oscillation / f.oscillation_scale
     Dc = D - D.mean(axis=1, keepdims=True)
     denom = np.sqrt(f.lag_spread * (Dc ** 2).sum(axis=1))
@@ -354,7 +363,8 @@ def zero_one_test(phi: ArrayLike, n_c: int = 100, seed: int = 0) -> float:
 class _ZeroOneFactors(NamedTuple):
     """What the 0-1 test's K takes from (n_c, seed, N) alone (``_zero_one_factors``)."""
 
-    rotation: NDArray[np.complex128]        # (n_c, N): exp(i c j), j = 1 .. N
+    cos_cj: NDArray[np.float64]             # (n_c, N): cos(c j), j = 1 .. N
+    sin_cj: NDArray[np.float64]             # (n_c, N): sin(c j)
     lags: NDArray[np.int64]                 # (n_cut,): n = 1 .. n_cut, n_cut = max(N // 10, 3)
     oscillation: NDArray[np.float64]        # (n_c, n_cut): 1 - cos(c n)
     oscillation_scale: NDArray[np.float64]  # (n_c, 1): 1 - cos(c)
@@ -377,24 +387,52 @@ def _zero_one_factors(n_c, seed, N):
     oscillation = 1 - np.cos(np.outer(c, ns))
     scale = (1 - np.cos(c))[:, None]
     nc = ns - ns.mean()
-    for a in (rotation, ns, oscillation, scale, nc):
+    cos_cj, sin_cj = np.ascontiguousarray(rotation.real), np.ascontiguousarray(rotation.imag)
+    for a in (cos_cj, sin_cj, ns, oscillation, scale, nc):
         a.flags.writeable = False
-    return _ZeroOneFactors(rotation, ns, oscillation, scale, nc, float((nc ** 2).sum()))
+    return _ZeroOneFactors(cos_cj, sin_cj, ns, oscillation, scale, nc, float((nc ** 2).sum()))
 
 
-def _shift_square_sums(z, n_cut):
+@nb.njit(cache=True)
+def _translations(phi, cos_cj, sin_cj, padded):
+    """
+    Return the 0-1 test's translation variables and their running squared norms (compiled).
+
+    p (m, padded), q (m, padded): p_j = sum_{k <= j} phi_k cos(c k), q_j likewise with sin,
+    for each of the m frequencies c (the rows of cos_cj, sin_cj, (m, N)), zero from j = N on
+    (the FFT's padding, written here instead of copied there); sq (m, N + 1): sq_j =
+    sum_{k < j} p_k^2 + q_k^2. One pass over the rows (numpy's cumsums and squares make six).
+    """
+    m, N = cos_cj.shape
+    p, q = np.zeros((m, padded)), np.zeros((m, padded))
+    sq = np.empty((m, N + 1))
+    for i in range(m):
+        a = b = s = 0.0
+        sq[i, 0] = 0.0
+        for j in range(N):
+            a += phi[j] * cos_cj[i, j]
+            b += phi[j] * sin_cj[i, j]
+            p[i, j], q[i, j] = a, b
+            s += a * a + b * b
+            sq[i, j + 1] = s
+    return p, q, sq
+
+
+def _shift_square_sums(p, q, sq, n_cut):
     """
     Return sum_j |z[:, j + n] - z[:, j]|^2 over j < N - n, for n = 1 .. n_cut, shape (m, n_cut).
 
-    z complex (p + i q of the 0-1 test). From running sums of |z|^2 and the lagged products,
-    one FFT per row (the direct sums cost n_cut passes over the rows). Zero padding to
-    N + n_cut is enough for the lags up to n_cut: a wrapped term pairs z_j with j >= N, zero.
+    z = p + i q, the 0-1 test's translation variables zero-padded to at least N + n_cut
+    samples, real arrays (m, padded); sq (m, N + 1) the running sums of |z|^2 from 0
+    (``_translations``). The lagged products Re z_{j+n} conj(z_j) = p_{j+n} p_j + q_{j+n} q_j
+    are the autocorrelations of p and q, from one real FFT of each (the direct sums cost n_cut
+    passes over the rows). The padding is enough for the lags up to n_cut: a wrapped term
+    pairs z_j with j >= N, zero.
     """
-    m, N = z.shape
-    f = sp_fft.fft(z, sp_fft.next_fast_len(N + n_cut), axis=1)
-    lagged = sp_fft.ifft(f.real ** 2 + f.imag ** 2, axis=1)[:, 1:n_cut + 1].real
-    sq = np.concatenate([np.zeros((m, 1)), np.cumsum(z.real ** 2 + z.imag ** 2, axis=1)],
-                        axis=1)
+    N = sq.shape[1] - 1
+    fp, fq = sp_fft.rfft(p, axis=1), sp_fft.rfft(q, axis=1)
+    power = fp.real ** 2 + fp.imag ** 2 + fq.real ** 2 + fq.imag ** 2
+    lagged = sp_fft.irfft(power, p.shape[1], axis=1)[:, 1:n_cut + 1]
     ns = np.arange(1, n_cut + 1)
     head = sq[:, N - ns]                      # sum_{j < N - n} |z_j|^2
     tail = sq[:, N:N + 1] - sq[:, ns]         # sum_{j >= n} |z_j|^2

@@ -127,8 +127,9 @@ def test_a_chaotic_asset_reads_chaotic_at_40_db():
     Omega 2.52 (chaos): deterministic and divergent at p < 0.01, never a regular label.
 
     The transmission error, every window (its agreement with the truth at 40 dB: 97.8 % of 90
-    windows, bench_measured.py). The bearing acceleration reads 94.4 % there: a window may miss
-    the significance (undecided), but none may read periodic or noise, and one of two is chaotic.
+    windows, bench_measured.py). The bearing acceleration reads 93.3-94.4 % there: a window may
+    miss the significance (undecided), but none may read periodic or noise, and one of two is
+    chaotic.
     """
     _, _, run = _run(2.52, 2 * WINDOW + 100, 1000, snr_db=40.0, seed=5)
     te, accel = _reads(run, run.channels[:, TE], 2), _reads(run, run.channels[:, ACCEL_1], 2)

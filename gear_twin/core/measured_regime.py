@@ -82,10 +82,16 @@ HARMONICS = 24
 k^-3, a bearing acceleration's as k^-2: at 24 below 40 dB of the fundamental)."""
 MAX_PERIOD = 8
 """Longest period tested (in forcing periods)."""
-SNAPSHOT_POINTS = 4
-"""Points per cycle of a cycle snapshot (the channel at phases 2 pi (k + j / 4)): with the
+SNAPSHOT_POINTS = 16
+"""Points per cycle of a cycle snapshot (the channel at phases 2 pi (k + j / 16)): with the
 channel's own dynamics over a cycle they determine the state at the cycle's start better than
-delays of a single section point."""
+delays of a single section point. About the raw samples per cycle of a 102.4 kS/s DAQ on the
+seed (17-24). Compared on gear 1's bearing acceleration, the benchmark's noise and two other
+draws (``bench/bench_measured.py``'s records, 90 windows each): at 20 dB 4 points read
+87.8-88.9 % (the determinism of 7-10 of the 51 chaotic windows not significant), 8 points
+95.6-96.7 %, 16 points 95.6-96.7 %; at 40 dB 93.3-94.4 %, 92.2-93.3 % and 93.3-94.4 %; no
+chaotic label on a periodic window in any. A non-periodic window costs about 3 times the 4
+points' CPU (1.2 s against 0.4 s)."""
 EMB_DIM = 3
 """Delay coordinates of the section series (a section of the seed's attractors is 1-2
 dimensional)."""

@@ -396,8 +396,8 @@ def fft_rows(rows: int) -> int:
     Return the most rows, at most ``rows``, whose count has no prime factor above 11.
 
     The IAAFT's FFTs (numpy's pocketfft) are 4-5 times slower on a length with a large prime
-    factor: 199 surrogates of 398 cycle snapshots, 1592 = 2^3 x 199 points, 12.4 ms an rfft
-    and irfft against 2.7 at 396 x 4 = 1584 (``scipy.fft.prev_fast_len``, the complex
+    factor: 199 surrogates of 398 four-point cycle snapshots, 1592 = 2^3 x 199 points, 12.4 ms
+    an rfft and irfft against 2.7 at 396 x 4 = 1584 (``scipy.fft.prev_fast_len``, the complex
     transform's rule: at most a few cycles of a few hundred are left out).
     """
     return int(sp_fft.prev_fast_len(rows)) if rows > 1 else rows

@@ -83,6 +83,13 @@ def test_bad_windows_are_undecided_with_a_reason_never_a_crash():
         assert r.label == 'undecided' and why in r.reason, (why, r)
 
 
+def test_a_snapshot_without_points_is_refused():
+    t = np.arange(4000) / RATE_HZ
+    phase = 2 * np.pi * 5000.0 * t
+    with pytest.raises(ValueError, match='snapshot_points'):
+        mr.classify_window(t, np.sin(phase), phase, snapshot_points=0)
+
+
 def test_noise_alone_reads_noise():
     """
     White noise with a mesh phase: 'noise', never chaotic.

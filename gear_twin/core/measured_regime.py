@@ -87,7 +87,7 @@ SNAPSHOT_POINTS = 16
 channel's own dynamics over a cycle they determine the state at the cycle's start better than
 delays of a single section point. About the raw samples per cycle of a 102.4 kS/s DAQ on the
 seed (17-24). Compared on gear 1's bearing acceleration, the benchmark's noise and two other
-draws (``bench/bench_measured.py``'s records, 90 windows each): at 20 dB 4 points read
+draws (``bench/bench_snapshot_points.py``, 90 windows each): at 20 dB 4 points read
 87.8-88.9 % (the determinism of 7-10 of the 51 chaotic windows not significant), 8 points
 95.6-96.7 %, 16 points 95.6-96.7 %; at 40 dB 93.3-94.4 %, 92.2-93.3 % and 93.3-94.4 %; no
 chaotic label on a periodic window in any. A non-periodic window costs about 3 times the 4
@@ -447,7 +447,8 @@ def _bad_input(time_s, x, phase):
 def classify_window(time_s: ArrayLike, x: ArrayLike, phase: ArrayLike,
                     alpha: float = ALPHA, max_period: int = MAX_PERIOD,
                     harmonics: int = HARMONICS, surrogates: int = SURROGATES,
-                    seed: int = 0, observable: str = 'snapshot') -> MeasuredRegime:
+                    seed: int = 0, observable: str = 'snapshot',
+                    snapshot_points: int = SNAPSHOT_POINTS) -> MeasuredRegime:
     """
     Return the regime of one window of a measured channel (module docstring).
 
@@ -463,15 +464,19 @@ def classify_window(time_s: ArrayLike, x: ArrayLike, phase: ArrayLike,
         The tests' level, the longest period, the waveforms' Fourier terms, the IAAFT
         surrogates and their generator's seed.
     observable : {'snapshot', 'projection', 'section'}
-        The once-per-cycle points of the non-periodic tests: the channel at SNAPSHOT_POINTS
-        phases 2 pi (k + j / SNAPSHOT_POINTS) of each cycle (default), ``cycle_projection``
+        The once-per-cycle points of the non-periodic tests: the channel at ``snapshot_points``
+        phases 2 pi (k + j / snapshot_points) of each cycle (default), ``cycle_projection``
         (delay-embedded), or the channel at phase 2 pi k (a point Poincare section,
         delay-embedded).
+    snapshot_points : int, optional
+        Points per cycle snapshot (default SNAPSHOT_POINTS).
 
     Bad input (non-finite, constant, a phase that stops or reverses, too few cycles) returns
     ``undecided`` with the reason, never raises.
 
     """
+    if int(snapshot_points) < 1:
+        raise ValueError(f'snapshot_points must be >= 1, not {snapshot_points}')
     t = np.asarray(time_s, dtype=float).ravel()
     x = np.asarray(x, dtype=float).ravel()
     ph = np.asarray(phase, dtype=float).ravel()
@@ -503,7 +508,7 @@ def classify_window(time_s: ArrayLike, x: ArrayLike, phase: ArrayLike,
                 out.confidence = 1.0 - max([out.p_signal] + below)
                 return out
     if observable == 'snapshot':
-        s, _ = resample_angle(t, x, ph, SNAPSHOT_POINTS)
+        s, _ = resample_angle(t, x, ph, int(snapshot_points))
     elif observable == 'projection':
         s = cycle_projection(theta, cycle, x, harmonics)
     else:

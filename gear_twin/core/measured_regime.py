@@ -472,7 +472,8 @@ def classify_window(time_s: ArrayLike, x: ArrayLike, phase: ArrayLike,
         Points per cycle snapshot (default SNAPSHOT_POINTS).
 
     Bad input (non-finite, constant, a phase that stops or reverses, too few cycles) returns
-    ``undecided`` with the reason, never raises.
+    ``undecided`` with the reason, never raises; ``snapshot_points`` below 1 is a ValueError
+    (a caller's setting, not the data).
 
     """
     if int(snapshot_points) < 1:

@@ -386,16 +386,13 @@ class GearObserver:
         """Update x, P with the used channels; return (innovation (m,), NIS, dof)."""
         yu = y[use]
         innovation = np.full(self.m, np.nan)
+        nu = np.empty(yu.size)
         if self.config.method == 'ekf':
-            nu = np.empty(yu.size)
             nis = compiled_ekf.ekf_correct(
                 self.x, self.P, self._packed, self._tab, self._harm, self._omega,
                 self.step_index % self.N, float(offset_steps), yu, self._channel_codes[use],
                 self._noise_var[use], EPS, nu)
-            if not math.isfinite(nis):
-                return innovation, math.nan, 0
         else:
-            nu = np.empty(yu.size)
             try:
                 nis = compiled_ukf.ukf_correct(
                     self._sigma_points(), self._wm, self._wc, self._packed, self._tab,
@@ -403,8 +400,8 @@ class GearObserver:
                     self._channel_codes[use], self._noise_var[use], self.x, self.P, nu)
             except np.linalg.LinAlgError:
                 return innovation, math.nan, 0
-            if not math.isfinite(nis):
-                return innovation, math.nan, 0
+        if not math.isfinite(nis):
+            return innovation, math.nan, 0
         if not self.config.estimate_backlash:
             self.x[B_INDEX] = self.prior_backlash
         innovation[use] = nu

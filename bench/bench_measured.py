@@ -383,6 +383,14 @@ def main():
     seconds = sum(r['seconds'] for r in reads)
     _line('offline_cost', f'{cycles / seconds:.0f} forcing periods per s per core '
           '(one channel)', '>= 50000', cycles / seconds >= 50000)
+    kinds = {'periodic': lambda label: label.startswith('period'),
+             'noise': lambda label: label == 'noise',
+             'surrogate-tested': lambda label: label in ('chaotic', 'quasi-periodic',
+                                                         'undecided')}
+    for kind, member in kinds.items():
+        sel = [r['seconds'] for r in reads if member(r['label'])]
+        print(f'info offline_cost of a {kind} window: median {np.median(sel):.3f} s of CPU '
+              f'({len(sel)} windows)')
     print_live(args.live_seconds)
     try:
         import nolds  # noqa: F401

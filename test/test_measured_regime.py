@@ -134,7 +134,7 @@ def test_a_chaotic_asset_reads_chaotic_at_40_db():
     Omega 2.52 (chaos): deterministic and divergent at p < 0.01, never a regular label.
 
     The transmission error, every window (its agreement with the truth at 40 dB: 97.8 % of 90
-    windows, bench_measured.py). The bearing acceleration reads 93.3-94.4 % there: a window may
+    windows, bench_measured.py). The bearing acceleration reads 95.6-96.7 % there: a window may
     miss the significance (undecided), but none may read periodic or noise, and one of two is
     chaotic.
     """
@@ -161,6 +161,79 @@ def test_the_waveform_fit_is_the_least_squares_one():
             B = mr._basis(theta[:size][m], mr.HARMONICS)
             ref = x[:size][m] - B @ np.linalg.lstsq(B, x[:size][m], rcond=None)[0]
             assert np.allclose(res[m], ref, rtol=0, atol=1e-12)
+
+
+def _synthetic(harmonics, alternating, samples_per_cycle=17.0 + 1.0 / math.pi, cycles=200):
+    """
+    Return (theta, cycle, clean x) of a phase-locked waveform with harmonics falling as k^-2.
+
+    ``harmonics`` terms 1..harmonics with random phases; ``alternating`` the amplitude of a
+    second such waveform whose sign flips every cycle (period 2). The samples per cycle are
+    irrational, so the cycles sample the phase at drifting positions, as a fixed-rate DAQ does.
+    """
+    phase = 2 * np.pi * np.arange(int(cycles * samples_per_cycle)) / samples_per_cycle
+    cycle = np.floor(phase / (2 * np.pi)).astype(np.intp)
+    theta = phase - 2 * np.pi * cycle
+    k = np.arange(1, harmonics + 1)
+    phi, psi = np.random.default_rng(0).uniform(0, 2 * np.pi, (2, k.size))
+    wave = (k ** -2.0 * np.cos(theta[:, None] * k + phi)).sum(axis=1)
+    alt = (k ** -2.0 * np.cos(theta[:, None] * k + psi)).sum(axis=1)
+    return theta, cycle, wave + alternating * np.where(cycle % 2, 1.0, -1.0) * alt
+
+
+def test_the_period_test_takes_the_terms_a_slowly_falling_waveform_needs():
+    """
+    Period 2 with 80 harmonics falling as k^-2, at 40 dB: the period-2 p-value is uniform.
+
+    Under the null (a period-2 waveform plus white noise) with every resolved term in the fit,
+    p is about uniform: over 20 noise draws its mean within 0.2 of 1/2 (3.4 standard
+    deviations of the mean, 0.29 / sqrt(20)) and at most 2 below alpha (binomial, rate 0.01:
+    P(>= 3) < 0.001). With the first 24 terms only, the terms left out decide it (on this
+    sampling they read 0.87-1.00, measured: they alias to sign flips in sample time). Period 1 is
+    rejected in every draw (the alternation is 5 % of the waveform, 26 dB above the noise).
+    """
+    theta, cycle, clean = _synthetic(80, 0.05)
+    sigma = clean.std() * 10 ** (-40 / 20)
+    p2, p1, terms = [], [], []
+    for s in range(20):
+        x = clean + sigma * np.random.default_rng(s).standard_normal(clean.size)
+        residual, h = mr.period_residual(theta, cycle, x, 2)
+        p2.append(mr.whiteness_p(residual))
+        terms.append(h)
+        p1.append(mr.whiteness_p(mr.period_residual(theta, cycle, x, 1)[0]))
+    assert abs(np.mean(p2) - 0.5) < 0.2, p2
+    assert sum(p < mr.ALPHA for p in p2) <= 2, p2
+    assert min(terms) > mr.HARMONICS, terms
+    assert max(p1) < mr.ALPHA, p1
+
+
+def test_the_period_test_keeps_its_first_terms_when_more_are_noise():
+    """
+    A period-1 waveform of 5 harmonics at 40 dB: the period test stays at its 24 terms.
+
+    The first block beyond them is significant at alpha by chance only (probability 0.01 per
+    draw): over 20 draws 3 or more such has probability below 0.001.
+    """
+    theta, cycle, clean = _synthetic(5, 0.0)
+    sigma = clean.std() * 10 ** (-40 / 20)
+    terms = [mr.period_residual(theta, cycle,
+                                clean + sigma * np.random.default_rng(s).standard_normal(
+                                    clean.size), 1)[1] for s in range(20)]
+    assert sum(h > mr.HARMONICS for h in terms) <= 2, terms
+
+
+def test_the_period_test_stops_at_the_terms_the_sampled_phases_resolve():
+    """
+    18.3 samples per cycle repeat after 10 cycles: each class of period 2 samples 92 phases.
+
+    A fit of 2 h + 1 terms needs h <= 45 there; the terms grow in blocks of 8 from 24 to the
+    last block that fits (40) and the fit is still the least-squares one of its terms.
+    """
+    theta, cycle, clean = _synthetic(80, 0.05, samples_per_cycle=18.3)
+    x = clean + clean.std() * 1e-2 * np.random.default_rng(0).standard_normal(clean.size)
+    residual, h = mr.period_residual(theta, cycle, x, 2)
+    assert h == 40
+    np.testing.assert_allclose(residual, mr.fold_residual(theta, cycle, x, 2, h), atol=1e-10)
 
 
 def test_the_section_tests_read_the_longest_fast_fft_length_of_the_points():

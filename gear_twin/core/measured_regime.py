@@ -13,12 +13,14 @@ their surrogates), never a tolerance fixed as a fraction of the range:
 2. **Period n** (n = 1 .. ``max_period``): the channel as n waveforms, one per cycle number
    mod n, each a Fourier series in theta fitted to its cycles' raw samples (the cycles
    sample theta at drifting positions, so harmonics above the sampling's Nyquist rate are
-   resolved). On a period-n orbit the residual is the sensor noise, white in time; on any
-   other motion it holds the orbit's deviation, smooth in time: the residual's lag-1
-   autocorrelation rho_1 against its white-noise distribution N(0, 1/N) (one-sided,
-   ``p_period[n]``) is the period test, its tolerance the noise itself. The first n with
-   p >= alpha is the period. Assumes noise white at the sample rate (an anti-alias filter
-   close to the sample rate's Nyquist frequency colours it: whiten first).
+   resolved), with as many terms as the data resolve (``period_residual``: ``harmonics``
+   first, HARMONIC_BLOCK more while they are significant). On a period-n orbit the residual
+   is the sensor noise, white in time; on any other motion it holds the orbit's deviation,
+   smooth in time: the residual's lag-1 autocorrelation rho_1 against its white-noise
+   distribution N(0, 1/N) (one-sided, ``p_period[n]``) is the period test, its tolerance the
+   noise itself. The first n with p >= alpha is the period. Assumes noise white at the
+   sample rate (an anti-alias filter close to the sample rate's Nyquist frequency colours it:
+   whiten first).
 3. **Non-periodic.** On once-per-cycle points (default: cycle snapshots, the channel at
    SNAPSHOT_POINTS phases 2 pi (k + j / SNAPSHOT_POINTS) of cycle k by
    ``order_tracking.resample_angle``, a function of the state at the cycle's start; or a
@@ -66,7 +68,7 @@ from typing import Optional
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import fft as sp_fft
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import cho_factor, cho_solve, cholesky, solve_triangular
 
 from .analysis import zero_one_test
 from .lyapunov import nearest_neighbours
@@ -78,8 +80,18 @@ ALPHA = 0.01
 SURROGATES = 199
 """IAAFT surrogates per window: the smallest rank p-value is 1 / 200 = 0.005 < ALPHA."""
 HARMONICS = 24
-"""Fourier terms of each phase-locked waveform (the transmission error's harmonics fall as
-k^-3, a bearing acceleration's as k^-2: at 24 below 40 dB of the fundamental)."""
+"""Fourier terms of each phase-locked waveform, and the first count of the period test's (the
+transmission error's harmonics fall as k^-3, a bearing acceleration's as k^-2: at 24 below
+40 dB of the fundamental)."""
+HARMONIC_BLOCK = 8
+"""Terms the period test adds at a time while they are significant (``period_residual``)."""
+RESOLVED = 1e-6
+"""Smallest pivot of the normal equations' Cholesky factor, relative to the largest, of terms
+the sampled phases resolve (a speed commensurate with the sample rate samples few phases)."""
+MAX_HARMONICS = 96
+"""Most terms of a period-n waveform (on bench_measured's records the bearing acceleration's
+periodic windows at 40 dB take 24-96, 96 at omega 2.634's period-2; the transmission error's
+24-72)."""
 MAX_PERIOD = 8
 """Longest period tested (in forcing periods)."""
 SNAPSHOT_POINTS = 16
@@ -89,7 +101,7 @@ delays of a single section point. About the raw samples per cycle of a 102.4 kS/
 seed (17-24). Compared on gear 1's bearing acceleration, the benchmark's noise and two other
 draws (``bench/bench_snapshot_points.py``, 90 windows each): at 20 dB 4 points read
 87.8-88.9 % (the determinism of 7-10 of the 51 chaotic windows not significant), 8 points
-95.6-96.7 %, 16 points 95.6-96.7 %; at 40 dB 93.3-94.4 %, 92.2-93.3 % and 93.3-94.4 %; no
+95.6-96.7 %, 16 points 95.6-96.7 %; at 40 dB 94.4-96.7 %, 94.4-95.6 % and 95.6-96.7 %; no
 chaotic label on a periodic window in any. A non-periodic window costs about 3 times the 4
 points' CPU (1.2 s against 0.4 s)."""
 EMB_DIM = 3
@@ -121,7 +133,8 @@ class MeasuredRegime:
 
     ``label`` one of ``LABELS``; ``period`` n for ``periodic`` (else 0); ``confidence`` in
     [0, 1]; ``reason`` a sentence when the window could not be read (bad input) or is
-    undecided; p-values in [0, 1] (NaN: not computed); ``lle_per_cycle`` the time-series
+    undecided; p-values in [0, 1] (NaN: not computed); ``period_harmonics`` the Fourier terms
+    of each period test's waveforms (``period_residual``); ``lle_per_cycle`` the time-series
     exponent per forcing period (NaN: no scaling region); ``scaling`` the region's first and
     last step; ``k01`` the 0-1 test's K; ``cycles`` the whole mesh cycles read.
     """
@@ -132,6 +145,7 @@ class MeasuredRegime:
     reason: str = ''
     p_signal: float = math.nan
     p_period: dict = field(default_factory=dict)
+    period_harmonics: dict = field(default_factory=dict)
     p_det: float = math.nan
     p_div: float = math.nan
     p_regular: float = math.nan
@@ -148,10 +162,18 @@ class MeasuredRegime:
 
 # -- phase-locked waveforms --------------------------------------------------------------------
 
+def _harmonics(theta, first, last):
+    """Return cos k theta, sin k theta (k = first .. last) in turn (N, 2 (last + 1 - first))."""
+    arg = theta[:, None] * np.arange(first, last + 1)[None, :]
+    out = np.empty((theta.size, 2 * arg.shape[1]))
+    out[:, 0::2] = np.cos(arg)
+    out[:, 1::2] = np.sin(arg)
+    return out
+
+
 def _basis(theta, harmonics):
-    h = np.arange(1, harmonics + 1)
-    arg = theta[:, None] * h[None, :]
-    return np.concatenate([np.ones((theta.size, 1)), np.cos(arg), np.sin(arg)], axis=1)
+    """Return the Fourier terms (N, 2 harmonics + 1): 1, cos theta, sin theta, cos 2 theta, ..."""
+    return np.concatenate([np.ones((theta.size, 1)), _harmonics(theta, 1, harmonics)], axis=1)
 
 
 def _least_squares(B, y):
@@ -188,6 +210,92 @@ def fold_residual(theta: NDArray[np.float64], cycle: NDArray[np.intp], x: NDArra
         m = (cycle % n) == r
         res[m] = x[m] - B[m] @ _least_squares(B[m], x[m])
     return res
+
+
+def period_residual(theta: NDArray[np.float64], cycle: NDArray[np.intp], x: NDArray[np.float64],
+                    n: int, harmonics: int = HARMONICS, max_harmonics: int = MAX_HARMONICS,
+                    alpha: float = ALPHA, basis: Optional[NDArray[np.float64]] = None
+                    ) -> tuple[NDArray[np.float64], int]:
+    """
+    Return (x less its period-n waveforms (N,), their Fourier terms): as many as x resolves.
+
+    Arguments as ``fold_residual``. Starting at ``harmonics`` terms, HARMONIC_BLOCK more are
+    taken while they are significant: the F-test of the nested least-squares fits (the n
+    classes' residual sums of squares with and without the block; 2 n HARMONIC_BLOCK and
+    N - n (2 H + 1) degrees of freedom, H the terms with the block) at ``alpha``, up to
+    ``max_harmonics``, while each class has at least twice the terms' samples and the sampled
+    phases resolve the terms (RESOLVED). Why: a term left out of the fit stays in the
+    residual, where in sample time the cycle's harmonic k aliases to the frequency
+    k f_mesh / f_s mod 1: a slow drift (lag-1 autocorrelation positive, the period rejected)
+    or a sign flip (negative, the period accepted) by where that falls. With a fixed count
+    the period-2 p-value of a bearing acceleration's period-2 windows at 40 dB swung between
+    0 and 1 as the count went from 16 to 64 (docs/measured_regime.md).
+
+    One Cholesky factor per class serves both fits of a block (the factor of a leading block
+    of the normal equations is the leading block of the factor): with L L^T = B^T B and
+    L w = B^T x, the residual sum of squares of the first p terms is x.x - sum_(i < p) w_i^2.
+    ``basis``: ``_basis(theta, h)`` for any h, when the caller has it (more terms are
+    computed here).
+    """
+    from scipy.stats import f as f_dist
+    classes = [np.flatnonzero((cycle % n) == r) for r in range(n)]
+    smallest = min(c.size for c in classes)
+    top = max(harmonics, min(max_harmonics, (smallest // 2 - 1) // 2))
+    B = _basis(theta, harmonics) if basis is None else basis
+    if top == harmonics:
+        return fold_residual(theta, cycle, x, n, harmonics, B[:, :2 * harmonics + 1]), harmonics
+
+    sums = [float(np.dot(x[c], x[c])) for c in classes]
+    first = [B[c, :2 * harmonics + 1] for c in classes]
+    gram = [Bc.T @ Bc for Bc in first]
+    proj = [Bc.T @ x[c] for Bc, c in zip(first, classes)]
+
+    def widen(h):
+        """Take the terms up to h into B and the normal equations; return their factors."""
+        nonlocal B
+        have = (B.shape[1] - 1) // 2
+        if have < h:
+            B = np.concatenate([B, _harmonics(theta, have + 1, h)], axis=1)
+        for i, c in enumerate(classes):
+            if gram[i].shape[0] < 2 * h + 1:
+                Bc, added = B[c, :2 * h + 1], B[c, gram[i].shape[0]:2 * h + 1]
+                cross = Bc.T @ added
+                gram[i] = np.block([[gram[i], cross[:-added.shape[1]]], [cross.T]])
+                proj[i] = np.concatenate([proj[i], added.T @ x[c]])
+        out = []
+        for G, v in zip(gram, proj):
+            L = cholesky(G[:2 * h + 1, :2 * h + 1], lower=True, check_finite=False)
+            d = np.abs(L.diagonal())
+            if not d.min() > RESOLVED * d.max():
+                raise np.linalg.LinAlgError('the terms are not resolved')
+            out.append((L, solve_triangular(L, v[:2 * h + 1], lower=True, check_finite=False)))
+        return out
+
+    def rss(fac, h):
+        return sum(float(xx - np.dot(w[:2 * h + 1], w[:2 * h + 1]))
+                   for xx, (_, w) in zip(sums, fac))
+
+    h, fac = harmonics, None
+    while h < top:
+        more = min(top, h + HARMONIC_BLOCK)
+        try:
+            wider = widen(more)
+        except np.linalg.LinAlgError:       # the phases sampled resolve no more terms
+            break
+        r0, r1 = rss(wider, h), rss(wider, more)
+        dof1, dof2 = 2 * n * (more - h), x.size - n * (2 * more + 1)
+        if not (r1 > 0 and f_dist.sf(((r0 - r1) / dof1) / (r1 / dof2), dof1, dof2) < alpha):
+            fac = wider
+            break
+        h, fac = more, wider
+    if fac is None:
+        return fold_residual(theta, cycle, x, n, harmonics, B[:, :2 * harmonics + 1]), harmonics
+    res = np.empty_like(x)
+    cols = 2 * h + 1
+    for c, (L, w) in zip(classes, fac):
+        coef = solve_triangular(L[:cols, :cols].T, w[:cols], lower=False, check_finite=False)
+        res[c] = x[c] - B[c, :cols] @ coef
+    return res, h
 
 
 def whiteness_p(residual: NDArray[np.float64]) -> float:
@@ -448,6 +556,7 @@ def classify_window(time_s: ArrayLike, x: ArrayLike, phase: ArrayLike,
                     alpha: float = ALPHA, max_period: int = MAX_PERIOD,
                     harmonics: int = HARMONICS, surrogates: int = SURROGATES,
                     seed: int = 0, observable: str = 'snapshot',
+                    max_harmonics: int = MAX_HARMONICS,
                     snapshot_points: int = SNAPSHOT_POINTS) -> MeasuredRegime:
     """
     Return the regime of one window of a measured channel (module docstring).
@@ -461,13 +570,15 @@ def classify_window(time_s: ArrayLike, x: ArrayLike, phase: ArrayLike,
     phase : array_like, shape (N,)
         The mesh phase at each sample (rad, increasing; ``order_tracking``).
     alpha, max_period, harmonics, surrogates, seed
-        The tests' level, the longest period, the waveforms' Fourier terms, the IAAFT
-        surrogates and their generator's seed.
+        The tests' level, the longest period, the waveforms' Fourier terms (the period
+        test's first count), the IAAFT surrogates and their generator's seed.
     observable : {'snapshot', 'projection', 'section'}
         The once-per-cycle points of the non-periodic tests: the channel at ``snapshot_points``
         phases 2 pi (k + j / snapshot_points) of each cycle (default), ``cycle_projection``
         (delay-embedded), or the channel at phase 2 pi k (a point Poincare section,
         delay-embedded).
+    max_harmonics : int, optional
+        The period test's most Fourier terms (``period_residual``; default MAX_HARMONICS).
     snapshot_points : int, optional
         Points per cycle snapshot (default SNAPSHOT_POINTS).
 
@@ -502,7 +613,9 @@ def classify_window(time_s: ArrayLike, x: ArrayLike, phase: ArrayLike,
         return out
     if locked:
         for n in range(1, max_period + 1):
-            out.p_period[n] = whiteness_p(fold_residual(theta, cycle, x, n, harmonics, basis))
+            residual, out.period_harmonics[n] = period_residual(theta, cycle, x, n, harmonics,
+                                                                max_harmonics, alpha, basis)
+            out.p_period[n] = whiteness_p(residual)
             if out.p_period[n] >= alpha:
                 out.label, out.period = 'periodic', n
                 below = [out.p_period[m] for m in range(1, n)]

@@ -45,6 +45,10 @@ pipe, the stand-in for the transport, which no reader's rule counts). The record
 and the surrogates run) is looped; a window across a seam reads what it reads and costs what
 a non-periodic window costs.
 
+Offline cost: the window reads' CPU (process time, all threads) per forcing period read, the
+median of each kind of window, and the floor of a surrogate-tested window
+(``print_surrogate_floor``: the least work a p-value below ALPHA against surrogates needs).
+
 Beside it, nolds' ``lyap_r`` (Rosenstein, its fit over a fixed trajectory_len, no
 significance) on the same section series with the same embedding: how many windows its
 positive exponent would call chaotic.
@@ -166,6 +170,36 @@ def _record(omega):
         np.savez(path, t=out[0], ph=out[1], clean=out[2], noise40=out[3], noise_std=out[4],
                  truth=np.array(out[5]))
     return out
+
+
+def print_surrogate_floor():
+    """
+    Print the least CPU a surrogate-tested window costs, against the offline goal's budget.
+
+    A rank p-value below ALPHA needs at least 1 / ALPHA surrogates; the floor is that many
+    IAAFT surrogates at a single iteration and the determinism statistic on each, on the
+    cycle snapshots of one window of gear 1's bearing acceleration at 40 dB (omega 2.2, chaos).
+    """
+    t, ph, clean, noise40, _, _ = _record(OMEGAS[0])
+    idx = mr.window_chunks(ph, WINDOW)[0]
+    s, _ = ot.resample_angle(t[idx], clean[idx, 0] + noise40[idx, 0], ph[idx],
+                             mr.SNAPSHOT_POINTS)
+    s = s[:mr.fft_rows(s.shape[0])]
+    count = int(math.ceil(1.0 / mr.ALPHA))
+    surrogates = mr.iaaft(s, count, np.random.default_rng(0), iterations=1)
+    mr.prediction_error(surrogates[0])                          # compiled before the clock
+    c0 = time.process_time()
+    surrogates = mr.iaaft(s, count, np.random.default_rng(0), iterations=1)
+    c1 = time.process_time()
+    for y in surrogates:
+        mr.prediction_error(y)
+    c2 = time.process_time()
+    budget = WINDOW / 50000.0
+    print(f'info offline_cost floor of a surrogate-tested window ({s.shape[0]} x {s.shape[1]} '
+          f'snapshot points): {count} IAAFT surrogates at one iteration {1e3 * (c1 - c0):.1f} ms '
+          f'+ their determinism statistic {1e3 * (c2 - c1):.1f} ms = {1e3 * (c2 - c0):.0f} ms, '
+          f'{(c2 - c0) / budget:.1f} x the goal\'s {1e3 * budget:.1f} ms per window of {WINDOW} '
+          'cycles')
 
 
 def measure_point(omega):
@@ -391,6 +425,7 @@ def main():
         sel = [r['seconds'] for r in reads if member(r['label'])]
         print(f'info offline_cost of a {kind} window: median {np.median(sel):.3f} s of CPU '
               f'({len(sel)} windows)')
+    print_surrogate_floor()
     print_live(args.live_seconds)
     try:
         import nolds  # noqa: F401

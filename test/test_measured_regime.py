@@ -188,9 +188,10 @@ def test_the_period_test_takes_the_terms_a_slowly_falling_waveform_needs():
     Under the null (a period-2 waveform plus white noise) with every resolved term in the fit,
     p is about uniform: over 20 noise draws its mean within 0.2 of 1/2 (3.4 standard
     deviations of the mean, 0.29 / sqrt(20)) and at most 2 below alpha (binomial, rate 0.01:
-    P(>= 3) < 0.001). With the first 24 terms only, the terms left out decide it (on this
-    sampling they read 0.87-1.00, measured: they alias to sign flips in sample time). Period 1 is
-    rejected in every draw (the alternation is 5 % of the waveform, 26 dB above the noise).
+    P(>= 3) < 0.001). With the first 24 terms only, the terms left out decide it (measured on
+    this sampling: 0.87-1.00 in the 20 draws; they alias to sign flips in sample time). Period
+    1 is rejected in every draw (the alternation is 5 % of the waveform, 26 dB above the
+    noise), and the window reads period-2.
     """
     theta, cycle, clean = _synthetic(80, 0.05)
     sigma = clean.std() * 10 ** (-40 / 20)
@@ -205,6 +206,9 @@ def test_the_period_test_takes_the_terms_a_slowly_falling_waveform_needs():
     assert sum(p < mr.ALPHA for p in p2) <= 2, p2
     assert min(terms) > mr.HARMONICS, terms
     assert max(p1) < mr.ALPHA, p1
+    phase = theta + 2 * np.pi * cycle
+    r = mr.classify_window(phase / (2 * np.pi * 5000.0), x, phase)
+    assert r.name == 'period-2' and r.period_harmonics[2] > mr.HARMONICS, r
 
 
 def test_the_period_test_keeps_its_first_terms_when_more_are_noise():

@@ -144,7 +144,7 @@ def _nolds_lle(s):
         return math.nan
 
 
-def _record(omega):
+def record(omega):
     """
     Return (time_s, mesh phase, clean channels, 40 dB noise, noise std, truth) of one omega.
 
@@ -180,7 +180,7 @@ def print_surrogate_floor():
     IAAFT surrogates at a single iteration and the determinism statistic on each, on the
     cycle snapshots of one window of gear 1's bearing acceleration at 40 dB (omega 2.2, chaos).
     """
-    t, ph, clean, noise40, _, _ = _record(OMEGAS[0])
+    t, ph, clean, noise40, _, _ = record(OMEGAS[0])
     idx = mr.window_chunks(ph, WINDOW)[0]
     s, _ = ot.resample_angle(t[idx], clean[idx, 0] + noise40[idx, 0], ph[idx],
                              mr.SNAPSHOT_POINTS)
@@ -204,7 +204,7 @@ def print_surrogate_floor():
 
 def measure_point(omega):
     """Return the window reads of one omega: a list of dicts (channel, snr, window, ...)."""
-    t, ph, clean, noise40, noise_std, truth = _record(omega)
+    t, ph, clean, noise40, noise_std, truth = record(omega)
     chunks = mr.window_chunks(ph, WINDOW)[:WINDOWS]
     rng = np.random.default_rng(int(round(omega * 1000)) + 1)
     out = []

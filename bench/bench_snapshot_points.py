@@ -29,7 +29,7 @@ CHANNEL = 'bearing_accel_1'
 
 def read_point(omega):
     """Return the window reads of one omega for every variant and draw (a list of dicts)."""
-    t, ph, clean, noise40, noise_std, truth = bm._record(omega)
+    t, ph, clean, noise40, noise_std, truth = bm.record(omega)
     chunks = mr.window_chunks(ph, bm.WINDOW)[:bm.WINDOWS]
     c = bm.CHANNELS[CHANNEL]
     out = []

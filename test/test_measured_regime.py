@@ -240,6 +240,22 @@ def test_the_period_test_stops_at_the_terms_the_sampled_phases_resolve():
     np.testing.assert_allclose(residual, mr.fold_residual(theta, cycle, x, 2, h), atol=1e-10)
 
 
+def test_a_sampling_locked_to_the_shaft_reads_its_period():
+    """
+    A DAQ clocked by the shaft encoder, 16 samples per cycle at the same phases in every cycle.
+
+    16 phases resolve 7 harmonics, fewer than the first 24 terms: the terms cannot grow (the
+    period test's count stays at its first), the fit is the minimum-norm least-squares one, and
+    a period-2 waveform at 40 dB still reads period-2.
+    """
+    theta, cycle, clean = _synthetic(5, 0.05, samples_per_cycle=16.0, cycles=400)
+    x = clean + clean.std() * 1e-2 * np.random.default_rng(0).standard_normal(clean.size)
+    phase = theta + 2 * np.pi * cycle
+    r = mr.classify_window(phase / (2 * np.pi * 5000.0), x, phase)
+    assert r.name == 'period-2', r
+    assert r.period_harmonics == {1: mr.HARMONICS, 2: mr.HARMONICS}
+
+
 def test_the_section_tests_read_the_longest_fast_fft_length_of_the_points():
     """
     398 cycle snapshots (398 = 2 x 199) are read as their first 396 (2^2 3^2 11), every statistic.

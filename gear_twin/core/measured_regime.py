@@ -234,14 +234,15 @@ def period_residual(theta: NDArray[np.float64], cycle: NDArray[np.intp], x: NDAr
     One Cholesky factor per class serves both fits of a block (the factor of a leading block
     of the normal equations is the leading block of the factor): with L L^T = B^T B and
     L w = B^T x, the residual sum of squares of the first p terms is x.x - sum_(i < p) w_i^2.
-    ``basis``: ``_basis(theta, h)`` for any h, when the caller has it (more terms are
+    ``basis``: ``_basis(theta, h)`` for any h, when the caller has it (the terms it lacks are
     computed here).
     """
     from scipy.stats import f as f_dist
     classes = [np.flatnonzero((cycle % n) == r) for r in range(n)]
     smallest = min(c.size for c in classes)
     top = max(harmonics, min(max_harmonics, (smallest // 2 - 1) // 2))
-    B = _basis(theta, harmonics) if basis is None else basis
+    B = basis if basis is not None and basis.shape[1] >= 2 * harmonics + 1 \
+        else _basis(theta, harmonics)
     if top == harmonics:
         return fold_residual(theta, cycle, x, n, harmonics, B[:, :2 * harmonics + 1]), harmonics
 

@@ -186,8 +186,7 @@ def print_surrogate_floor():
                              mr.SNAPSHOT_POINTS)
     s = s[:mr.fft_rows(s.shape[0])]
     count = int(math.ceil(1.0 / mr.ALPHA))
-    surrogates = mr.iaaft(s, count, np.random.default_rng(0), iterations=1)
-    mr.prediction_error(surrogates[0])                          # compiled before the clock
+    mr.prediction_error(s)                                      # compiled before the clock
     c0 = time.process_time()
     surrogates = mr.iaaft(s, count, np.random.default_rng(0), iterations=1)
     c1 = time.process_time()

@@ -50,11 +50,11 @@ import numpy as np
 from scipy import stats
 
 from gear_twin.asset.emulator import AssetEmulator, Profile
-from gear_twin.core import geometry, stepper as stepper_module
+from gear_twin.core import asset_observer as asset_observer_module, geometry, \
+    stepper as stepper_module
 from gear_twin.core.asset_observer import AssetObserver, to_model_units
-from gear_twin.core.integrate import ekf as compiled_ekf
-from gear_twin.core.observer import (B_INDEX, DEFAULT_METHOD, GearObserver, METHODS,
-                                     ObserverConfig, run_filter)
+from gear_twin.core.integrate import ekf as compiled_ekf, ukf as compiled_ukf
+from gear_twin.core.observer import B_INDEX, DEFAULT_METHOD, GearObserver, METHODS, ObserverConfig
 from gear_twin.core.operating_point import OperatingPointFollower
 from gear_twin.core.params import Z5
 from gear_twin.core.presets import preset
@@ -143,7 +143,7 @@ def filter_loglik(model, cycles, Y, omega, noise):
     """Return (FilterRun, per-sample Gaussian log-likelihood of the innovations) of ``model``."""
     obs = GearObserver(model.with_changes(omega=float(omega[0])),
                        ObserverConfig(channels=TE, noise_std=tuple(noise)))
-    run = run_filter(obs, cycles, Y, omega)
+    run = obs.update_many(cycles, Y, omega)
     nu = run.innovation[:, 0]
     with np.errstate(divide='ignore', invalid='ignore'):
         S = nu ** 2 / run.nis
@@ -357,23 +357,24 @@ def ramp_goal():
          '<= 0.1 %', err <= 1e-3)
 
 
-def observer_cpu_per_sample(periods=24, omega=2.3, split=False):
+def observer_cpu_per_sample(periods=24, omega=2.3, split=False, **config_changes):
     """
     Return (CPU s per sample, samples per second at time scale 1, kernel s per sample).
 
     ``AssetObserver.vibration`` (the node's work per batch of 64) on two accelerometers at 16
     samples per forcing period, timed in CPU seconds of the process (``time.process_time``,
-    all threads) after a first, untimed stretch of 8 periods (compilation). With ``split``, the
-    calls of the compiled filter steps (the prediction's ``batch.advance_serial`` on its lanes,
-    and for the extended filter ``integrate.ekf``: single-threaded) are also timed by the wall
-    clock around them (NaN without).
+    all threads) after a first, untimed stretch of 8 periods (compilation); ``config_changes``
+    go to the observer's ``ObserverConfig``. With ``split``, the compiled calls (the unscented
+    filter's runs of samples ``ukf.ukf_run``, the published trajectory's ``display_run``, and
+    on the per-sample path the lanes' ``batch.advance_serial`` and ``integrate.ekf``: all
+    single-threaded) are also timed by the wall clock around them (NaN without).
     """
     asset, twin = pair(omega)
     scales = geometry.seed_scales()
     rate = 16 * scales.mesh_frequency_hz(omega)
     emu = AssetEmulator(asset, snr_db=30.0, warmup_periods=300, sample_rate_hz=rate)
     data = emu.run((periods + 8) / scales.mesh_frequency_hz(omega))
-    ao = AssetObserver(twin, ACCEL, list(emu.noise_std[:2]))
+    ao = AssetObserver(twin, ACCEL, list(emu.noise_std[:2]), **config_changes)
     names = ['time_s'] + list(geometry.MEASURED_CHANNELS)
     table = np.column_stack([data.time_s, data.channels])
     pulses = list(data.tach_s)[::-1]
@@ -381,13 +382,11 @@ def observer_cpu_per_sample(periods=24, omega=2.3, split=False):
     in_kernels = [0.0]
     originals = {(module, name): getattr(module, name) for module, name in (
         (stepper_module, 'advance_serial'), (compiled_ekf, 'ekf_covariance'),
-        (compiled_ekf, 'ekf_correct'))}
+        (compiled_ekf, 'ekf_correct'), (compiled_ukf, 'ukf_run'),
+        (asset_observer_module, 'display_run'))}
 
     def clocked(kernel):
         def call(*args):
-            if kernel is originals[stepper_module, 'advance_serial'] \
-                    and args[0][0].shape[1] == 1:
-                return kernel(*args)            # the published trajectory's stepper: not timed
             t0 = time.perf_counter()
             try:
                 return kernel(*args)
@@ -437,22 +436,31 @@ def cost_goal():
     per_sample, rate, _ = observer_cpu_per_sample()
     load = per_sample * rate
     goal('cost_two_accel_16_per_period_time_scale_1',
-         f'{100 * load:.0f} % of one core ({1e6 * per_sample:.0f} us of CPU per sample on '
-         f'{threads} numba threads at {rate:.0f} samples/s, omega 2.3; {load / 0.25:.0f} x the '
+         f'{100 * load:.0f} % of one core ({1e6 * per_sample:.1f} us of CPU per sample on '
+         f'{threads} numba threads at {rate:.0f} samples/s, omega 2.3; {load / 0.25:.1f} x the '
          'target)', '<= 25 %', load <= 0.25)
     numba.set_num_threads(1)
     try:
         per_sample, rate, _ = observer_cpu_per_sample()
     finally:
         numba.set_num_threads(threads)
-    print(f'compare cost on one numba thread: {1e6 * per_sample:.0f} us of CPU per sample, '
+    print(f'compare cost on one numba thread: {1e6 * per_sample:.1f} us of CPU per sample, '
           f'{100 * per_sample * rate:.0f} % of one core at time scale 1 '
-          f'({per_sample * rate / 0.25:.0f} x the target)', flush=True)
+          f'({per_sample * rate / 0.25:.1f} x the target)', flush=True)
     per_sample, _, kernels = observer_cpu_per_sample(split=True)
-    print(f'compare cost split ({DEFAULT_METHOD}): the compiled filter steps (the prediction\'s '
-          f'lanes; the extended filter\'s covariance and correction; their calls included) '
-          f'{1e6 * kernels:.0f} us of the '
-          f'{1e6 * per_sample:.0f} us per sample; the rest is Python around them', flush=True)
+    print(f'compare cost split ({DEFAULT_METHOD}): the compiled calls (the filter\'s runs of '
+          f'samples, the published trajectory; their calls included) {1e6 * kernels:.1f} us of '
+          f'the {1e6 * per_sample:.1f} us per sample; the rest is Python around them',
+          flush=True)
+    for steps in (32, 16):
+        per_sample, rate, kernels = observer_cpu_per_sample(split=True, steps_per_period=steps)
+        print(f'compare cost at {steps} steps per period (the default 128): '
+              f'{1e6 * per_sample:.1f} us of CPU per sample, {100 * per_sample * rate:.0f} % of '
+              f'one core ({1e6 * kernels:.1f} us in the compiled calls)', flush=True)
+    per_sample, rate, kernels = observer_cpu_per_sample(split=True, method='ekf')
+    print(f'compare cost of the extended filter (per sample through Python): '
+          f'{1e6 * per_sample:.1f} us of CPU per sample, {100 * per_sample * rate:.0f} % of one '
+          f'core ({1e6 * kernels:.1f} us in the compiled calls)', flush=True)
 
 
 SECTIONS = ('tracking', 'mismatch', 'regime', 'ramp', 'cost', 'compare')

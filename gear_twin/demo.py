@@ -58,8 +58,8 @@ def _warm_kernels(observer):
 
     ``observer``: also the state observer's (the demo runs ``gear_observer``).
     """
+    from .core.asset_observer import compile_kernels
     from .core.geometry import MEASURED_CHANNELS
-    from .core.observer import compile_kernels, ObserverConfig
     from .core.presets import preset
     from .core.stepper import GearStepper, SERIAL_BELOW
     s = GearStepper(preset(), 256)
@@ -67,7 +67,7 @@ def _warm_kernels(observer):
     s.advance(1)
     GearStepper([preset()] * SERIAL_BELOW, 256).advance(1)  # the parallel kernels (Floquet's)
     if observer:
-        compile_kernels(preset(), ObserverConfig(channels=MEASURED_CHANNELS[2:], noise_std=(1.0,)))
+        compile_kernels(preset(), MEASURED_CHANNELS[2:])
 
 
 def _start(module, ros_args, env, log_path):

@@ -92,6 +92,8 @@ def test_bad_input_is_rejected_or_restarts_with_a_reason_never_raises():
         ((last + 0.15, [te[201]], -2.3), ERROR, 'speed zero'),
         ((last + 0.15, [te[201]], 25.0), ERROR, "outside the model's range [0.01, 20]"),
         ((math.nan, [te[201]], params.omega), ERROR, 'phase not finite'),
+        ((1e17, [te[201]], params.omega), ERROR, "beyond the filter's range"),
+        ((-1e17, [te[201]], params.omega), ERROR, "beyond the filter's range"),
         ((last + 0.15, [1.0, 2.0], params.omega), ERROR, '2 channels'),
         ((last + 0.15, 'x', params.omega), ERROR, 'not numbers'),
         ((last + 10.0, [te[201]], params.omega), ERROR, 'gap of'),
@@ -121,6 +123,100 @@ def test_a_diverged_estimate_restarts_with_its_reason(method, index, value, word
     assert np.all(np.isfinite(obs.estimate))
     u = obs.update(cycles[2], [te[2]], params.omega)
     assert u.level == OK
+
+
+def _stream_with_bad_samples(periods=30):
+    """Return (params, config, cycles, Y (n, 1), omegas): TE samples with bad ones mixed in."""
+    params, config, cycles, te, _ = _asset_samples(periods)
+    cycles, Y, omegas = cycles.copy(), te[:, None].copy(), np.full(cycles.size, params.omega)
+    Y[150, 0] = math.nan                        # a channel missing
+    Y[160, 0] = 9.0                             # saturated (config's full scale 5)
+    cycles[170] = cycles[169]                   # not after the last
+    omegas[180] = 25.0                          # out of the model's range
+    cycles[190:] += 10.0                        # a gap: a restart
+    return params, config, cycles, Y, omegas
+
+
+def _python_path(obs):
+    """Make ``obs`` take every sample on its per-sample Python path."""
+    obs._take_run = lambda *args: (0, (np.empty(0), np.empty((0, 6)),
+                                       np.empty(0, dtype=np.int64)))
+    return obs
+
+
+@pytest.mark.parametrize('estimate_backlash', [True, False])
+def test_a_compiled_run_of_samples_is_the_python_path_bit_for_bit(estimate_backlash):
+    """
+    A run of samples in one compiled call gives every number and word of the Python path.
+
+    ``update_many`` (``integrate.ukf.ukf_run``), in one batch or in batches of 7, through
+    rejected samples, a missing and a saturated channel and a restart.
+    """
+    params, config, cycles, Y, omegas = _stream_with_bad_samples()
+    config = replace(config, estimate_backlash=estimate_backlash)
+    reference = _python_path(GearObserver(params, config)).update_many(cycles, Y, omegas)
+    assert reference.restarted.sum() == 1
+    assert sum(r.startswith('rejected') for r in reference.reason) == 2
+    whole = GearObserver(params, config).update_many(cycles, Y, omegas)
+    pieces = GearObserver(params, config)
+    parts = [pieces.update_many(cycles[i:i + 7], Y[i:i + 7], omegas[i:i + 7])
+             for i in range(0, cycles.size, 7)]
+    for run in (whole, parts):
+        runs = run if isinstance(run, list) else [run]
+        for name in ('cycle', 'estimate', 'cov_diag', 'innovation', 'nis', 'nis_sum',
+                     'nis_dof', 'p_value', 'restarted'):
+            got = np.concatenate([getattr(r, name) for r in runs])
+            np.testing.assert_array_equal(got, getattr(reference, name), err_msg=name)
+        assert sum((r.level for r in runs), []) == reference.level
+        assert sum((r.reason for r in runs), []) == reference.reason
+        for name in ('grid_cycles', 'grid_states'):
+            got = np.concatenate([getattr(r, name) for r in runs])
+            np.testing.assert_array_equal(got, getattr(reference, name), err_msg=name)
+    one = GearObserver(params, config)
+    u = [one.update(c, y, w) for c, y, w in zip(cycles, Y, omegas)]
+    np.testing.assert_array_equal([v.estimate for v in u], reference.estimate)
+    assert [v.reason for v in u] == reference.reason
+
+
+def test_the_published_rows_do_not_depend_on_how_the_samples_are_batched():
+    """
+    The observer's rows are the same, bit for bit, in batches of 64 and of 5.
+
+    ``AssetObserver.vibration`` (the operating point the same for both) through a restart at
+    a gap; a batch before any operating point is rejected with its reason.
+    """
+    from gear_twin.core.asset_observer import AssetObserver
+    asset = preset('seed').with_changes(omega=2.52)
+    scales = geometry.seed_scales()
+    emu = AssetEmulator(asset, snr_db=30.0, warmup_periods=300)
+    data = emu.run(30 * 2 * math.pi / (2.52 * scales.omega_n_rad_s))
+    keep = np.ones(data.time_s.size, dtype=bool)
+    keep[200:260] = False                       # 3.75 periods lost: a gap, the filter restarts
+    names = ['time_s'] + list(geometry.MEASURED_CHANNELS)
+    table = np.column_stack([data.time_s, data.channels])[keep]
+    shaft = np.column_stack([data.time_s, data.shaft_angle_rad, data.shaft_speed_rad_s,
+                             data.load_torque_n_m])[keep]
+    out = {}
+    for batch in (64, 5):
+        ao = AssetObserver(asset.with_changes(backlash=1.05 * asset.backlash), TE,
+                           [emu.noise_std[2]])
+        res = ao.vibration(names, table[:5])    # before any operating point: rejected
+        assert res.rejected == 5 and res.level == ERROR and 'no operating point' in res.reason
+        pulses = list(data.tach_s)[::-1]
+        for i in range(shaft.shape[0]):         # the same operating point for every batch
+            while pulses and pulses[-1] <= shaft[i, 0]:
+                ao.tach(float(pulses.pop()))
+            ao.joint_state(*(float(v) for v in shaft[i]))
+        got = []
+        for start in range(5, table.shape[0], batch):
+            res = ao.vibration(names, table[start:start + batch])
+            got.append((res.state_rows, res.observer_rows, res.restarts))
+        out[batch] = (np.concatenate([g[0] for g in got]), np.concatenate([g[1] for g in got]),
+                      sum(g[2] for g in got), ao.epoch, ao.reseeds)
+    assert out[64][2] == 1                      # the gap restarted the filter once
+    np.testing.assert_array_equal(out[64][0], out[5][0])
+    np.testing.assert_array_equal(out[64][1], out[5][1])
+    assert out[64][2:] == out[5][2:]
 
 
 def test_the_regular_grid_holds_every_grid_point_once_in_order():

@@ -27,10 +27,11 @@ from scipy import special
 
 from . import geometry, streams
 from .geometry import GearPairDesign, MEASURED_CHANNELS, Scales
+from .integrate.display import display_run
 from .observer import ERROR, GearObserver, N_EST, ObserverConfig, OK, WARN
 from .operating_point import FollowerConfig, OperatingPointFollower
-from .params import GearParams
-from .stepper import GearStepper
+from .params import FIELD_INFO, GearParams, N_PARAMS
+from .stepper import DIVERGENCE_LIMIT
 
 DISPLAY_FALSE_RESEED = 1e-6
 """Probability per grid point that an estimate whose errors follow its own covariance strays
@@ -43,6 +44,7 @@ Gaussian tails of six components at DISPLAY_FALSE_RESEED). A 3-sigma bound re-se
 period-1 orbit at omega 3.0 42 times in 1024 periods on the estimate's own scatter (0.27 % per
 component and grid point), each a jump the monitor's period test reads (docs/observer.md)."""
 LEVEL_ORDER = {OK: 0, WARN: 1, ERROR: 2}
+_BACKLASH_RANGE = FIELD_INFO['backlash'][1]
 OVERRUN_LOAD = 1.0
 """A load (processing time over the wall time the data span) above this is an overrun: the
 observer falls behind the asset and its queue grows without bound."""
@@ -81,6 +83,20 @@ class LoadMeter:
         load = self._busy / self._span if self._span > 0 else math.nan
         self._busy = self._span = 0.0
         return load
+
+
+def _worst(levels: Sequence[str], reasons: Sequence[str]) -> tuple[str, str, int]:
+    """
+    Return a batch's worst level, its reason and the sample that gave it.
+
+    The level is the highest of ``levels`` (OK < WARN < ERROR), the reason the first non-empty
+    one among the samples at that level (in order), the sample that one's index (-1: none).
+    """
+    worst = max(levels, key=LEVEL_ORDER.__getitem__, default=OK)
+    for i, (level, reason) in enumerate(zip(levels, reasons)):
+        if level == worst and reason:
+            return worst, reason, i
+    return worst, '', -1
 
 
 def to_model_units(scales: Scales) -> np.ndarray:
@@ -138,11 +154,12 @@ class AssetObserver:
         self.observer = None
         self.epoch = 0
         self.since_cycle = math.nan
-        self._t = math.nan
-        self._cycle = math.nan
-        self._display: Optional[GearStepper] = None
-        self.reseeds = 0
-        """Times the published trajectory was re-seeded from the estimate."""
+        self._display = (np.zeros((6, 1)), np.zeros((N_PARAMS, 1)), np.zeros(1),
+                         np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64),
+                         np.full(2, math.nan))
+        """The published trajectory (``integrate.display.display_run``): its state, packed
+        parameters, step size, step, whether started, and the grid's clock (t, cycle)."""
+        self._reseeds = np.zeros(1, dtype=np.int64)
 
     # -- the operating point -------------------------------------------------------------
     def joint_state(self, time_s: float, position_rad: Optional[float],
@@ -168,79 +185,89 @@ class AssetObserver:
                              f'{", ".join(names)})')
         rows = np.asarray(rows, dtype=float)
         times = rows[:, names.index('time_s')]
-        Y = rows[:, [names.index(c) for c in self.channels]] * self._factor
-        grid, estimates = [], []
-        level, reason, restarts, rejected = OK, '', 0, 0
-        for time_s, y in zip(times, Y):
-            omega = self.follower.omega(float(time_s)) if math.isfinite(time_s) else math.nan
-            cycle = self.follower.cycle(float(time_s)) if math.isfinite(time_s) else math.nan
-            if not (math.isfinite(omega) and omega > 0 and self.follower.phase_locked):
-                rejected += 1
-                why = 'no operating point: waiting for the shaft angle and speed' \
-                    if not self.follower.started or not self.follower.phase_locked \
-                    else f'operating point omega = {omega:g}'
-                if LEVEL_ORDER[ERROR] > LEVEL_ORDER[level]:
-                    level, reason = ERROR, why
-                continue
+        Y = np.ascontiguousarray(rows[:, [names.index(c) for c in self.channels]] * self._factor)
+        omegas, cycles = self.follower.omega_at(times), self.follower.cycle_at(times)
+        with np.errstate(invalid='ignore'):
+            usable = np.isfinite(omegas) & (omegas > 0) & self.follower.phase_locked
+        taken = np.flatnonzero(usable)
+        state_rows = np.empty((0, len(streams.STATE)))
+        observer_rows = np.empty((0, len(streams.OBSERVER)))
+        levels, reasons, restarts, rejected = [], [], 0, int(times.size - taken.size)
+        if taken.size:
             if self.observer is None:
-                self.observer = GearObserver(self.params.with_changes(omega=float(omega)),
+                first = taken[0]
+                self.observer = GearObserver(self.params.with_changes(omega=float(omegas[first])),
                                              self.config)
-                self._start(cycle, omega, float(time_s))
+                self._start(cycles[first], omegas[first], float(times[first]))
             f_m = self.follower.f_m
             if f_m is not None and f_m != self.observer.params.f_m:
                 try:
                     self.observer.set_params(self.observer.params.with_changes(f_m=f_m))
                 except ValueError:
                     pass                    # a torque outside the model's range: keep f_m
-            u = self.observer.update(cycle, y, omega)
-            if u.restarted:
-                restarts += 1
-                self.epoch += 1
-                self._start(u.cycle, omega, float(time_s))
-                self._display = None
-            if u.reason.startswith('rejected'):
-                rejected += 1
-            for c, z in zip(u.grid_cycles, u.grid_states):
-                self._t += (c - self._cycle) * 2.0 * math.pi / omega
-                self._cycle = c
-                zd, wd, bd = self._displayed(c, z, u.cov_diag, omega, u.estimate[N_EST - 1])
-                grid.append(np.concatenate([[self._t], zd, [c, wd, bd]]))
-            t_now = self._t + (u.cycle - self._cycle) * 2.0 * math.pi / omega
-            innovation = np.full(len(MEASURED_CHANNELS), np.nan)
-            innovation[self._index] = u.innovation
-            estimates.append(np.concatenate([[t_now, u.cycle], u.estimate, u.cov_diag,
-                                             innovation,
-                                             [u.nis, u.nis_sum, u.nis_dof, u.p_value]]))
-            worse = LEVEL_ORDER[u.level] > LEVEL_ORDER[level]
-            if worse or (u.level == level and u.reason and not reason):
-                level, reason = u.level, u.reason
-        return BatchResult(np.array(grid).reshape(-1, len(streams.STATE)),
-                           np.array(estimates).reshape(-1, len(streams.OBSERVER)),
-                           level, reason, restarts, rejected)
+            refused = self.observer.rejected
+            run = self.observer.update_many(cycles[taken], Y[taken], omegas[taken])
+            rejected += self.observer.rejected - refused
+            state_rows, t_now = self._published(run, omegas[taken], times[taken])
+            restarts = int(run.restarted.sum())
+            innovation = np.full((taken.size, len(MEASURED_CHANNELS)), np.nan)
+            innovation[:, self._index] = run.innovation
+            observer_rows = np.column_stack([t_now, run.cycle, run.estimate, run.cov_diag,
+                                             innovation, run.nis, run.nis_sum, run.nis_dof,
+                                             run.p_value])
+            levels, reasons = run.level, run.reason
+        level, reason, at = _worst(levels, reasons)
+        if taken.size < times.size:             # samples without an operating point: ERROR
+            first = int(np.flatnonzero(~usable)[0])
+            if level != ERROR or taken[at] > first:
+                level = ERROR
+                reason = 'no operating point: waiting for the shaft angle and speed' \
+                    if not self.follower.started or not self.follower.phase_locked \
+                    else f'operating point omega = {omegas[first]:g}'
+        return BatchResult(state_rows, observer_rows, level, reason, restarts, rejected)
 
-    def _displayed(self, cycle: float, z: np.ndarray, cov_diag: np.ndarray, omega: float,
-                   backlash: float) -> tuple[np.ndarray, float, float]:
-        """Return the published state at grid ``cycle`` with its omega and backlash."""
-        N = self.config.steps_per_period
-        step = int(round(cycle * N))
-        d = self._display
-        if d is not None and step >= d.step_index:
-            d.advance(step - d.step_index)
-            limit = DISPLAY_SIGMAS * np.sqrt(np.maximum(cov_diag[:6], 0.0))
-            if np.all(np.abs(d.state - z) <= limit) and not d.diverged()[0]:
-                return d.state, d.params.omega, d.params.backlash
-        try:
-            params = self.observer.params.with_changes(omega=float(omega),
-                                                       backlash=float(backlash))
-        except ValueError:
-            params = self.observer.params.with_changes(omega=float(omega))
-        if d is None or step < d.step_index:
-            self._display = d = GearStepper(params, N, z, use_step_maps=False)
-        elif params != d.params:
-            d.set_params(params)
-        d.reseed(z, step)
-        self.reseeds += 1
-        return z, params.omega, params.backlash
+    def _published(self, run, omegas: np.ndarray,
+                   times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Return the /gear/state rows (g, len(STATE)) of a run's grid points and each sample's t.
+
+        The published trajectory (``integrate.display.display_run``), its grid clock and a
+        new epoch at each restart.
+        """
+        obs = self.observer
+        n = run.cycle.size
+        counts = np.bincount(run.grid_sample, minlength=n)
+        steps = np.rint(run.grid_cycles * self.config.steps_per_period).astype(np.int64)
+        rows = np.empty((steps.size, len(streams.STATE)))
+        t_now = np.empty(n)
+        ends = np.concatenate([[0], np.cumsum(counts)])
+        backlash = np.ascontiguousarray(run.estimate[:, N_EST - 1])
+        omegas = np.ascontiguousarray(omegas)
+        starts = list(np.flatnonzero(run.restarted)) + [n]
+        segment = 0
+        for stop in starts:
+            if stop > segment:
+                part = slice(segment, stop)
+                points = slice(ends[segment], ends[stop])
+                display_run(self._display,
+                            obs.model_arrays + (self.config.steps_per_period, DISPLAY_SIGMAS,
+                                                _BACKLASH_RANGE[0], _BACKLASH_RANGE[1],
+                                                DIVERGENCE_LIMIT),
+                            (steps[points], run.grid_states[points], counts[part]),
+                            (run.cov_diag[part], backlash[part], omegas[part],
+                             run.cycle[part]),
+                            (rows[points], t_now[part], self._reseeds))
+            if stop < n:                           # a restart: a new epoch from this sample
+                self.epoch += 1
+                self._start(run.cycle[stop], omegas[stop], float(times[stop]))
+                self._display[4][0] = 0
+            segment = stop
+        return rows, t_now
+
+    @property
+    def reseeds(self) -> int:
+        """Return the times the published trajectory was re-seeded from the estimate."""
+        return int(self._reseeds[0])
 
     def _start(self, cycle: float, omega: float, time_s: float) -> None:
         """
@@ -253,10 +280,11 @@ class AssetObserver:
         self.since_cycle = float(cycle)
         grid = math.floor(cycle * self.config.samples_per_period) \
             / self.config.samples_per_period
-        if not math.isfinite(self._t):
-            self._t = float(self.scales.nondimensional_time(time_s)) \
+        clock = self._display[5]
+        if not math.isfinite(clock[0]):
+            clock[0] = float(self.scales.nondimensional_time(time_s)) \
                 - (cycle - grid) * 2.0 * math.pi / omega
-        self._cycle = grid
+        clock[1] = grid
 
     def current_params(self) -> Optional[GearParams]:
         """Return the model with the estimated backlash and the followed omega and f_m."""
@@ -268,3 +296,24 @@ class AssetObserver:
             return o.params.with_changes(omega=float(o.omega), backlash=b)
         except ValueError:
             return o.params
+
+
+def compile_kernels(params: GearParams, channels: Sequence[str], **config_changes) -> None:
+    """
+    Compile (or load from numba's cache) the asset observer's kernels now: a throwaway's batch.
+
+    ``AssetObserver(params, channels, ...)`` with ``config_changes`` is given a shaft speed at
+    ``params.omega``, a tachometer pulse and a batch of 8 samples, so the filter's per-sample
+    path, its compiled run of samples and the published trajectory are compiled. On a fresh
+    cache this takes about 57 s on top of the stepper's kernel (the per-sample path 7 s, the
+    run of samples 31 s, the published trajectory 19 s: each compiles the model's step); a
+    node calls it at start-up so that its first data do not wait for it.
+    """
+    ao = AssetObserver(params, channels, [1.0] * len(channels), **config_changes)
+    speed = float(geometry.shaft_speed_from_omega(params.omega, ao.design, ao.scales))
+    ao.joint_state(0.0, 0.0, speed, None)
+    ao.tach(0.0)
+    times = np.arange(8) / (ao.config.samples_per_period * ao.scales.mesh_frequency_hz(
+        params.omega))
+    rows = np.column_stack([times, np.zeros((times.size, len(MEASURED_CHANNELS)))])
+    ao.vibration(('time_s',) + MEASURED_CHANNELS, rows)

@@ -10,7 +10,9 @@ the forcing phase in cycles (mesh periods, measured: teeth x shaft angle / 2 pi,
 Both estimators propagate their columns (the mean and its perturbations for the extended
 Kalman filter, the sigma points for the unscented one) as the lanes of one ``GearStepper``,
 the twin's own phase-locked RK4 with located kinks, each lane with its own backlash
-(``GearStepper.set_operating_point`` at every sample), never a second integration loop. The
+(``GearStepper.set_operating_point`` at every sample), never a second integrator: the
+unscented filter's runs of samples (``update_many``, compiled in ``integrate.ukf.ukf_run``)
+advance the stepper's lanes with the same steps (``integrate.batch._advance_plain``). The
 lanes run without step maps: a prediction makes a few steps (steps_per_period /
 samples_per_period) at an omega and b that change with every sample, where a map build (3 N
 RK4 steps per lane) would cost more than the steps it serves.
@@ -28,8 +30,10 @@ RK4 steps per lane) would cost more than the steps it serves.
 
 Each ``GearObserver.update`` returns an ``ObserverUpdate``: the estimate, the covariance
 diagonal, the innovations, the normalised innovation squared (NIS) and the windowed chi-square
-test of the NIS sum, the model-mismatch signal. Bad input never raises: a sample is rejected
-with a reason, or the filter restarts with one (``RESTART_REASONS``).
+test of the NIS sum, the model-mismatch signal; ``update_many`` the same for n samples as
+arrays (``FilterRun``), bit for bit. Bad input never raises: a sample is rejected
+with a reason ('rejected: ...'), or the filter restarts with one ('restarted: ...', 'diverged:
+...': ``UNHEALTHY``).
 """
 
 from __future__ import annotations
@@ -43,9 +47,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import special
 
 from .geometry import MEASURED_CHANNELS, measured_channels, Scales
-from .integrate import ekf as compiled_ekf, ukf as compiled_ukf
+from .integrate import ekf as compiled_ekf, filtering as compiled_filtering, \
+    ukf as compiled_ukf
 from .observables import dead_zone
-from .params import FIELD_INFO, GearParams, STATE_NAMES
+from .params import FIELD_INFO, GearParams, P_B, STATE_NAMES
 from .stepper import DIVERGENCE_LIMIT, GearStepper, static_equilibrium
 
 ESTIMATE_NAMES = STATE_NAMES + ('backlash',)
@@ -70,8 +75,18 @@ EPS = 1e-6
 """The displacement of the extended Kalman filter's forward differences (b_c, per unit t)."""
 _OMEGA_RANGE, _BACKLASH_RANGE = FIELD_INFO['omega'][1], FIELD_INFO['backlash'][1]
 """The model's ranges (``GearParams``), which the filter's lanes must stay in."""
+MAX_STEPS = 2.0 ** 53
+"""A sample's phase must lie within this many steps of phase 0: beyond it a float phase no
+longer resolves one step (and a step index no longer fits the kernels' 64-bit integers)."""
 _DISPLACED = (np.arange(6), np.arange(1, 7))
 """Lane j + 1 of a prediction starts with state component j displaced by EPS."""
+
+UNHEALTHY = {1: 'diverged: estimate not finite',
+             2: 'diverged: estimate beyond the divergence limit',
+             3: 'diverged: backlash estimate not positive',
+             4: f"diverged: backlash estimate beyond the model's {_BACKLASH_RANGE[1]:g}",
+             5: 'diverged: covariance not positive'}
+"""Why an estimate is unusable, by the code of ``integrate.filtering.unhealthy``."""
 
 OK, WARN, ERROR = 'ok', 'warn', 'error'
 """Levels of an ``ObserverUpdate``: tracking, model mismatch (or converging after a restart),
@@ -279,6 +294,11 @@ class GearObserver:
             self._wm[0] = lam / (n + lam)
             self._wc[0] = lam / (n + lam) + 1.0 - alpha ** 2 + beta
         self._omega = params.omega
+        self._keep = 4 * max(1, int(self.config.nis_window_periods * 64))
+        self._nis = np.empty(2 * self._keep + 1)
+        self._nis_dof = np.empty(2 * self._keep + 1, dtype=np.int64)
+        self._nis_count = np.zeros(1, dtype=np.int64)
+        self._saturation = np.array(self.config.saturation or (math.inf,) * self.m)
         self.restarts = 0
         self.rejected = 0
         self.restart_reason = ''
@@ -298,8 +318,7 @@ class GearObserver:
         self.step_index = None if cycle is None else int(round(cycle * self.N))
         self.last_cycle = cycle
         self._first_cycle = cycle
-        self._nis = []
-        self._nis_dof = []
+        self._nis_count[0] = 0
         self._high_nis = 0
         self._settled = False
         self.samples_since_restart = 0
@@ -322,6 +341,17 @@ class GearObserver:
         """Return the operating point omega of the last sample taken (the model's before)."""
         return self._omega
 
+    @property
+    def model_arrays(self) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                    NDArray[np.float64]]:
+        """
+        Return the model as the compiled kernels take it.
+
+        Its packed parameters (N_PARAMS,) and a lane's forcing and harmonics tables
+        ((1, 2N, 3), (1, N, H, 3)).
+        """
+        return self._packed, self._lanes.tabs[:1], self._lanes.harms[:1]
+
     def set_params(self, params: GearParams) -> None:
         """Change the model (omega and b are the observer's own; the others take effect now)."""
         self.params = params
@@ -336,15 +366,13 @@ class GearObserver:
     # -- filtering -----------------------------------------------------------------------
     def _process_noise(self, dt: float) -> NDArray[np.float64]:
         """Return Q (7, 7) over dt: white acceleration noise on the three DOFs, b a random walk."""
-        q = self.config.process_noise
-        Q = np.zeros((N_EST, N_EST))
-        for i in (0, 2, 4):
-            Q[i, i] = q * dt ** 3 / 3.0
-            Q[i, i + 1] = Q[i + 1, i] = q * dt ** 2 / 2.0
-            Q[i + 1, i + 1] = q * dt
-        if self.config.estimate_backlash:
-            Q[B_INDEX, B_INDEX] = self.config.backlash_noise * dt
+        Q = np.empty((N_EST, N_EST))
+        compiled_filtering.process_noise(dt, self.config.process_noise, self._backlash_noise, Q)
         return Q
+
+    @property
+    def _backlash_noise(self) -> float:
+        return self.config.backlash_noise if self.config.estimate_backlash else 0.0
 
     def _predict(self, omega: float, n_steps: int) -> None:
         """Propagate x and P by n_steps steps of the stepper at ``omega``."""
@@ -365,20 +393,14 @@ class GearObserver:
         if self.config.method == 'ekf':
             compiled_ekf.ekf_covariance(lanes.Z, self.x, self.P, EPS, self._process_noise(dt))
         else:
-            compiled_ukf.ukf_moments(lanes.Z, b, self._wm, self._wc, self._process_noise(dt),
-                                     self.x, self.P)
+            compiled_ukf.ukf_moments(lanes.Z, b.copy(), self._wm, self._wc,
+                                     self._process_noise(dt), self.x, self.P)
         self.step_index += n_steps
 
     def _sigma_points(self) -> NDArray[np.float64]:
-        """Return the 2 n + 1 sigma points (7, 15) of x, P (b kept in (0, the model's maximum])."""
-        try:
-            root = np.linalg.cholesky(self.P)
-        except np.linalg.LinAlgError:
-            w, v = np.linalg.eigh(self.P)
-            root = v * np.sqrt(np.clip(w, 0.0, None))
-        S = self._ukf_scale * root
-        X = np.concatenate([self.x[:, None], self.x[:, None] + S, self.x[:, None] - S], axis=1)
-        X[B_INDEX] = np.clip(X[B_INDEX], 1e-9, _BACKLASH_RANGE[1])
+        """Return the 2 n + 1 sigma points (7, 15) of x, P (``integrate.ukf.sigma_points``)."""
+        X = np.empty((N_EST, 2 * N_EST + 1))
+        compiled_ukf.sigma_points(self.x, self.P, self._ukf_scale, _BACKLASH_RANGE[1], X)
         return X
 
     def _correct(self, y: NDArray[np.float64], use: NDArray[np.bool_],
@@ -409,55 +431,67 @@ class GearObserver:
 
     def _healthy(self) -> str:
         """Return '' or why the estimate is unusable (not finite, too large, b out of range)."""
-        x, P = self.x, self.P
-        if not (np.isfinite(x).all() and np.isfinite(P).all()):
-            return 'diverged: estimate not finite'
-        if np.abs(x).max() >= DIVERGENCE_LIMIT:
-            return 'diverged: estimate beyond the divergence limit'
-        if self.config.estimate_backlash and not x[B_INDEX] > 0:
-            return 'diverged: backlash estimate not positive'
-        if self.config.estimate_backlash and x[B_INDEX] + EPS > _BACKLASH_RANGE[1]:
-            return f"diverged: backlash estimate beyond the model's {_BACKLASH_RANGE[1]:g}"
-        if P.diagonal().min() < 0:
-            return 'diverged: covariance not positive'
-        return ''
+        code = compiled_filtering.unhealthy(self.x, self.P, DIVERGENCE_LIMIT,
+                                            self.config.estimate_backlash,
+                                            _BACKLASH_RANGE[1], EPS)
+        return UNHEALTHY[code] if code else ''
 
-    def _result(self, innovation, nis, level, reason, restarted):
-        window = max(1, int(round(self.config.nis_window_periods * self._samples_per_period())))
-        nis_sum = math.fsum(self._nis[-window:])
-        dof = sum(self._nis_dof[-window:])
-        p_value = 1.0
-        self._settled = self._settled or (
-            self.last_cycle is not None and self._first_cycle is not None
-            and self.last_cycle - self._first_cycle >= self.config.settle_periods
-            and self._backlash_settled())
-        settled = self._settled
-        if not settled:
-            del self._nis[:-1], self._nis_dof[:-1]
-            if level == OK:
-                reason = 'converging'
-        elif len(self._nis) >= window and dof:
-            p_value = float(special.chdtrc(dof, nis_sum))     # the chi-square survival
-            if p_value < self.config.mismatch_alpha and level == OK:
-                level, reason = WARN, (f'model mismatch: NIS sum {nis_sum:.4g} over {dof} '
-                                       f'degrees of freedom (p = {p_value:.2g})')
-        return ObserverUpdate(self.x.copy(), np.diag(self.P).copy(), innovation, nis, nis_sum,
-                              dof, p_value, level, reason, restarted, self.cycle,
-                              self._record_steps / self.N, self._records.copy())
+    def _results(self, nis: NDArray[np.float64], dof: NDArray[np.int64],
+                 append: NDArray[np.bool_], levels: list, reasons: list
+                 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
+        """
+        Finish k samples' bookkeeping: the mismatch test's windowed NIS sums and p-values.
 
-    def _backlash_settled(self) -> bool:
-        """Return whether b's standard deviation is within ``settle_backlash_std`` of b."""
-        if not self.config.estimate_backlash:
-            return True
-        b, var = self.x[B_INDEX], self.P[B_INDEX, B_INDEX]
-        return b > 0 and math.sqrt(max(var, 0.0)) <= self.config.settle_backlash_std * b
+        nis, dof (k,): each sample's NIS and degrees of freedom, appended to the history where
+        ``append``; ``self._sample_counts`` and ``self._last_cycles`` (k,) the samples since the
+        restart and the last cycle after each, ``self._backlash`` and ``self._backlash_var``
+        (k,) the estimate's b and its variance after each. ``levels`` and ``reasons`` (lists of
+        k) are updated in place ('converging', the mismatch WARN). Returns the window sums,
+        their degrees of freedom and the p-values (k,).
+        """
+        cfg = self.config
+        counts, last = self._sample_counts, self._last_cycles
+        first = math.nan if self._first_cycle is None else self._first_cycle
+        span = last - first
+        with np.errstate(invalid='ignore', divide='ignore'):
+            spp = np.where((counts >= 2) & (span > 0), (counts - 1) / span, 16.0)
+            b, var = self._backlash, self._backlash_var
+            b_settled = (b > 0) & (np.sqrt(np.maximum(var, 0.0)) <= cfg.settle_backlash_std * b) \
+                if cfg.estimate_backlash else np.ones(b.shape, dtype=bool)
+            ready = (span >= cfg.settle_periods) & b_settled
+        window = np.maximum(1, np.rint(cfg.nis_window_periods * spp)).astype(np.int64)
+        settled = np.logical_or.accumulate(ready | self._settled)
+        self._settled = bool(settled[-1])
+        sums, dofs = np.empty(nis.size), np.empty(nis.size, dtype=np.int64)
+        lengths = np.empty(nis.size, dtype=np.int64)
+        compiled_filtering.nis_windows(self._nis, self._nis_dof, self._nis_count, nis, dof,
+                                       append, settled, window, self._keep, sums, dofs, lengths)
+        tested = settled & (lengths >= window) & (dofs > 0)
+        p_value = np.ones(nis.size)
+        p_value[tested] = special.chdtrc(dofs[tested], sums[tested])   # the chi-square survival
+        for i in np.flatnonzero(~settled):
+            if levels[i] == OK:
+                reasons[i] = 'converging'
+        for i in np.flatnonzero(tested & (p_value < cfg.mismatch_alpha)):
+            if levels[i] == OK:
+                levels[i], reasons[i] = WARN, (
+                    f'model mismatch: NIS sum {sums[i]:.4g} over {dofs[i]} degrees of freedom '
+                    f'(p = {p_value[i]:.2g})')
+        return sums, dofs, p_value
 
-    def _samples_per_period(self) -> float:
-        """Return the mean samples per forcing period seen since the restart (16 before)."""
-        if self.samples_since_restart < 2 or self._first_cycle is None:
-            return 16.0
-        span = self.last_cycle - self._first_cycle
-        return (self.samples_since_restart - 1) / span if span > 0 else 16.0
+    def _result(self, innovation, nis, level, reason, restarted, dof=0):
+        """Return the ``ObserverUpdate`` of one sample (its NIS appended where dof > 0)."""
+        self._sample_counts = np.array([self.samples_since_restart])
+        self._last_cycles = np.array([math.nan if self.last_cycle is None else self.last_cycle])
+        self._backlash = self.x[B_INDEX:].copy()
+        self._backlash_var = self.P[B_INDEX, B_INDEX:].copy()
+        levels, reasons = [level], [reason]
+        sums, dofs, p_value = self._results(np.array([nis]), np.array([dof]),
+                                            np.array([dof > 0]), levels, reasons)
+        return ObserverUpdate(self.x.copy(), np.diag(self.P).copy(), innovation, nis,
+                              float(sums[0]), int(dofs[0]), float(p_value[0]), levels[0],
+                              reasons[0], restarted, self.cycle, self._record_steps / self.N,
+                              self._records.copy())
 
     def update(self, cycle: float, y: ArrayLike, omega: float) -> ObserverUpdate:
         """
@@ -480,6 +514,127 @@ class GearObserver:
             self.rejected += 1
             return self._result(nan_inn, math.nan, ERROR,
                                 f'rejected: {y.size} channels, expected {self.m}', False)
+        return self.update_many([cycle], y[None, :], [omega]).sample(0)
+
+    def update_many(self, cycles: ArrayLike, Y: ArrayLike, omegas: ArrayLike) -> FilterRun:
+        """
+        Take samples in order: cycles (n,), Y (n, m), omegas (n,) or a float (``update``'s).
+
+        Returns their updates as arrays (``FilterRun``), each exactly as ``update`` gives it
+        sample by sample. The unscented filter takes runs of samples in one compiled call
+        (``integrate.ukf.ukf_run``) and hands to the per-sample path only the samples that
+        need it (rejected, restarting, a channel missing or saturated, an estimate gone wrong).
+        ValueError if Y is not (n, m).
+        """
+        cycles = np.ascontiguousarray(cycles, dtype=float).reshape(-1)
+        n = cycles.size
+        Y = np.ascontiguousarray(Y, dtype=float)
+        if Y.shape != (n, self.m):
+            raise ValueError(f'Y must have shape ({n}, {self.m}), got {Y.shape}')
+        omegas = np.ascontiguousarray(np.broadcast_to(np.asarray(omegas, dtype=float),
+                                                      (n,)))
+        run = FilterRun.empty(n, self.m)
+        grid_cycles, grid_states, grid_sample = [], [], []
+        i = 0
+        while i < n:
+            if self.config.method == 'ukf' and self.step_index is not None:
+                taken, grid = self._take_run(cycles[i:], Y[i:], omegas[i:], run, i)
+                if grid[0].size:
+                    grid_cycles.append(grid[0])
+                    grid_states.append(grid[1])
+                    grid_sample.append(grid[2] + i)
+                i += taken
+                if i == n:
+                    break
+            u = self._update_sample(cycles[i], Y[i], omegas[i])
+            run.put(i, u)
+            grid_cycles.append(u.grid_cycles)
+            grid_states.append(u.grid_states)
+            grid_sample.append(np.full(u.grid_cycles.size, i, dtype=np.int64))
+            i += 1
+        if grid_cycles:
+            run.grid_cycles = np.concatenate(grid_cycles)
+            run.grid_states = np.concatenate(grid_states).reshape(-1, 6)
+            run.grid_sample = np.concatenate(grid_sample)
+        return run
+
+    def _take_run(self, cycles, Y, omegas, run, at):
+        """
+        Take samples from the start of cycles, Y, omegas in one ``ukf_run`` call.
+
+        Fills ``run`` from row ``at``; returns (samples taken, (grid cycles, states, sample
+        index)).
+        """
+        n, N = cycles.size, self.N
+        # the steps nearest the phases (those the run can reach: each within max_gap_periods)
+        reach = int(math.ceil(n * self.config.max_gap_periods * N)) + n
+        with np.errstate(invalid='ignore'):
+            phase_steps = np.clip(np.nan_to_num(cycles * N), self.step_index - reach,
+                                  self.step_index + reach)
+        targets = np.rint(phase_steps).astype(np.int64)
+        capacity = (max(int(targets.max()), self.step_index) - self.step_index) \
+            // self._record_every + 1
+        est, var = np.empty((n, N_EST)), np.empty((n, N_EST))
+        inn, nis = np.empty((n, self.m)), np.empty(n)
+        steps, counts = np.empty(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        records, record_steps = np.empty((capacity, 6)), np.empty(capacity, dtype=np.int64)
+        saved_x, saved_C, done = np.empty(N_EST), np.empty((N_EST, N_EST)), np.zeros(3, np.int64)
+        step, high = np.array([self.step_index]), np.array([self._high_nis])
+        last = np.array([self.last_cycle], dtype=float)
+        lanes = self._lanes
+        cfg = self.config
+        try:
+            taken, _ = compiled_ukf.ukf_run(
+                (self.x, self.P, step, high, last, self._wm, self._wc, self._ukf_scale,
+                 float(cfg.process_noise), float(self._backlash_noise),
+                 bool(cfg.estimate_backlash), float(self.prior_backlash), self._noise_var,
+                 self._channel_codes, self._packed, self._tab, self._harm, N,
+                 self._record_every),
+                (lanes.Z, lanes.P, lanes.h, lanes.tabs, lanes.harms, lanes.maps,
+                 lanes.map_index),
+                (_OMEGA_RANGE[0], _OMEGA_RANGE[1], _BACKLASH_RANGE[0], _BACKLASH_RANGE[1],
+                 MAX_STEPS, float(cfg.max_gap_periods), self._saturation, DIVERGENCE_LIMIT, EPS,
+                 float(cfg.divergence_nis), int(cfg.divergence_samples)),
+                (cycles, targets, Y, omegas),
+                (est, var, inn, nis, steps, records, record_steps, counts, saved_x, saved_C,
+                 done))
+        except np.linalg.LinAlgError:          # the sample in progress goes the Python path
+            taken = int(done[0])
+            self.x[:], self.P[:] = saved_x, saved_C
+            step[0], high[0] = done[2], self._high_nis
+            last[0] = cycles[taken - 1] if taken else self.last_cycle
+        if not taken:
+            return 0, (np.empty(0), np.empty((0, 6)), np.empty(0, dtype=np.int64))
+        n_rec = int(done[1])
+        lanes.step_index = int(step[0])
+        lanes.set_operating_point(float(omegas[taken - 1]), lanes.P[P_B].copy())
+        self.step_index, self._high_nis = int(step[0]), int(high[0])
+        self._omega = float(omegas[taken - 1])
+        self.last_cycle = float(cycles[taken - 1])
+        self._sample_counts = self.samples_since_restart + np.arange(1, taken + 1)
+        self.samples_since_restart += taken
+        self._last_cycles = cycles[:taken]
+        self._backlash, self._backlash_var = est[:taken, B_INDEX], var[:taken, B_INDEX]
+        levels, reasons = [OK] * taken, [''] * taken
+        dof = np.full(taken, self.m, dtype=np.int64)
+        sums, dofs, p_value = self._results(nis[:taken], dof, np.ones(taken, dtype=bool),
+                                            levels, reasons)
+        rows = slice(at, at + taken)
+        run.estimate[rows], run.cov_diag[rows] = est[:taken], var[:taken]
+        run.innovation[rows], run.nis[rows] = inn[:taken], nis[:taken]
+        run.nis_sum[rows], run.nis_dof[rows], run.p_value[rows] = sums, dofs, p_value
+        run.cycle[rows] = steps[:taken] / N
+        run.level[rows], run.reason[rows] = levels, reasons
+        grid = (record_steps[:n_rec] / N, records[:n_rec].copy(),
+                np.repeat(np.arange(taken), counts[:taken]))
+        return taken, grid
+
+    def _update_sample(self, cycle: float, y: NDArray[np.float64],
+                       omega: float) -> ObserverUpdate:
+        """Take one sample on the Python path (``update``, its input already numbers)."""
+        nan_inn = np.full(self.m, np.nan)
+        self._records, self._record_steps = np.empty((0, 6)), np.empty(0, dtype=np.int64)
+        cycle, omega = float(cycle), float(omega)
         if not (math.isfinite(omega) and omega > 0):
             self.rejected += 1
             return self._result(nan_inn, math.nan, ERROR,
@@ -494,6 +649,11 @@ class GearObserver:
         if not math.isfinite(cycle):
             self.rejected += 1
             return self._result(nan_inn, math.nan, ERROR, 'rejected: phase not finite', False)
+        if not abs(cycle) * self.N < MAX_STEPS:
+            self.rejected += 1
+            return self._result(nan_inn, math.nan, ERROR,
+                                f'rejected: phase {cycle:g} cycles beyond the filter\'s range '
+                                f'({MAX_STEPS / self.N:g})', False)
         restarted = False
         reason = ''
         if self.step_index is not None:
@@ -550,65 +710,60 @@ class GearObserver:
         if why:
             self.restart(cycle, why)
             return self._result(innovation, nis, ERROR, why, True)
-        if math.isfinite(nis):
-            self._nis.append(nis)
-            self._nis_dof.append(dof)
-            keep = 4 * max(1, int(self.config.nis_window_periods * 64))
-            if len(self._nis) > 2 * keep:
-                del self._nis[:-keep], self._nis_dof[:-keep]
         level = ERROR if restarted else OK
         if not restarted and lost:
             level, reason = WARN, f'channel(s) {lost}: left out'
-        return self._result(innovation, nis, level, reason, restarted)
-
-
-def compile_kernels(params: GearParams, config: ObserverConfig) -> None:
-    """
-    Compile (or load from numba's cache) the filter's kernels now: two samples of a throwaway.
-
-    On a fresh cache this takes about 13 s on top of the stepper's kernel (which the stepper
-    shares); a node calls it at start-up so that its first data do not wait for it.
-    """
-    obs = GearObserver(params, config)
-    for k in range(2):
-        obs.update(k / config.samples_per_period, np.zeros(obs.m), params.omega)
+        return self._result(innovation, nis, level, reason, restarted,
+                            dof if math.isfinite(nis) else 0)
 
 
 @dataclass
 class FilterRun:
-    """Arrays of an offline run of ``run_filter`` (rows: samples)."""
+    """
+    The updates of n samples as arrays (``GearObserver.update_many``; rows: samples).
+
+    The fields of ``ObserverUpdate``, a row each: cycle (n,), estimate and cov_diag (n, 7),
+    innovation (n, m), nis, nis_sum, p_value (n,), nis_dof (n,) int, level and reason (lists
+    of n), restarted (n,) bool; and the grid points of all samples in order: grid_cycles (g,),
+    grid_states (g, 6), grid_sample (g,) the sample whose prediction passed each.
+    """
 
     cycle: NDArray[np.float64]
     estimate: NDArray[np.float64]
     cov_diag: NDArray[np.float64]
     innovation: NDArray[np.float64]
     nis: NDArray[np.float64]
+    nis_sum: NDArray[np.float64]
+    nis_dof: NDArray[np.int64]
     p_value: NDArray[np.float64]
-    level: list = field(default_factory=list)
-    reason: list = field(default_factory=list)
+    level: list
+    reason: list
+    restarted: NDArray[np.bool_]
+    grid_cycles: NDArray[np.float64]
+    grid_states: NDArray[np.float64]
+    grid_sample: NDArray[np.int64]
 
+    @classmethod
+    def empty(cls, n: int, m: int) -> FilterRun:
+        """Return a run of n samples of m channels to fill (no grid points)."""
+        return cls(np.empty(n), np.empty((n, N_EST)), np.empty((n, N_EST)), np.empty((n, m)),
+                   np.empty(n), np.empty(n), np.zeros(n, dtype=np.int64), np.empty(n),
+                   [OK] * n, [''] * n, np.zeros(n, dtype=bool), np.empty(0),
+                   np.empty((0, 6)), np.empty(0, dtype=np.int64))
 
-def run_filter(observer: GearObserver, cycles: ArrayLike, Y: ArrayLike,
-               omega: ArrayLike) -> FilterRun:
-    """
-    Feed samples to ``observer``: cycles (n,), Y (n, m), omega (n,) or a float.
+    def put(self, i: int, u: ObserverUpdate) -> None:
+        """Set row i from one sample's update (its grid points are the caller's to add)."""
+        self.cycle[i], self.estimate[i], self.cov_diag[i] = u.cycle, u.estimate, u.cov_diag
+        self.innovation[i], self.nis[i], self.nis_sum[i] = u.innovation, u.nis, u.nis_sum
+        self.nis_dof[i], self.p_value[i] = u.nis_dof, u.p_value
+        self.level[i], self.reason[i], self.restarted[i] = u.level, u.reason, u.restarted
 
-    Returns the updates as arrays (``FilterRun``).
-    """
-    cycles = np.asarray(cycles, dtype=float)
-    Y = np.asarray(Y, dtype=float)
-    omega = np.broadcast_to(np.asarray(omega, dtype=float), cycles.shape)
-    n = cycles.size
-    out = FilterRun(np.empty(n), np.empty((n, N_EST)), np.empty((n, N_EST)),
-                    np.empty((n, observer.m)), np.empty(n), np.empty(n))
-    for i in range(n):
-        u = observer.update(cycles[i], Y[i], omega[i])
-        out.cycle[i] = u.cycle
-        out.estimate[i] = u.estimate
-        out.cov_diag[i] = u.cov_diag
-        out.innovation[i] = u.innovation
-        out.nis[i] = u.nis
-        out.p_value[i] = u.p_value
-        out.level.append(u.level)
-        out.reason.append(u.reason)
-    return out
+    def sample(self, i: int) -> ObserverUpdate:
+        """Return row i as an ``ObserverUpdate`` with its grid points."""
+        mine = self.grid_sample == i
+        return ObserverUpdate(self.estimate[i].copy(), self.cov_diag[i].copy(),
+                              self.innovation[i].copy(), float(self.nis[i]),
+                              float(self.nis_sum[i]), int(self.nis_dof[i]),
+                              float(self.p_value[i]), self.level[i], self.reason[i],
+                              bool(self.restarted[i]), float(self.cycle[i]),
+                              self.grid_cycles[mine], self.grid_states[mine])

@@ -86,8 +86,8 @@ class OperatingPointFollower:
         return self.x is not None
 
     # -- the filter ----------------------------------------------------------------------
-    def _state_at(self, time_s: float) -> tuple[float, float, float]:
-        """Return (angle rad, speed rad/s, acceleration rad/s^2) extrapolated to ``time_s`` (s)."""
+    def _state_at(self, time_s):
+        """Return (angle rad, speed rad/s, acceleration rad/s^2) at ``time_s`` (s, or an array)."""
         dt = time_s - self.time_s
         angle, speed, acceleration = (float(v) for v in self.x)
         return angle + dt * speed + 0.5 * dt * dt * acceleration, speed + dt * acceleration, \
@@ -245,6 +245,28 @@ class OperatingPointFollower:
             return math.nan, math.nan
         angle, speed, _ = self._state_at(float(time_s))
         return angle, speed
+
+    def shaft_at(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Return ``shaft`` at each of times_s (n,): (angles rad, speeds rad/s).
+
+        NaN where ``shaft`` gives NaN; the same numbers as ``shaft`` time by time.
+        """
+        times_s = np.asarray(times_s, dtype=float)
+        if self.x is None:
+            return np.full(times_s.shape, np.nan), np.full(times_s.shape, np.nan)
+        angle, speed, _ = self._state_at(np.where(np.isfinite(times_s), times_s, np.nan))
+        return angle, speed
+
+    def omega_at(self, times_s: np.ndarray) -> np.ndarray:
+        """Return ``omega`` at each of times_s (n,) (s)."""
+        return geometry.omega_from_shaft_speed(self.shaft_at(times_s)[1], self.design,
+                                               self.scales)
+
+    def cycle_at(self, times_s: np.ndarray) -> np.ndarray:
+        """Return ``cycle`` at each of times_s (n,) (s)."""
+        return geometry.forcing_phase_from_shaft_angle(self.shaft_at(times_s)[0],
+                                                       self.design) / TWO_PI
 
     def omega(self, time_s: float) -> float:
         """Return nondimensional omega at ``time_s`` (s); NaN before the first speed."""

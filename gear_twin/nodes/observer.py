@@ -49,9 +49,10 @@ from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray, String
 
 from ..core import streams
-from ..core.asset_observer import AssetObserver, LEVEL_ORDER, LoadMeter, OVERRUN_LOAD
+from ..core.asset_observer import AssetObserver, compile_kernels, LEVEL_ORDER, LoadMeter, \
+    OVERRUN_LOAD
 from ..core.geometry import MEASURED_CHANNELS
-from ..core.observer import compile_kernels, DEFAULT_METHOD, ERROR, OK, ObserverConfig, WARN
+from ..core.observer import DEFAULT_METHOD, ERROR, OK, WARN
 from ..core.presets import PRESET_NAMES, preset
 from . import common, runtime
 
@@ -110,8 +111,7 @@ class GearObserverNode(Node):
                               samples_per_period=g('samples_per_period').value)
         AssetObserver(self._model, self._channels, [1.0] * len(self._channels),
                       **self._settings)                  # the settings checked at start-up
-        compile_kernels(self._model, ObserverConfig(
-            channels=self._channels, noise_std=(1.0,) * len(self._channels), **self._settings))
+        compile_kernels(self._model, self._channels, **self._settings)
         self._hardware_id = g('hardware_id').value
         self._tracker: Optional[AssetObserver] = None
         self._time_origin: Optional[float] = None

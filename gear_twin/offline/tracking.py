@@ -20,7 +20,7 @@ import numpy as np
 from ..asset.emulator import AssetEmulator, AssetRun, Profile
 from ..core import geometry
 from ..core.asset_observer import AssetObserver, to_model_units
-from ..core.observer import DEFAULT_METHOD, FilterRun, GearObserver, ObserverConfig, run_filter
+from ..core.observer import DEFAULT_METHOD, FilterRun, GearObserver, ObserverConfig
 from ..core.operating_point import OperatingPointFollower
 from ..core.params import GearParams, Z5
 
@@ -113,7 +113,7 @@ def track(asset_params: GearParams, twin_params: GearParams, channels: Sequence[
         cycle[i] = follower.cycle(float(t))
         omega[i] = follower.omega(float(t))
     observer = GearObserver(twin_params.with_changes(omega=float(omega[0])), config)
-    run = run_filter(observer, cycle, Y, omega)
+    run = observer.update_many(cycle, Y, omega)
     return Tracking(run, data.state, data.backlash, cycle, data.omega, omega,
                     float(np.ptp(data.state[:, Z5])))
 

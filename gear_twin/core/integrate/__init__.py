@@ -26,8 +26,12 @@ forcing period the step is h = 2 pi / (omega N) and the phase after k steps is e
     the state observer's extended Kalman filter steps (a prediction over lanes of ``batch``,
     a correction through the measurement model).
 ``ukf``
-    its unscented Kalman filter steps (the sigma points' moments, a correction through the
-    same measurement model).
+    its unscented Kalman filter steps (the sigma points, their moments, a correction through
+    the same measurement model) and a run of samples in one call.
+``filtering``
+    the steps both filters share: process noise, the health check, the windowed NIS sums.
+``display``
+    the asset observer's published trajectory (the twin's own, re-seeded where it strays).
 ``jit``
     the numba decorator of the cached kernels (their cache keyed on all of these files).
 

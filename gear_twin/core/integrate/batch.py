@@ -223,6 +223,41 @@ def _advance_lane(state, model, schedule, outputs, lane):
         z5_range[0, lane], z5_range[1, lane] = lo, hi
 
 
+@nb.njit(inline='always')
+def _advance_plain(Z, P, h, tabs, harms, maps, map_index, k0, n_steps, rec_every, rec, lane):
+    """
+    Advance lane ``lane`` of Z (6, L) by n_steps steps from global step k0, states only.
+
+    ``_advance_lane`` without tangent vectors, peaks, z5 range or reseeds: the same steps
+    (``_step``) in the same order, so bit-identical; the state after every step k with
+    (k + 1) % rec_every == 0 goes to rec (n_rec, 6) where rec has rows. For lanes advanced a
+    few steps thousands of times a second (the observer's filter lanes, ``ukf.ukf_run``),
+    where the full call's setup and its arrays' reference counts cost more than the steps.
+    """
+    tab = tabs[lane]
+    harm = harms[lane]
+    lane_maps = maps[map_index[lane]]
+    n_per = tab.shape[0] // 2
+    pr = _lane_params(P, lane)
+    hl = h[lane]
+    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    y = (Z[0, lane], Z[1, lane], Z[2, lane], Z[3, lane], Z[4, lane], Z[5, lane])
+    kp = k0 % n_per
+    rec_phase = (k0 + 1) % rec_every
+    n_rec = 0
+    for _ in range(n_steps):
+        y, _u, _v, _mv, _pend = _step(pr, harm, lane_maps, tab, y, zero, zero, (0.0, 0.0),
+                                      False, hl, kp, n_per, (0, 0))
+        kp = kp + 1 if kp + 1 < n_per else 0
+        if rec_phase == 0 and rec.shape[0]:
+            for d in range(6):
+                rec[n_rec, d] = y[d]
+            n_rec += 1
+        rec_phase = rec_phase + 1 if rec_phase + 1 < rec_every else 0
+    for d in range(6):
+        Z[d, lane] = y[d]
+
+
 @cached_njit(parallel=True)
 def advance(state, model, schedule, outputs):
     """

@@ -393,8 +393,8 @@ class GearObserver:
         if self.config.method == 'ekf':
             compiled_ekf.ekf_covariance(lanes.Z, self.x, self.P, EPS, self._process_noise(dt))
         else:
-            compiled_ukf.ukf_moments(lanes.Z, b.copy(), self._wm, self._wc,
-                                     self._process_noise(dt), self.x, self.P)
+            compiled_ukf.ukf_moments(lanes.Z, b, self._wm, self._wc, self._process_noise(dt),
+                                     self.x, self.P)
         self.step_index += n_steps
 
     def _sigma_points(self) -> NDArray[np.float64]:
@@ -437,25 +437,24 @@ class GearObserver:
         return UNHEALTHY[code] if code else ''
 
     def _results(self, nis: NDArray[np.float64], dof: NDArray[np.int64],
-                 append: NDArray[np.bool_], levels: list, reasons: list
+                 append: NDArray[np.bool_], counts: NDArray[np.int64],
+                 last: NDArray[np.float64], b: NDArray[np.float64], var: NDArray[np.float64],
+                 levels: list, reasons: list
                  ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
         """
         Finish k samples' bookkeeping: the mismatch test's windowed NIS sums and p-values.
 
         nis, dof (k,): each sample's NIS and degrees of freedom, appended to the history where
-        ``append``; ``self._sample_counts`` and ``self._last_cycles`` (k,) the samples since the
-        restart and the last cycle after each, ``self._backlash`` and ``self._backlash_var``
-        (k,) the estimate's b and its variance after each. ``levels`` and ``reasons`` (lists of
-        k) are updated in place ('converging', the mismatch WARN). Returns the window sums,
-        their degrees of freedom and the p-values (k,).
+        ``append``; counts, last (k,): the samples since the restart and the last cycle after
+        each; b, var (k,): the estimate's backlash and its variance after each. ``levels`` and
+        ``reasons`` (lists of k) are updated in place ('converging', the mismatch WARN).
+        Returns the window sums, their degrees of freedom and the p-values (k,).
         """
         cfg = self.config
-        counts, last = self._sample_counts, self._last_cycles
         first = math.nan if self._first_cycle is None else self._first_cycle
         span = last - first
         with np.errstate(invalid='ignore', divide='ignore'):
             spp = np.where((counts >= 2) & (span > 0), (counts - 1) / span, 16.0)
-            b, var = self._backlash, self._backlash_var
             b_settled = (b > 0) & (np.sqrt(np.maximum(var, 0.0)) <= cfg.settle_backlash_std * b) \
                 if cfg.estimate_backlash else np.ones(b.shape, dtype=bool)
             ready = (span >= cfg.settle_periods) & b_settled
@@ -481,13 +480,12 @@ class GearObserver:
 
     def _result(self, innovation, nis, level, reason, restarted, dof=0):
         """Return the ``ObserverUpdate`` of one sample (its NIS appended where dof > 0)."""
-        self._sample_counts = np.array([self.samples_since_restart])
-        self._last_cycles = np.array([math.nan if self.last_cycle is None else self.last_cycle])
-        self._backlash = self.x[B_INDEX:].copy()
-        self._backlash_var = self.P[B_INDEX, B_INDEX:].copy()
         levels, reasons = [level], [reason]
-        sums, dofs, p_value = self._results(np.array([nis]), np.array([dof]),
-                                            np.array([dof > 0]), levels, reasons)
+        sums, dofs, p_value = self._results(
+            np.array([nis]), np.array([dof]), np.array([dof > 0]),
+            np.array([self.samples_since_restart]),
+            np.array([math.nan if self.last_cycle is None else self.last_cycle]),
+            self.x[B_INDEX:], self.P[B_INDEX, B_INDEX:], levels, reasons)
         return ObserverUpdate(self.x.copy(), np.diag(self.P).copy(), innovation, nis,
                               float(sums[0]), int(dofs[0]), float(p_value[0]), levels[0],
                               reasons[0], restarted, self.cycle, self._record_steps / self.N,
@@ -601,8 +599,7 @@ class GearObserver:
         except np.linalg.LinAlgError:          # the sample in progress goes the Python path
             taken = int(done[0])
             self.x[:], self.P[:] = saved_x, saved_C
-            step[0], high[0] = done[2], self._high_nis
-            last[0] = cycles[taken - 1] if taken else self.last_cycle
+            step[0] = done[2]
         if not taken:
             return 0, (np.empty(0), np.empty((0, 6)), np.empty(0, dtype=np.int64))
         n_rec = int(done[1])
@@ -611,14 +608,13 @@ class GearObserver:
         self.step_index, self._high_nis = int(step[0]), int(high[0])
         self._omega = float(omegas[taken - 1])
         self.last_cycle = float(cycles[taken - 1])
-        self._sample_counts = self.samples_since_restart + np.arange(1, taken + 1)
+        counts_since = self.samples_since_restart + np.arange(1, taken + 1)
         self.samples_since_restart += taken
-        self._last_cycles = cycles[:taken]
-        self._backlash, self._backlash_var = est[:taken, B_INDEX], var[:taken, B_INDEX]
         levels, reasons = [OK] * taken, [''] * taken
-        dof = np.full(taken, self.m, dtype=np.int64)
-        sums, dofs, p_value = self._results(nis[:taken], dof, np.ones(taken, dtype=bool),
-                                            levels, reasons)
+        sums, dofs, p_value = self._results(
+            nis[:taken], np.full(taken, self.m, dtype=np.int64), np.ones(taken, dtype=bool),
+            counts_since, cycles[:taken], est[:taken, B_INDEX], var[:taken, B_INDEX], levels,
+            reasons)
         rows = slice(at, at + taken)
         run.estimate[rows], run.cov_diag[rows] = est[:taken], var[:taken]
         run.innovation[rows], run.nis[rows] = inn[:taken], nis[:taken]

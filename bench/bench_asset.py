@@ -59,6 +59,7 @@ from gear_twin.core.operating_point import OperatingPointFollower
 from gear_twin.core.params import Z5
 from gear_twin.core.presets import preset
 from gear_twin.core.regime import decided
+from gear_twin.core.stepper import GearStepper
 from gear_twin.core.window import WindowTracker
 from gear_twin.offline.tracking import observer_windows, track
 
@@ -423,6 +424,23 @@ def _feed(ao, data, names, table, pulses, batch, in_kernels):
     return busy, timed, kernels
 
 
+def lane_steps_per_sample(steps_per_period, omega=2.3, periods=200):
+    """
+    Return the CPU s per sample of the unscented filter's lanes' steps alone.
+
+    15 lanes of the twin at ``omega`` (``GearStepper`` without step maps, on the calling
+    thread, as the filter's), 300 periods onto the attractor first, then ``periods`` periods in
+    one call, timed by ``time.process_time``; per sample: steps_per_period / 16 steps of the 15
+    lanes (16 samples per period).
+    """
+    lanes = GearStepper([pair(omega)[1]] * 15, steps_per_period, use_step_maps=False,
+                        serial=True)
+    lanes.advance(300 * steps_per_period)
+    t0 = time.process_time()
+    lanes.advance(periods * steps_per_period)
+    return (time.process_time() - t0) / (periods * 16)
+
+
 def cost_goal():
     """
     Print the observer's cost at time scale 1: two accelerometers at 16 samples per period.
@@ -457,6 +475,12 @@ def cost_goal():
         print(f'compare cost at {steps} steps per period (the default 128): '
               f'{1e6 * per_sample:.1f} us of CPU per sample, {100 * per_sample * rate:.0f} % of '
               f'one core ({1e6 * kernels:.1f} us in the compiled calls)', flush=True)
+    budget = 0.25 / rate
+    floors = {steps: lane_steps_per_sample(steps) for steps in (128, 16)}
+    print(f'compare cost floor: the unscented filter\'s 15 lanes\' RK4 steps alone (one long '
+          f'call, no per-call cost) {1e6 * floors[128]:.1f} us per sample at 128 steps per '
+          f'period, {1e6 * floors[16]:.1f} us at 16; the goal\'s whole budget '
+          f'{1e6 * budget:.1f} us per sample', flush=True)
     per_sample, rate, kernels = observer_cpu_per_sample(split=True, method='ekf')
     print(f'compare cost of the extended filter (per sample through Python): '
           f'{1e6 * per_sample:.1f} us of CPU per sample, {100 * per_sample * rate:.0f} % of one '

@@ -27,10 +27,10 @@ from scipy import special
 
 from . import geometry, streams
 from .geometry import GearPairDesign, MEASURED_CHANNELS, Scales
-from .integrate.display import display_run
-from .observer import ERROR, GearObserver, N_EST, ObserverConfig, OK, WARN
+from .integrate.display import display_run, Trajectory
+from .observer import ERROR, FilterRun, GearObserver, N_EST, ObserverConfig, OK, WARN
 from .operating_point import FollowerConfig, OperatingPointFollower
-from .params import FIELD_INFO, GearParams, N_PARAMS
+from .params import FIELD_INFO, GearParams
 from .stepper import DIVERGENCE_LIMIT
 
 DISPLAY_FALSE_RESEED = 1e-6
@@ -154,11 +154,8 @@ class AssetObserver:
         self.observer = None
         self.epoch = 0
         self.since_cycle = math.nan
-        self._display = (np.zeros((6, 1)), np.zeros((N_PARAMS, 1)), np.zeros(1),
-                         np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64),
-                         np.full(2, math.nan))
-        """The published trajectory (``integrate.display.display_run``): its state, packed
-        parameters, step size, step, whether started, and the grid's clock (t, cycle)."""
+        self._display = Trajectory.new()
+        """The published trajectory and the grid's clock (``integrate.display.display_run``)."""
         self._reseeds = np.zeros(1, dtype=np.int64)
 
     # -- the operating point -------------------------------------------------------------
@@ -226,7 +223,7 @@ class AssetObserver:
                     else f'operating point omega = {omegas[first]:g}'
         return BatchResult(state_rows, observer_rows, level, reason, restarts, rejected)
 
-    def _published(self, run, omegas: np.ndarray,
+    def _published(self, run: FilterRun, omegas: np.ndarray,
                    times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """
         Return the /gear/state rows (g, len(STATE)) of a run's grid points and each sample's t.
@@ -260,7 +257,7 @@ class AssetObserver:
             if stop < n:                           # a restart: a new epoch from this sample
                 self.epoch += 1
                 self._start(run.cycle[stop], omegas[stop], float(times[stop]))
-                self._display[4][0] = 0
+                self._display.started[0] = 0
             segment = stop
         return rows, t_now
 
@@ -280,7 +277,7 @@ class AssetObserver:
         self.since_cycle = float(cycle)
         grid = math.floor(cycle * self.config.samples_per_period) \
             / self.config.samples_per_period
-        clock = self._display[5]
+        clock = self._display.clock
         if not math.isfinite(clock[0]):
             clock[0] = float(self.scales.nondimensional_time(time_s)) \
                 - (cycle - grid) * 2.0 * math.pi / omega

@@ -10,12 +10,37 @@ where a
 """
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from .batch import _advance_plain
 from .jit import cached_njit
-from ..params import P_B, P_OMEGA
+from ..params import N_PARAMS, P_B, P_OMEGA
+
+
+class Trajectory(NamedTuple):
+    """
+    The published trajectory between calls of ``display_run`` (its arrays in place).
+
+    Z (6, 1) its state, P (N_PARAMS, 1) its packed parameters, h (1,) its step size, step (1,)
+    int64 its step index, started (1,) int64 (0: none yet, the next grid point starts it),
+    clock (2,) the grid's t and cycle (NaN: not started).
+    """
+
+    Z: np.ndarray
+    P: np.ndarray
+    h: np.ndarray
+    step: np.ndarray
+    started: np.ndarray
+    clock: np.ndarray
+
+    @classmethod
+    def new(cls) -> 'Trajectory':
+        """Return a trajectory not started, its clock not set."""
+        return cls(np.zeros((6, 1)), np.zeros((N_PARAMS, 1)), np.zeros(1),
+                   np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64),
+                   np.full(2, math.nan))
 
 
 @cached_njit()
@@ -23,10 +48,9 @@ def display_run(display, model, grid, samples, out):
     """
     Publish the grid points of a run of samples; the trajectory's state in place.
 
-    display: (Z (6, 1), P (N_PARAMS, 1), h (1,), step (1,) int64, started (1,) int64, clock (2,)
-    the grid's t and cycle): the published trajectory (started 0: none yet, the next point
-    starts it), in/out. model: (base (N_PARAMS,) the twin's packed parameters, tabs (1, 2N,
-    3), harms, n_per, sigmas, backlash_low, backlash_high, divergence_limit). grid:
+    display: the published trajectory (``Trajectory``), in/out. model: (base (N_PARAMS,) the
+    twin's packed parameters, tabs (1, 2N, 3), harms, n_per, sigmas, backlash_low,
+    backlash_high, divergence_limit). grid:
     (steps (g,) int64 the grid points' steps, states (g, 6) the estimate there, counts (n,)
     int64 each sample's grid points, in order). samples: (variance (n, 7) and backlash (n,)
     the estimate's after each sample, omega (n,), cycle (n,) the estimate's cycle).

@@ -9,7 +9,7 @@ import pytest
 from gear_twin.asset.emulator import AssetEmulator, Profile
 from gear_twin.core import geometry
 from gear_twin.core.asset_observer import LoadMeter
-from gear_twin.core.observer import B_INDEX, ERROR, GearObserver, ObserverConfig, OK
+from gear_twin.core.observer import B_INDEX, ERROR, GearObserver, ObserverConfig, OK, WARN
 from gear_twin.core.operating_point import OperatingPointFollower
 from gear_twin.core.params import Z5
 from gear_twin.core.presets import preset
@@ -217,6 +217,51 @@ def test_the_published_rows_do_not_depend_on_how_the_samples_are_batched():
     np.testing.assert_array_equal(out[64][0], out[5][0])
     np.testing.assert_array_equal(out[64][1], out[5][1])
     assert out[64][2:] == out[5][2:]
+
+
+@pytest.mark.parametrize('method', ['ukf', 'ekf'])
+def test_hostile_batches_and_shaft_states_never_raise_or_warn(method):
+    """
+    Hostile vibration batches and shaft states give a level and a reason, never a warning.
+
+    NaN, inf, 1e300 and denormal values in any column, times going back and jumping, joint
+    states with NaN, zero, negative and huge speeds between the batches.
+    """
+    import warnings
+    from gear_twin.core.asset_observer import AssetObserver
+    rng = np.random.default_rng(1)
+    names = ['time_s'] + list(geometry.MEASURED_CHANNELS)
+    params = preset('seed')
+    bad = [math.nan, math.inf, -math.inf, 1e300, -1e300, 0.0, -1.0, 1e17, 5e-324]
+    scales = geometry.seed_scales()
+    dt = 1.0 / (16 * scales.mesh_frequency_hz(params.omega))
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        for trial in range(40):
+            channels = list(rng.choice(geometry.MEASURED_CHANNELS, rng.integers(1, 4),
+                                       replace=False))
+            ao = AssetObserver(params, channels, [1e-3] * len(channels), method=method,
+                               saturation=(1e-5,) * len(channels) if trial % 3 == 0 else None)
+            speed = float(geometry.shaft_speed_from_omega(params.omega, ao.design, ao.scales))
+            ao.joint_state(0.0, 0.0, speed, 1.0)
+            ao.tach(0.0)
+            t = 0.0
+            for _ in range(6):
+                n = int(rng.integers(1, 40))
+                times = t + dt * np.arange(n) * rng.choice([1, 1, 1, -1, 30])
+                rows = np.column_stack([times, rng.normal(0.0, 1e-6, (n, 3))])
+                for k in rng.integers(0, 4 * n, 5):
+                    rows[k // 4, k % 4] = rng.choice(bad)
+                if math.isfinite(times[-1]):
+                    t = times[-1] + dt
+                res = ao.vibration(names, rows)
+                assert res.level in (OK, WARN, ERROR) and (res.level == OK or res.reason)
+                assert res.observer_rows.shape[1] == 23 and res.state_rows.shape[1] == 10
+                rows_out = res.observer_rows.shape[0]      # every sample a row or rejected
+                assert rows_out <= n and rows_out + res.rejected >= n
+                if rng.random() < 0.3:
+                    ao.joint_state(t, float(rng.choice([0.0, math.nan, 1e300, -5.0])),
+                                   float(rng.choice([speed, 0.0, -speed, math.nan, 1e9])), None)
 
 
 def test_the_regular_grid_holds_every_grid_point_once_in_order():

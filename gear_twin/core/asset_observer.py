@@ -185,7 +185,8 @@ class AssetObserver:
         Y = np.ascontiguousarray(rows[:, [names.index(c) for c in self.channels]] * self._factor)
         omegas, cycles = self.follower.omega_at(times), self.follower.cycle_at(times)
         with np.errstate(invalid='ignore'):
-            usable = np.isfinite(omegas) & (omegas > 0) & self.follower.phase_locked
+            usable = np.isfinite(omegas) & (omegas > 0) & np.isfinite(cycles) \
+                & self.follower.phase_locked
         taken = np.flatnonzero(usable)
         state_rows = np.empty((0, len(streams.STATE)))
         observer_rows = np.empty((0, len(streams.OBSERVER)))
@@ -193,8 +194,11 @@ class AssetObserver:
         if taken.size:
             if self.observer is None:
                 first = taken[0]
-                self.observer = GearObserver(self.params.with_changes(omega=float(omegas[first])),
-                                             self.config)
+                try:
+                    model = self.params.with_changes(omega=float(omegas[first]))
+                except ValueError:      # outside the model's range: the observer refuses it
+                    model = self.params
+                self.observer = GearObserver(model, self.config)
                 self._start(cycles[first], omegas[first], float(times[first]))
             f_m = self.follower.f_m
             if f_m is not None and f_m != self.observer.params.f_m:
@@ -218,9 +222,13 @@ class AssetObserver:
             first = int(np.flatnonzero(~usable)[0])
             if level != ERROR or taken[at] > first:
                 level = ERROR
-                reason = 'no operating point: waiting for the shaft angle and speed' \
-                    if not self.follower.started or not self.follower.phase_locked \
-                    else f'operating point omega = {omegas[first]:g}'
+                if not self.follower.started or not self.follower.phase_locked:
+                    reason = 'no operating point: waiting for the shaft angle and speed'
+                elif not (np.isfinite(omegas[first]) and omegas[first] > 0):
+                    reason = f'operating point omega = {omegas[first]:g}'
+                else:
+                    reason = (f'operating point phase {cycles[first]:g} cycles at time '
+                              f'{times[first]:.9g} s')
         return BatchResult(state_rows, observer_rows, level, reason, restarts, rejected)
 
     def _published(self, run: FilterRun, omegas: np.ndarray,

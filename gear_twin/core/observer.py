@@ -453,12 +453,13 @@ class GearObserver:
         cfg = self.config
         first = math.nan if self._first_cycle is None else self._first_cycle
         span = last - first
-        with np.errstate(invalid='ignore', divide='ignore'):
+        with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
             spp = np.where((counts >= 2) & (span > 0), (counts - 1) / span, 16.0)
             b_settled = (b > 0) & (np.sqrt(np.maximum(var, 0.0)) <= cfg.settle_backlash_std * b) \
                 if cfg.estimate_backlash else np.ones(b.shape, dtype=bool)
             ready = (span >= cfg.settle_periods) & b_settled
-        window = np.maximum(1, np.rint(cfg.nis_window_periods * spp)).astype(np.int64)
+        # at most the history's capacity: a longer window is never full (p = 1) either way
+        window = np.clip(np.rint(cfg.nis_window_periods * spp), 1, self._nis.size).astype(np.int64)
         settled = np.logical_or.accumulate(ready | self._settled)
         self._settled = bool(settled[-1])
         sums, dofs = np.empty(nis.size), np.empty(nis.size, dtype=np.int64)
@@ -566,7 +567,7 @@ class GearObserver:
         n, N = cycles.size, self.N
         # the steps nearest the phases (those the run can reach: each within max_gap_periods)
         reach = int(math.ceil(n * self.config.max_gap_periods * N)) + n
-        with np.errstate(invalid='ignore'):
+        with np.errstate(invalid='ignore', over='ignore'):
             phase_steps = np.clip(np.nan_to_num(cycles * N), self.step_index - reach,
                                   self.step_index + reach)
         targets = np.rint(phase_steps).astype(np.int64)

@@ -255,18 +255,21 @@ class OperatingPointFollower:
         times_s = np.asarray(times_s, dtype=float)
         if self.x is None:
             return np.full(times_s.shape, np.nan), np.full(times_s.shape, np.nan)
-        angle, speed, _ = self._state_at(np.where(np.isfinite(times_s), times_s, np.nan))
+        with np.errstate(over='ignore', invalid='ignore'):      # far times: inf, as a float
+            angle, speed, _ = self._state_at(np.where(np.isfinite(times_s), times_s, np.nan))
         return angle, speed
 
     def omega_at(self, times_s: np.ndarray) -> np.ndarray:
         """Return ``omega`` at each of times_s (n,) (s)."""
-        return geometry.omega_from_shaft_speed(self.shaft_at(times_s)[1], self.design,
-                                               self.scales)
+        with np.errstate(over='ignore', invalid='ignore'):      # inf or NaN, as a float
+            return geometry.omega_from_shaft_speed(self.shaft_at(times_s)[1], self.design,
+                                                   self.scales)
 
     def cycle_at(self, times_s: np.ndarray) -> np.ndarray:
         """Return ``cycle`` at each of times_s (n,) (s)."""
-        return geometry.forcing_phase_from_shaft_angle(self.shaft_at(times_s)[0],
-                                                       self.design) / TWO_PI
+        with np.errstate(over='ignore', invalid='ignore'):
+            return geometry.forcing_phase_from_shaft_angle(self.shaft_at(times_s)[0],
+                                                           self.design) / TWO_PI
 
     def omega(self, time_s: float) -> float:
         """Return nondimensional omega at ``time_s`` (s); NaN before the first speed."""

@@ -53,7 +53,7 @@ from gear_twin.asset.emulator import AssetEmulator, Profile
 from gear_twin.core import asset_observer as asset_observer_module, geometry, \
     stepper as stepper_module
 from gear_twin.core.asset_observer import AssetObserver, to_model_units
-from gear_twin.core.integrate import ekf as compiled_ekf, ukf as compiled_ukf
+from gear_twin.core.integrate import ekf as compiled_ekf, filter_run as compiled_run
 from gear_twin.core.observer import B_INDEX, DEFAULT_METHOD, GearObserver, METHODS, ObserverConfig
 from gear_twin.core.operating_point import OperatingPointFollower
 from gear_twin.core.params import Z5
@@ -366,7 +366,7 @@ def observer_cpu_per_sample(periods=24, omega=2.3, split=False, **config_changes
     samples per forcing period, timed in CPU seconds of the process (``time.process_time``,
     all threads) after a first, untimed stretch of 8 periods (compilation); ``config_changes``
     go to the observer's ``ObserverConfig``. With ``split``, the compiled calls (the unscented
-    filter's runs of samples ``ukf.ukf_run``, the published trajectory's ``display_run``, and
+    filters' runs of samples ``filter_run``, the published trajectory's ``display_run``, and
     on the per-sample path the lanes' ``batch.advance_serial`` and ``integrate.ekf``: all
     single-threaded) are also timed by the wall clock around them (NaN without).
     """
@@ -383,7 +383,7 @@ def observer_cpu_per_sample(periods=24, omega=2.3, split=False, **config_changes
     in_kernels = [0.0]
     originals = {(module, name): getattr(module, name) for module, name in (
         (stepper_module, 'advance_serial'), (compiled_ekf, 'ekf_covariance'),
-        (compiled_ekf, 'ekf_correct'), (compiled_ukf, 'ukf_run'),
+        (compiled_ekf, 'ekf_correct'), (compiled_run, 'filter_run'),
         (asset_observer_module, 'display_run'))}
 
     def clocked(kernel):
@@ -481,10 +481,12 @@ def cost_goal():
           f'call, no per-call cost) {1e6 * floors[128]:.1f} us per sample at 128 steps per '
           f'period, {1e6 * floors[16]:.1f} us at 16; the goal\'s whole budget '
           f'{1e6 * budget:.1f} us per sample', flush=True)
-    per_sample, rate, kernels = observer_cpu_per_sample(split=True, method='ekf')
-    print(f'compare cost of the extended filter (per sample through Python): '
-          f'{1e6 * per_sample:.1f} us of CPU per sample, {100 * per_sample * rate:.0f} % of one '
-          f'core ({1e6 * kernels:.1f} us in the compiled calls)', flush=True)
+    for steps in (128, 16):
+        per_sample, rate, kernels = observer_cpu_per_sample(split=True, method='ekf',
+                                                            steps_per_period=steps)
+        print(f'compare cost of the extended filter at {steps} steps per period: '
+              f'{1e6 * per_sample:.1f} us of CPU per sample, {100 * per_sample * rate:.0f} % of '
+              f'one core ({1e6 * kernels:.1f} us in the compiled calls)', flush=True)
 
 
 SECTIONS = ('tracking', 'mismatch', 'regime', 'ramp', 'cost', 'compare')

@@ -144,16 +144,17 @@ def _python_path(obs):
     return obs
 
 
-@pytest.mark.parametrize('estimate_backlash', [True, False])
-def test_a_compiled_run_of_samples_is_the_python_path_bit_for_bit(estimate_backlash):
+@pytest.mark.parametrize('method, estimate_backlash', [('ukf', True), ('ukf', False),
+                                                       ('ekf', True)])
+def test_a_compiled_run_of_samples_is_the_python_path_bit_for_bit(method, estimate_backlash):
     """
     A run of samples in one compiled call gives every number and word of the Python path.
 
-    ``update_many`` (``integrate.ukf.ukf_run``), in one batch or in batches of 7, through
+    ``update_many`` (``integrate.filter_run``), in one batch or in batches of 7, through
     rejected samples, a missing and a saturated channel and a restart.
     """
     params, config, cycles, Y, omegas = _stream_with_bad_samples()
-    config = replace(config, estimate_backlash=estimate_backlash)
+    config = replace(config, method=method, estimate_backlash=estimate_backlash)
     reference = _python_path(GearObserver(params, config)).update_many(cycles, Y, omegas)
     assert reference.restarted.sum() == 1
     assert sum(r.startswith('rejected') for r in reference.reason) == 2

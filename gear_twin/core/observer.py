@@ -10,9 +10,9 @@ the forcing phase in cycles (mesh periods, measured: teeth x shaft angle / 2 pi,
 Both estimators propagate their columns (the mean and its perturbations for the extended
 Kalman filter, the sigma points for the unscented one) as the lanes of one ``GearStepper``,
 the twin's own phase-locked RK4 with located kinks, each lane with its own backlash
-(``GearStepper.set_operating_point`` at every sample), never a second integrator: the
-unscented filter's runs of samples (``update_many``, compiled in ``integrate.ukf.ukf_run``)
-advance the stepper's lanes with the same steps (``integrate.batch._advance_plain``). The
+(``GearStepper.set_operating_point`` at every sample), never a second integrator: runs of
+samples (``update_many``, compiled in ``integrate.filter_run``) advance the stepper's lanes
+with the same steps (``integrate.batch._advance_plain``). The
 lanes run without step maps: a prediction makes a few steps (steps_per_period /
 samples_per_period) at an omega and b that change with every sample, where a map build (3 N
 RK4 steps per lane) would cost more than the steps it serves.
@@ -47,8 +47,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import special
 
 from .geometry import MEASURED_CHANNELS, measured_channels, Scales
-from .integrate import ekf as compiled_ekf, filtering as compiled_filtering, \
-    ukf as compiled_ukf
+from .integrate import ekf as compiled_ekf, filter_run as compiled_run, \
+    filtering as compiled_filtering, ukf as compiled_ukf
 from .observables import dead_zone
 from .params import FIELD_INFO, GearParams, P_B, STATE_NAMES
 from .stepper import DIVERGENCE_LIMIT, GearStepper, static_equilibrium
@@ -70,7 +70,8 @@ seed's period-1 orbit, contact only up to z5 = 1.107) the extended filter never 
 backlash 5 % high: its own trajectory stays out of contact below b = 1.05, so every forward
 difference in b is zero and b's variance never moves, where the unscented filter's sigma points
 reach the contact and b comes within 1.1e-4 of the asset's on four noise seeds
-(docs/observer.md). It costs about 1.25 times the extended filter per sample."""
+(docs/observer.md). It costs 1.06-1.22 times the extended filter per sample (both compiled,
+``bench/bench_asset.py``'s cost lines)."""
 EPS = 1e-6
 """The displacement of the extended Kalman filter's forward differences (b_c, per unit t)."""
 _OMEGA_RANGE, _BACKLASH_RANGE = FIELD_INFO['omega'][1], FIELD_INFO['backlash'][1]
@@ -285,6 +286,7 @@ class GearObserver:
         lanes = compiled_ekf.EKF_LANES if self.config.method == 'ekf' else 2 * n + 1
         self._lanes = GearStepper([params] * lanes, self.N, use_step_maps=False, serial=True)
         self._set_tables(params)
+        self._ukf_scale, self._wm, self._wc = 0.0, np.empty(0), np.empty(0)  # the unscented's
         if self.config.method == 'ukf':
             alpha, beta, kappa = 0.5, 2.0, 0.0
             lam = alpha ** 2 * (n + kappa) - n
@@ -520,8 +522,8 @@ class GearObserver:
         Take samples in order: cycles (n,), Y (n, m), omegas (n,) or a float (``update``'s).
 
         Returns their updates as arrays (``FilterRun``), each exactly as ``update`` gives it
-        sample by sample. The unscented filter takes runs of samples in one compiled call
-        (``integrate.ukf.ukf_run``) and hands to the per-sample path only the samples that
+        sample by sample. Runs of samples go through the filter in one compiled call
+        (``integrate.filter_run``), which hands to the per-sample path only the samples that
         need it (rejected, restarting, a channel missing or saturated, an estimate gone wrong).
         ValueError if Y is not (n, m).
         """
@@ -536,7 +538,7 @@ class GearObserver:
         grid_cycles, grid_states, grid_sample = [], [], []
         i = 0
         while i < n:
-            if self.config.method == 'ukf' and self.step_index is not None:
+            if self.step_index is not None:
                 taken, grid = self._take_run(cycles[i:], Y[i:], omegas[i:], run, i)
                 if grid[0].size:
                     grid_cycles.append(grid[0])
@@ -559,7 +561,7 @@ class GearObserver:
 
     def _take_run(self, cycles, Y, omegas, run, at):
         """
-        Take samples from the start of cycles, Y, omegas in one ``ukf_run`` call.
+        Take samples from the start of cycles, Y, omegas in one ``filter_run`` call.
 
         Fills ``run`` from row ``at``; returns (samples taken, (grid cycles, states, sample
         index)).
@@ -583,8 +585,9 @@ class GearObserver:
         lanes = self._lanes
         cfg = self.config
         try:
-            taken, _ = compiled_ukf.ukf_run(
-                (self.x, self.P, step, high, last, self._wm, self._wc, self._ukf_scale,
+            taken, _ = compiled_run.filter_run(
+                (self.x, self.P, step, high, last, cfg.method == 'ukf', self._wm, self._wc,
+                 self._ukf_scale,
                  float(cfg.process_noise), float(self._backlash_noise),
                  bool(cfg.estimate_backlash), float(self.prior_backlash), self._noise_var,
                  self._channel_codes, self._packed, self._tab, self._harm, N,

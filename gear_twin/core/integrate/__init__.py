@@ -27,7 +27,9 @@ forcing period the step is h = 2 pi / (omega N) and the phase after k steps is e
     a correction through the measurement model).
 ``ukf``
     its unscented Kalman filter steps (the sigma points, their moments, a correction through
-    the same measurement model) and a run of samples in one call.
+    the same measurement model).
+``filter_run``
+    either filter over a run of samples in one call.
 ``filtering``
     the steps both filters share: process noise, the health check, the windowed NIS sums.
 ``display``

@@ -231,7 +231,7 @@ def _advance_plain(Z, P, h, tabs, harms, maps, map_index, k0, n_steps, rec_every
     ``_advance_lane`` without tangent vectors, peaks, z5 range or reseeds: the same steps
     (``_step``) in the same order, so bit-identical; the state after every step k with
     (k + 1) % rec_every == 0 goes to rec (n_rec, 6) where rec has rows. For lanes advanced a
-    few steps thousands of times a second (the observer's filter lanes, ``ukf.ukf_run``),
+    few steps thousands of times a second (the observer's filter lanes, ``filter_run``),
     where the full call's setup and its arrays' reference counts cost more than the steps.
     """
     tab = tabs[lane]

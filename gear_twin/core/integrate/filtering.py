@@ -2,7 +2,7 @@
 The state observer's steps shared by both filters, compiled: process noise, health, NIS sums.
 
 The estimate is x = (z1 .. z6, b) (7,) with covariance C (7, 7), nondimensional
-(``core.observer``). Compiled because the filters' per-sample loop (``ukf.ukf_run``) calls them
+(``core.observer``). Compiled because the filters' run of samples (``filter_run``) calls them
 at every sample; the observer's Python path calls the same functions, so a sample rounds alike
 on either path.
 

@@ -310,8 +310,8 @@ def compile_kernels(params: GearParams, channels: Sequence[str], **config_change
     ``AssetObserver(params, channels, ...)`` with ``config_changes`` is given a shaft speed at
     ``params.omega``, a tachometer pulse and a batch of 8 samples, so the filter's per-sample
     path, its compiled run of samples and the published trajectory are compiled. On a fresh
-    cache this takes about 57 s on top of the stepper's kernel (the per-sample path 7 s, the
-    run of samples 31 s, the published trajectory 19 s: each compiles the model's step); a
+    cache this takes about 68 s on top of the stepper's kernel (the per-sample path 7 s, the
+    run of samples 40 s, the published trajectory 21 s: each compiles the model's step); a
     node calls it at start-up so that its first data do not wait for it.
     """
     ao = AssetObserver(params, channels, [1.0] * len(channels), **config_changes)

@@ -585,7 +585,7 @@ class GearObserver:
         lanes = self._lanes
         cfg = self.config
         try:
-            taken, _ = compiled_run.filter_run(
+            compiled_run.filter_run(
                 (self.x, self.P, step, high, last, cfg.method == 'ukf', self._wm, self._wc,
                  self._ukf_scale,
                  float(cfg.process_noise), float(self._backlash_noise),
@@ -601,9 +601,9 @@ class GearObserver:
                 (est, var, inn, nis, steps, records, record_steps, counts, saved_x, saved_C,
                  done))
         except np.linalg.LinAlgError:          # the sample in progress goes the Python path
-            taken = int(done[0])
             self.x[:], self.P[:] = saved_x, saved_C
             step[0] = done[2]
+        taken = int(done[0])
         if not taken:
             return 0, (np.empty(0), np.empty((0, 6)), np.empty(0, dtype=np.int64))
         n_rec = int(done[1])

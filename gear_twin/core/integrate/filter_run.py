@@ -23,22 +23,16 @@ from .jit import cached_njit
 from .ukf import sigma_points, ukf_correct, ukf_moments
 from ..params import P_B, P_OMEGA
 
-FAST_DONE, FAST_SAMPLE, FAST_ESTIMATE = 0, 1, 2
-"""Why ``filter_run`` stopped: every sample taken; at a sample it does not take (not after the
-last one, a gap, an operating point or a channel to check: the observer's Python path takes
-it); at a sample whose estimate went wrong (the state as before that sample, for the Python
-path to take again and restart with its reason)."""
-
 
 @cached_njit()
 def filter_run(filt, lanes, limits, samples, out):
     """
-    Take a run of samples; return (samples taken, ``FAST_*`` why it stopped).
+    Take a run of samples from the first; done[0] counts those taken.
 
     The run stops before a sample that needs the Python path: one not after the last, past a
     gap, 2^53 steps or more from phase 0, with an operating point out of range, a channel
-    not finite or saturated (``FAST_SAMPLE``), or whose estimate goes wrong (``FAST_ESTIMATE``;
-    the state is then as before it).
+    not finite or saturated, or whose estimate goes wrong (the state is then as before it,
+    for the Python path to take the sample again and restart with its reason).
 
     filt: (x (7,), C (7, 7), step (1,) int64, high_nis (1,) int64, last_cycle (1,),
     unscented, wm, wc (L,), scale, q, q_backlash, estimate_backlash, prior_backlash,
@@ -59,7 +53,7 @@ def filter_run(filt, lanes, limits, samples, out):
     (capacity,) int64 the mean's states on the grid (every ``record_every`` steps), counts
     (n,) int64 the records of each sample, saved_x (7,), saved_C (7, 7), done (3,) int64):
     done holds the samples and records taken and the step before the sample in progress, with
-    saved_x and saved_C its state, for the caller to go back to if a call raises.
+    saved_x and saved_C its state, for the caller to go back to if the call raises.
     """
     x, C, step, high, last, unscented, wm, wc, scale, q, qb, estimate_b, prior_b, noise_var, \
         codes, base, tab, harm, n_per, rec_every = filt
@@ -81,13 +75,13 @@ def filter_run(filt, lanes, limits, samples, out):
     for i in range(cycles.shape[0]):
         cycle, omega = cycles[i], omegas[i]
         if not (np.isfinite(omega) and omega > 0.0 and omega_lo <= omega <= omega_hi):
-            return i, FAST_SAMPLE
+            return
         if not (np.isfinite(cycle) and abs(cycle) * n_per < max_steps and cycle > last[0]
                 and cycle - last[0] <= max_gap):
-            return i, FAST_SAMPLE
+            return
         for c in range(m):
             if not (np.isfinite(Y[i, c]) and abs(Y[i, c]) < saturation[c]):
-                return i, FAST_SAMPLE
+                return
         k0 = step[0]
         done[2] = k0
         saved_x[:] = x
@@ -107,7 +101,7 @@ def filter_run(filt, lanes, limits, samples, out):
             b[7] += eps
         for k in range(L):
             if not b_lo <= b[k] <= b_hi:
-                return i, FAST_ESTIMATE
+                return
         P[P_OMEGA, :] = omega
         P[P_B, :] = b
         h[:] = 2.0 * np.pi / (omega * n_per)
@@ -126,7 +120,7 @@ def filter_run(filt, lanes, limits, samples, out):
             x[:] = saved_x
             C[:, :] = saved_C
             step[0] = k0
-            return i, FAST_ESTIMATE
+            return
         kp, offset = step[0] % n_per, cycle * n_per - step[0]
         if unscented:
             sigma_points(x, C, scale, b_hi, X)
@@ -144,7 +138,7 @@ def filter_run(filt, lanes, limits, samples, out):
             x[:] = saved_x
             C[:, :] = saved_C
             step[0] = k0
-            return i, FAST_ESTIMATE
+            return
         high[0] = high[0] + 1 if nis > div_nis else 0
         last[0] = cycle
         est[i] = x
@@ -159,4 +153,3 @@ def filter_run(filt, lanes, limits, samples, out):
         n_rec_total += n_rec
         counts[i] = n_rec
         done[0], done[1] = i + 1, n_rec_total
-    return cycles.shape[0], FAST_DONE
